@@ -132,8 +132,8 @@ pub struct CollisionConfig {
     pub restitution_tangential: f64,
     /// Normal restitution `f_p` (0.8).
     pub restitution_normal: f64,
-    /// Cap on events resolved in one step (1000).
-    pub max_events_per_step: u32,
+    /// Cap on the events one grain takes part in within one step (100).
+    pub max_events_per_grain: u32,
     /// Pair search: "cells" (default) or "all-pairs" (for checking).
     pub broad_phase: PairSearch,
 }
@@ -263,7 +263,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("bed.protrusion", "Protrusion height Δ_b/d of Eq. 6 (dimensionless). Paper: 0.1."),
     ("collision.restitution_tangential", "Tangential restitution e_p of Eq. 12, in [0, 1]. Paper: 0.8."),
     ("collision.restitution_normal", "Normal restitution f_p of Eq. 12, in [0, 1]. Paper: 0.8."),
-    ("collision.max_events_per_step", "Cap on the events resolved in one step; hitting it is reported. 1000."),
+    ("collision.max_events_per_grain", "Cap on the events (bed, collision, segment correction) one grain takes part in within one step, against runaway loops (MODEL §5); a grain that reaches it has its further events in the step dropped, and the step is reported. 100."),
     ("collision.broad_phase", "Pair search: \"cells\" (periodic cell list along x, cost per grain flat in N) or \"all-pairs\" (same results, for checking)."),
     ("pickup.u", "Streamwise pick-up velocity after a stop, in units of u* (MODEL §7; an assumption, the paper does not state it). 0.0."),
     ("pickup.v", "Upward pick-up velocity after a stop, in units of u* (MODEL §7; an assumption). Must be > 0. 1.0."),
@@ -330,7 +330,7 @@ impl Config {
             collision: CollisionConfig {
                 restitution_tangential: 0.8,
                 restitution_normal: 0.8,
-                max_events_per_step: 1000,
+                max_events_per_grain: 100,
                 broad_phase: PairSearch::Cells,
             },
             pickup: PickupConfig { u: 0.0, v: 1.0 },
@@ -391,7 +391,7 @@ impl Config {
         p.pickup_u = self.pickup.u * self.flow.shear_velocity;
         p.pickup_v = self.pickup.v * self.flow.shear_velocity;
         p.dt = self.time.dt;
-        p.max_events_per_step = self.collision.max_events_per_step;
+        p.max_events_per_grain = self.collision.max_events_per_grain;
         p.broad_phase = match self.collision.broad_phase {
             PairSearch::Cells => BroadPhase::Cells,
             PairSearch::AllPairs => BroadPhase::AllPairs,
@@ -510,9 +510,9 @@ impl Config {
             "collision.restitution_normal",
             self.collision.restitution_normal,
         )?;
-        if self.collision.max_events_per_step == 0 {
+        if self.collision.max_events_per_grain == 0 {
             return Err(out_of_range(
-                "collision.max_events_per_step",
+                "collision.max_events_per_grain",
                 0.0,
                 "a whole number ≥ 1",
             ));

@@ -190,8 +190,8 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
         );
         if c.totals.cap_hits > 0 {
             println!(
-                "warning: the event cap ({} per step) was hit in {} steps: reduce time.dt",
-                cfg.collision.max_events_per_step, c.totals.cap_hits
+                "warning: the event cap ({} per grain and step) was hit in {} steps: reduce time.dt",
+                cfg.collision.max_events_per_grain, c.totals.cap_hits
             );
         }
         if c.totals.multi_steps > 0 && name == "MPT" {

@@ -81,8 +81,14 @@ pub fn pair_contact_on_segments(
     };
     if qc < 0.0 {
         // already overlapping: collide at once if approaching; if only the
-        // segments close in, keep them from digging deeper
-        return if approaching(0.0) || qb < 0.0 {
+        // segments close in, keep them from digging deeper, unless they close
+        // in by less than the round-off of a difference of positions this far
+        // from the origin (a correction that small cannot move them, and
+        // would be found again forever)
+        let scale = ai.x.abs().max(aj.x.abs()).max(bi.x.abs()).max(bj.x.abs()) + d;
+        let slack = 8.0 * f64::EPSILON * scale;
+        let closing = -0.5 * qb; // |Δb| times the normal closing displacement
+        return if approaching(0.0) || closing > (qc + d * d).max(0.0).sqrt() * slack {
             Some((0.0, classify(0.0)))
         } else {
             None
@@ -211,6 +217,49 @@ mod tests {
         let (aj, bj) = (k(0.0, 0.01, 0.0, 0.0), k(0.0, 0.01, 0.0, 0.0));
         assert_eq!(
             pair_contact_on_segments(&ai, &bi, &aj, &bj, d, 1.0),
+            Some((0.0, PairContact::SegmentOverlap))
+        );
+    }
+
+    #[test]
+    fn round_off_closing_far_downstream_is_not_an_overlap() {
+        // a pair found just after a segment correction at x ≈ 498 m in a
+        // 100,000-grain run: touching to round-off, and the segments close in
+        // by 1e-21 m², far below the 1e-13 m round-off of a difference of
+        // positions there; correcting it cannot move them, so it must not be
+        // reported (it was, forever, until the event cap)
+        let ai = k(
+            497.9615442807156,
+            0.00849561925112766,
+            1.266601545413998,
+            -0.3403783050595742,
+        );
+        let bi = k(
+            497.96404124379376,
+            0.00782062760333553,
+            1.2646139992471586,
+            -0.34424166289819547,
+        );
+        let aj = k(
+            497.96425368038825,
+            0.005552975301605232,
+            1.2596628025923637,
+            -0.3480281363127463,
+        );
+        let bj = k(
+            497.9667345455742,
+            0.0048631617369650415,
+            1.2541639198246133,
+            -0.3505387199161925,
+        );
+        assert_eq!(
+            pair_contact_on_segments(&ai, &bi, &aj, &bj, 0.004, 2686.0),
+            None
+        );
+        // the same pair digging in by a micrometre is still kept from it
+        let bj_in = k(bj.x - 1e-6 * 0.678, bj.y + 1e-6 * 0.736, bj.u, bj.v);
+        assert_eq!(
+            pair_contact_on_segments(&ai, &bi, &aj, &bj_in, 0.004, 2686.0),
             Some((0.0, PairContact::SegmentOverlap))
         );
     }

@@ -60,8 +60,8 @@ pub struct Params {
     pub pickup_v: f64,
     /// Time step `Δt`, s.
     pub dt: f64,
-    /// Cap on events resolved in one step.
-    pub max_events_per_step: u32,
+    /// Cap on the events one grain takes part in within one step.
+    pub max_events_per_grain: u32,
     /// Pair search.
     pub broad_phase: BroadPhase,
 }
@@ -99,7 +99,7 @@ impl Params {
             pickup_u: 0.0,
             pickup_v: 0.0,
             dt: 0.002,
-            max_events_per_step: 1000,
+            max_events_per_grain: 100,
             broad_phase: BroadPhase::Cells,
         }
     }

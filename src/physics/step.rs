@@ -10,7 +10,8 @@
 //!    resolved (rebound by Eqs. 4–6 or stop and pick-up; collision by
 //!    Eqs. 11–12), each grain involved is carried through the rest of the
 //!    step by RK4 from its new state, its events are searched again from
-//!    that instant, and so on until no event is left or the cap is hit;
+//!    that instant, and so on until no event is left (a grain that reaches
+//!    the per-grain cap has its further events in the step dropped);
 //! 4. **periodic wrap** (§6) of the end states, and the invariant checks
 //!    (finite state, centre above the crests).
 
@@ -66,7 +67,8 @@ pub struct StepReport {
     pub multi: u32,
     /// Segment overlaps removed without a collision (see [`PairContact`]).
     pub segment_corrections: u32,
-    /// The event cap was hit and the remaining events of the step were dropped.
+    /// A grain hit the per-grain event cap and its remaining events of the
+    /// step were dropped.
     pub cap_hit: bool,
 }
 
@@ -139,6 +141,8 @@ pub struct Stepper {
     step_start_x: Vec<f64>,
     versions: Vec<u32>,
     event_counts: Vec<u32>,
+    /// Events of any kind (segment corrections too) per grain, for the cap.
+    resolved_counts: Vec<u32>,
     queue: BinaryHeap<Candidate>,
     cells: CellList,
     neighbours: Vec<u32>,
@@ -268,6 +272,8 @@ impl Stepper {
         self.versions.resize(n, 0);
         self.event_counts.clear();
         self.event_counts.resize(n, 0);
+        self.resolved_counts.clear();
+        self.resolved_counts.resize(n, 0);
 
         // 2. event search from the start of the step
         self.queue.clear();
@@ -288,7 +294,6 @@ impl Stepper {
         self.neighbours = nbr;
 
         // 3. resolution in time order
-        let mut resolved = 0u32;
         while let Some(c) = self.queue.pop() {
             let (i, j) = (c.i as usize, c.j as usize);
             let stale = self.versions[i] != c.version_i
@@ -296,11 +301,19 @@ impl Stepper {
             if stale {
                 continue;
             }
-            if resolved >= p.max_events_per_step {
+            let cap = p.max_events_per_grain;
+            if self.resolved_counts[i] >= cap
+                || (c.kind == Kind::Pair && self.resolved_counts[j] >= cap)
+            {
+                // a grain caught in a runaway loop: its further events in
+                // this step are dropped (and the step reported)
                 report.cap_hit = true;
-                break;
+                continue;
             }
-            resolved += 1;
+            self.resolved_counts[i] += 1;
+            if c.kind == Kind::Pair {
+                self.resolved_counts[j] += 1;
+            }
             match c.kind {
                 Kind::Bed => {
                     self.resolve_bed_contact(sys, p, flow, rng, obs, i, c.r, c.aux)?;
@@ -500,18 +513,26 @@ impl Stepper {
     }
 
     /// `y = d`, raised until it just touches any grain it would overlap at
-    /// step fraction `r`, repeated until free (MODEL.md §7).
-    fn pickup_height(&self, p: &Params, length: f64, i: usize, x: f64, r: f64) -> f64 {
+    /// step fraction `r`, repeated until free (MODEL.md §7). The result is
+    /// the lowest free height at or above `d` whatever order the grains are
+    /// visited in (every raise lifts it to the top of an interval that holds
+    /// no free height), so only the broad-phase neighbours are visited: a
+    /// grain that overlaps grain `i` at `r` is one of them.
+    fn pickup_height(&mut self, p: &Params, length: f64, i: usize, x: f64, r: f64) -> f64 {
         let d = p.diameter;
         let mut y = d;
+        let n = self.segments.len();
+        let mut nbr = std::mem::take(&mut self.neighbours);
+        self.cells.neighbours(i, n, &mut nbr);
         // each raise puts the grain above another one, so n passes suffice
-        for _ in 0..=self.segments.len() {
+        for _ in 0..=n {
             let mut moved = false;
-            for (q, seg) in self.segments.iter().enumerate() {
+            for &q in &nbr {
+                let q = q as usize;
                 if q == i {
                     continue;
                 }
-                let kq = seg.at(r);
+                let kq = self.segments[q].at(r);
                 let dx = minimum_image(x - kq.x, length);
                 let dy = y - kq.y;
                 if dx * dx + dy * dy < d * d {
@@ -523,6 +544,7 @@ impl Stepper {
                 break;
             }
         }
+        self.neighbours = nbr;
         y
     }
 

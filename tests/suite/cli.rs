@@ -52,8 +52,8 @@ const BAD: &[(&[&str], &str)] = &[
         "collision.restitution_tangential",
     ),
     (
-        &["--set", "collision.max_events_per_step=0"],
-        "collision.max_events_per_step",
+        &["--set", "collision.max_events_per_grain=0"],
+        "collision.max_events_per_grain",
     ),
     (&["--set", "time.dt=0"], "time.dt"),
     (&["--set", "time.dt=-0.002"], "time.dt"),

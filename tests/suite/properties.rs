@@ -42,13 +42,18 @@ impl Observer for Collisions {
 /// that collisions, multiple events per step and pick-ups next to other
 /// grains all happen.
 fn system(cells: &[(f64, f64, f64, f64)]) -> System {
-    let length = 10.0 * D;
+    crowd(cells, 0.0, 10.0 * D)
+}
+
+/// The crowd of [`system`] starting at `x = offset` in a periodic length
+/// `length`.
+fn crowd(cells: &[(f64, f64, f64, f64)], offset: f64, length: f64) -> System {
     let grains = cells
         .iter()
         .enumerate()
         .map(|(k, &(jx, jy, u, v))| {
             let (col, row) = ((k % 8) as f64, (k / 8) as f64);
-            let x = col * 1.25 * D + jx * D;
+            let x = offset + col * 1.25 * D + jx * D;
             Grain {
                 id: k as u32,
                 kin: Kinematics {
@@ -105,6 +110,47 @@ fn check_after_step(sys: &System) -> Result<(), TestCaseError> {
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// A pair at contact, the upper grain tilted upstream and separating
+    /// by `eps` along the normal, in the same flow: the faster flow higher
+    /// up pushes it back in, so the straight segments close in although the
+    /// velocities separate (a segment correction). Far downstream (500 m
+    /// and 2 km: 100,000 grains at the paper's density reach 2.7 km) the
+    /// closing left after a correction is below the round-off of a
+    /// position difference there, and it was once corrected again forever
+    /// until the event cap. No grain may reach the cap, and no overlap may
+    /// be left.
+    #[test]
+    fn segment_correction_terminates_far_from_the_origin(
+        offset in prop::sample::select(vec![0.05, 500.0, 2000.0]),
+        tilt in 0.3..1.2f64,
+        eps in 0.0..1e-4f64,
+        u in 0.0..1.0f64,
+        v in -0.2..0.2f64,
+        height in 0.6..3.0f64,
+        seed in any::<u64>(),
+    ) {
+        let cfg = Config::paper();
+        let (p, flow) = (cfg.params(), cfg.flow());
+        let (nx, ny) = (-tilt.sin(), tilt.cos());
+        let (x0, y0) = (offset, height * D);
+        let grain = |id, x, y, u, v| Grain { id, kin: Kinematics { x, y, u, v }, xu: x };
+        let mut sys = System {
+            step: 0,
+            dt: p.dt,
+            length: 700_000.0 * D,
+            grains: vec![
+                grain(0, x0, y0, u, v),
+                grain(1, x0 + D * nx, y0 + D * ny, u + eps * nx, v + eps * ny),
+            ],
+        };
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let report = Stepper::new()
+            .step(&mut sys, &p, &flow, &mut rng, &mut ())
+            .map_err(|e| TestCaseError::fail(e.to_string()))?;
+        prop_assert!(!report.cap_hit, "event cap hit: {:?}", report);
+        check_after_step(&sys)?;
+    }
 
     #[test]
     fn collisions_conserve_momentum_and_leave_no_overlap(

@@ -3,8 +3,11 @@
 //! collisions and JSON scene frames every 5th step as the recorder writes
 //! them), reported in particle samples per second.
 //!
-//! `cargo bench --bench analyse` (set `BEDLOAD_BENCH_LOG=FILE` to also
-//! replay a recorded log).
+//! Also the recorded default paper log (`bedload record` with the built-in
+//! paper case), recorded into a temporary file first; set
+//! `BEDLOAD_BENCH_LOG=FILE` to replay another recorded log instead.
+//!
+//! `cargo bench --bench analyse`
 
 #[path = "../tests/support/logbuilder.rs"]
 mod logbuilder;
@@ -110,9 +113,21 @@ fn replay(c: &mut Criterion) {
             black_box(r)
         })
     });
-    // A recorded log, when given (e.g. `bedload record --preset paper -o /tmp/paper.mcap`).
-    if let Ok(real) = std::env::var("BEDLOAD_BENCH_LOG") {
-        let real = Path::new(&real);
+    // The recorded default paper log (or the one given).
+    let paper_dir = tempfile::tempdir().unwrap();
+    let real = match std::env::var("BEDLOAD_BENCH_LOG") {
+        Ok(p) => std::path::PathBuf::from(p),
+        Err(_) => {
+            let p = paper_dir.path().join("paper.mcap");
+            let cfg = bedload::config::Config::paper();
+            let log =
+                bedload::log::writer::LogWriter::create(&p, &cfg.log.writer_options()).unwrap();
+            bedload::record::record(&cfg, "paper", log, &mut ()).unwrap();
+            p
+        }
+    };
+    let real = real.as_path();
+    {
         let n: u64 = analyse_log(real, 0, &o, false)
             .unwrap()
             .stages

@@ -1,8 +1,7 @@
 //! The stepping kernel alone (no log): particle-steps per second at the
-//! paper's N (7 grains in L = 0.188 m) and at 1,000 and 10,000 grains in
-//! proportionally longer control volumes (the paper's density).
-//! (100,000 grains is not benchmarked: at that N a step has more events
-//! than the default cap of 1000; see the README.)
+//! paper's N (7 grains in L = 0.188 m) and at 1,000, 10,000 and 100,000
+//! grains in proportionally longer control volumes (the paper's density;
+//! 100,000 grains span 2.7 km).
 //!
 //! `cargo bench --bench step`
 
@@ -55,7 +54,7 @@ fn kernel(c: &mut Criterion) {
     let cfg = Config::paper();
     let (p, flow) = (cfg.params(), cfg.flow());
     let mut group = c.benchmark_group("step");
-    for (n, steps) in [(7u32, 20_000u64), (1_000, 200), (10_000, 20)] {
+    for (n, steps) in [(7u32, 20_000u64), (1_000, 200), (10_000, 20), (100_000, 2)] {
         let (sys, rng) = spun_up(n);
         group.throughput(Throughput::Elements(u64::from(n) * steps));
         group.bench_function(format!("particle_steps/N={n}"), |b| {

@@ -222,7 +222,7 @@ pub struct LogConfig {
     pub chunk_size: u64,
     /// Longest wall time a chunk stays open, s (1.0).
     pub chunk_interval: f64,
-    /// zstd compression level, 1 to 19 (1).
+    /// zstd compression level, -7 to -1 (fast) or 1 to 19 (-1).
     pub compression_level: i32,
 }
 
@@ -233,7 +233,7 @@ impl LogConfig {
             library: crate::record::software(),
             chunk_size: self.chunk_size,
             chunk_interval: std::time::Duration::from_secs_f64(self.chunk_interval),
-            compression_level: self.compression_level as u32,
+            compression_level: self.compression_level,
         }
     }
 }
@@ -279,7 +279,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("log.scene_every", "One scene frame every this many steps. 5 (100 frames per simulated second at Δt = 0.002 s)."),
     ("log.chunk_size", "MCAP chunk size before compression, bytes. 1048576."),
     ("log.chunk_interval", "Longest wall-clock time a chunk stays open, s, so a killed run loses at most this much. 1.0."),
-    ("log.compression_level", "zstd compression level, 1 to 19. 1 (the state data is nearly incompressible; higher levels cost time for ~1 % of size)."),
+    ("log.compression_level", "zstd compression level: -7 to -1 (zstd's fast levels) or 1 to 19. -1: the state data is nearly incompressible and the viewer frames compress 20× at any level, so level 1 makes the paper log 6 % smaller but records 1.5× and replays 1.4× slower."),
 ];
 
 /// The built-in presets.
@@ -349,7 +349,7 @@ impl Config {
                 scene_every: 5,
                 chunk_size: 1 << 20,
                 chunk_interval: 1.0,
-                compression_level: 1,
+                compression_level: -1,
             },
         }
     }
@@ -566,11 +566,11 @@ impl Config {
             ));
         }
         positive("log.chunk_interval", self.log.chunk_interval)?;
-        if !(1..=19).contains(&self.log.compression_level) {
+        if !(-7..=19).contains(&self.log.compression_level) || self.log.compression_level == 0 {
             return Err(out_of_range(
                 "log.compression_level",
                 f64::from(self.log.compression_level),
-                "a whole number from 1 to 19",
+                "a whole number from -7 to -1 (zstd's fast levels) or 1 to 19",
             ));
         }
         Ok(())

@@ -356,6 +356,8 @@ pub fn analyse_log(
     let bins = o.validate()?;
     let wanted = o.stage_list();
     let mut reader = LogReader::open(path)?;
+    // the analysis never reads viewer frames
+    reader.skip_scene_chunks(true);
     let mut run = None;
     let mut params = None;
     let mut sizing = None;

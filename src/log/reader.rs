@@ -38,6 +38,7 @@ const OP_SCHEMA: u8 = 0x03;
 const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
 const OP_CHUNK: u8 = 0x06;
+const OP_MESSAGE_INDEX: u8 = 0x07;
 const OP_METADATA: u8 = 0x0C;
 const OP_DATA_END: u8 = 0x0F;
 
@@ -266,6 +267,9 @@ pub struct ChunkTotals {
     pub uncompressed_bytes: u64,
     /// Compression names seen, with chunk counts.
     pub compressions: BTreeMap<String, u64>,
+    /// Chunks holding only viewer frames, skipped undecompressed (see
+    /// [`LogReader::skip_scene_chunks`]).
+    pub skipped_scene_chunks: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -385,6 +389,13 @@ pub struct LogReader {
     data_end: bool,
     done: bool,
     validate_crc: bool,
+    skip_scene: bool,
+    /// A top-level record read ahead (opcode, offset, body), returned next.
+    lookahead: Option<(u8, u64, Vec<u8>)>,
+    /// A spare record buffer (the buffers rotate through the lookahead).
+    spare_raw: Vec<u8>,
+    /// Channel ids of the message indexes after the held chunk.
+    index_channels: Vec<u16>,
 }
 
 impl std::fmt::Debug for LogReader {
@@ -443,6 +454,10 @@ impl LogReader {
             data_end: false,
             done: false,
             validate_crc: true,
+            skip_scene: false,
+            lookahead: None,
+            spare_raw: Vec::new(),
+            index_channels: Vec::new(),
         };
         // The first record must be the header.
         match r.read_top_record()? {
@@ -482,6 +497,14 @@ impl LogReader {
     pub fn channels(&self) -> &[ChannelInfo] {
         &self.channels
     }
+    /// Skip chunks that hold only viewer frames (`/STAGE/scene/...`): they
+    /// are neither decompressed nor checked, and their messages are not
+    /// yielded. A chunk is known to be one by the message-index records the
+    /// recorder writes after it; a chunk without them is read as usual.
+    pub fn skip_scene_chunks(&mut self, on: bool) {
+        self.skip_scene = on;
+    }
+
     /// Chunk totals so far.
     pub fn chunk_totals(&self) -> &ChunkTotals {
         &self.totals
@@ -515,6 +538,11 @@ impl LogReader {
     /// Reads the next top-level record into `self.raw`; returns its opcode and
     /// offset, or `None` at a cut (recorded as truncation).
     fn read_top_record(&mut self) -> Result<Option<(u8, u64)>, ReadError> {
+        if let Some((op, off, body)) = self.lookahead.take() {
+            let used = std::mem::replace(&mut self.raw, body);
+            self.spare_raw = used;
+            return Ok(Some((op, off)));
+        }
         let off = self.pos;
         let remaining = self.file_len.saturating_sub(off);
         if remaining < 9 {
@@ -666,6 +694,51 @@ impl LogReader {
             *e = Some(e.map_or(log_time, |t| t.max(log_time)));
         }
         Ok((idx, log_time))
+    }
+
+    /// With the chunk just read in `self.raw`: read the message-index records
+    /// that follow it (the next other record is kept as the lookahead) and
+    /// say whether every channel they name is a known scene channel. The
+    /// chunk stays in `self.raw`.
+    fn scene_only_chunk(&mut self) -> Result<bool, ReadError> {
+        let chunk = std::mem::replace(&mut self.raw, std::mem::take(&mut self.spare_raw));
+        self.index_channels.clear();
+        loop {
+            match self.read_top_record()? {
+                Some((OP_MESSAGE_INDEX, _)) => {
+                    if let [a, b, ..] = self.raw[..] {
+                        self.index_channels.push(u16::from_le_bytes([a, b]));
+                    }
+                }
+                Some((op, off)) => {
+                    let body = std::mem::take(&mut self.raw);
+                    self.lookahead = Some((op, off, body));
+                    break;
+                }
+                // a cut after the chunk: the chunk itself is whole
+                None => break,
+            }
+        }
+        self.spare_raw = std::mem::replace(&mut self.raw, chunk);
+        let scene = |id: &u16| {
+            self.channel_index
+                .get(*id as usize)
+                .and_then(|&k| self.channels.get(k))
+                .is_some_and(|c| c.kind == TopicKind::Scene)
+        };
+        Ok(!self.index_channels.is_empty() && self.index_channels.iter().all(scene))
+    }
+
+    /// A cut found while reading ahead was recorded before the chunk in
+    /// front of it was read: bring its last times up to date.
+    fn refresh_truncation(&mut self) {
+        let last = Stage::ALL
+            .iter()
+            .filter_map(|&s| Some((s.name(), self.last_stage_time[s as usize]?)))
+            .collect();
+        if let Some(t) = &mut self.truncation {
+            t.last_log_time = last;
+        }
     }
 
     fn load_chunk(&mut self, off: u64) -> Result<(), ReadError> {
@@ -841,6 +914,9 @@ impl LogReader {
             }
         }
         self.in_chunk = false;
+        if self.done {
+            self.refresh_truncation();
+        }
         Ok(None)
     }
 
@@ -860,6 +936,16 @@ impl LogReader {
             };
             let at = Loc::File(off);
             match op {
+                OP_CHUNK if self.skip_scene => {
+                    if self.scene_only_chunk()? {
+                        self.totals.skipped_scene_chunks += 1;
+                        if self.done {
+                            self.refresh_truncation();
+                        }
+                    } else {
+                        self.load_chunk(off)?;
+                    }
+                }
                 OP_CHUNK => self.load_chunk(off)?,
                 OP_METADATA => {
                     let mut c = Cur::new(&self.raw);

@@ -50,7 +50,7 @@ pub struct WriterOptions {
     /// Longest wall time a chunk stays open.
     pub chunk_interval: Duration,
     /// zstd level.
-    pub compression_level: u32,
+    pub compression_level: i32,
 }
 
 /// Messages queued before the writer thread is woken.
@@ -102,14 +102,55 @@ impl LogWriter<BufWriter<File>> {
     }
 }
 
+/// Viewer frames held back by the writer thread so that they go into chunks
+/// of their own: a reader that wants only the data (the analyser) skips those
+/// chunks without decompressing them, and a viewer reads them by index.
+#[derive(Default)]
+struct SceneHold {
+    /// Channel ids of the JSON (scene) channels.
+    channels: Vec<bool>,
+    messages: Vec<(MessageHeader, Vec<u8>)>,
+    bytes: u64,
+}
+
+impl SceneHold {
+    fn is_scene(&self, channel: u16) -> bool {
+        self.channels
+            .get(channel as usize)
+            .copied()
+            .unwrap_or(false)
+    }
+
+    /// Close the open (data) chunk, write the held frames, close their chunk.
+    fn write_out<W: Write + Seek>(
+        &mut self,
+        mcap: &mut mcap::Writer<W>,
+        spare: &SyncSender<Vec<u8>>,
+    ) -> Result<(), LogError> {
+        if self.messages.is_empty() {
+            return Ok(());
+        }
+        mcap.flush()?;
+        for (header, data) in self.messages.drain(..) {
+            mcap.write_to_known_channel(&header, &data)?;
+            let _ = spare.try_send(data);
+        }
+        self.bytes = 0;
+        mcap.flush()?;
+        Ok(())
+    }
+}
+
 /// The writer thread: owns the `mcap` writer, closes chunks on wall time.
 fn writer_thread<W: Write + Seek>(
     mut mcap: mcap::Writer<W>,
     ops: Receiver<Vec<Op>>,
     spare: SyncSender<Vec<u8>>,
     chunk_interval: Duration,
+    chunk_size: u64,
 ) -> Result<W, LogError> {
     let mut chunk_opened = Instant::now();
+    let mut scene = SceneHold::default();
     for op in ops.into_iter().flatten() {
         match op {
             Op::Schema(name, reply) => {
@@ -127,6 +168,12 @@ fn writer_thread<W: Write + Seek>(
             }
             Op::Channel(schema_id, topic, encoding, reply) => {
                 let r = mcap.add_channel(schema_id, &topic, encoding, &BTreeMap::new());
+                if let Ok(id) = r {
+                    if scene.channels.len() <= id as usize {
+                        scene.channels.resize(id as usize + 1, false);
+                    }
+                    scene.channels[id as usize] = encoding == JSON;
+                }
                 let failed = r.is_err();
                 let _ = reply.send(r.map_err(LogError::from));
                 if failed {
@@ -134,25 +181,37 @@ fn writer_thread<W: Write + Seek>(
                 }
             }
             Op::Message(header, data) => {
-                mcap.write_to_known_channel(&header, &data)?;
-                let _ = spare.try_send(data);
+                if scene.is_scene(header.channel_id) {
+                    scene.bytes += data.len() as u64;
+                    scene.messages.push((header, data));
+                    if scene.bytes >= chunk_size {
+                        scene.write_out(&mut mcap, &spare)?;
+                    }
+                } else {
+                    mcap.write_to_known_channel(&header, &data)?;
+                    let _ = spare.try_send(data);
+                }
                 if chunk_opened.elapsed() >= chunk_interval {
+                    scene.write_out(&mut mcap, &spare)?;
                     mcap.flush()?;
                     chunk_opened = Instant::now();
                 }
             }
             Op::Metadata(m) => {
+                scene.write_out(&mut mcap, &spare)?;
                 mcap.write_metadata(&m)?;
                 mcap.flush()?;
                 chunk_opened = Instant::now();
             }
             Op::Flush => {
+                scene.write_out(&mut mcap, &spare)?;
                 mcap.flush()?;
                 chunk_opened = Instant::now();
             }
         }
     }
     // the sender hung up: finish
+    scene.write_out(&mut mcap, &spare)?;
     mcap.finish()?;
     let mut w = mcap.into_inner();
     w.flush()?;
@@ -164,7 +223,10 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
     pub fn new(sink: W, opts: &WriterOptions) -> Result<Self, LogError> {
         let mcap = WriteOptions::new()
             .compression(Some(Compression::Zstd))
-            .compression_level(opts.compression_level)
+            // the mcap crate takes a u32 and hands it to zstd as an i32, so
+            // zstd's negative (fast) levels pass through as their two's
+            // complement
+            .compression_level(opts.compression_level as u32)
             // single-threaded zstd: the same bytes on every machine
             .compression_threads(0)
             .chunk_size(Some(opts.chunk_size))
@@ -173,10 +235,10 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
             .create(sink)?;
         let (ops, ops_rx) = sync_channel(64);
         let (spare_tx, spare) = sync_channel(4096);
-        let interval = opts.chunk_interval;
+        let (interval, chunk_size) = (opts.chunk_interval, opts.chunk_size);
         let thread = std::thread::Builder::new()
             .name("bedload-log".into())
-            .spawn(move || writer_thread(mcap, ops_rx, spare_tx, interval))?;
+            .spawn(move || writer_thread(mcap, ops_rx, spare_tx, interval, chunk_size))?;
         Ok(LogWriter {
             ops: Some(ops),
             batch: Vec::with_capacity(BATCH_OPS),

@@ -73,6 +73,10 @@ const BAD: &[(&[&str], &str)] = &[
         &["--set", "log.compression_level=25"],
         "log.compression_level",
     ),
+    (
+        &["--set", "log.compression_level=0"],
+        "log.compression_level",
+    ),
     (&["--set", "seed=-1"], "seed"),
     (&["--set", "mpt.duration"], "--set"),
     (&["--preset", "nosuch"], "nosuch"),

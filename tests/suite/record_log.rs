@@ -242,3 +242,82 @@ fn scene_channels_can_be_turned_off() {
     let s = Summary::read(&bytes).unwrap().unwrap();
     assert!(s.channels.values().all(|c| !c.topic.contains("scene")));
 }
+
+/// The writer holds viewer frames back into chunks of their own, so that a
+/// data reader can skip them: no chunk mixes scene and data messages, and
+/// every scene message is in a chunk of scene messages only.
+#[test]
+fn viewer_frames_have_chunks_of_their_own() {
+    let cfg = short_config(8.0, 8.0, 5);
+    let (_, bytes) = record_to_bytes(&cfg);
+    let s = Summary::read(&bytes).unwrap().unwrap();
+    let scene_ids: Vec<u16> = s
+        .channels
+        .values()
+        .filter(|c| c.topic.contains("/scene/"))
+        .map(|c| c.id)
+        .collect();
+    let (mut scene_chunks, mut data_chunks) = (0, 0);
+    for ci in &s.chunk_indexes {
+        let ids: Vec<u16> = ci.message_index_offsets.keys().copied().collect();
+        let scene = ids.iter().filter(|id| scene_ids.contains(id)).count();
+        assert!(
+            scene == 0 || scene == ids.len(),
+            "chunk at {} mixes scene and data channels: {ids:?}",
+            ci.chunk_start_offset
+        );
+        if scene > 0 {
+            scene_chunks += 1;
+        } else if !ids.is_empty() {
+            data_chunks += 1;
+        }
+    }
+    assert!(
+        scene_chunks >= 2 && data_chunks >= 2,
+        "{scene_chunks} scene, {data_chunks} data chunks"
+    );
+}
+
+/// With `skip_scene_chunks`, the reader yields exactly the non-scene
+/// messages, in the same order, on a whole log and on one cut in the middle
+/// of a chunk, and reports the same cut.
+#[test]
+fn skipping_scene_chunks_yields_the_same_data() {
+    use bedload::log::reader::{Item, LogReader, TopicKind};
+    let cfg = short_config(8.0, 8.0, 5);
+    let (_, bytes) = record_to_bytes(&cfg);
+    let dir = tempfile::tempdir().unwrap();
+    let s = Summary::read(&bytes).unwrap().unwrap();
+    let mid = s.chunk_indexes[s.chunk_indexes.len() / 2].chunk_start_offset as usize + 100;
+    for (name, len) in [("whole", bytes.len()), ("cut", mid)] {
+        let path = dir.path().join(format!("{name}.mcap"));
+        std::fs::write(&path, &bytes[..len]).unwrap();
+        let read = |skip: bool| {
+            let mut r = LogReader::open(&path).unwrap();
+            r.skip_scene_chunks(skip);
+            let mut items = Vec::new();
+            while let Some(item) = r.next_item().unwrap() {
+                match item {
+                    Item::Metadata(m) => items.push((m.name, 0, Vec::new())),
+                    Item::Message(m) if m.channel.kind != TopicKind::Scene => {
+                        items.push((m.channel.topic.clone(), m.log_time, m.data.to_vec()))
+                    }
+                    Item::Message(_) => {}
+                }
+            }
+            (
+                items,
+                r.truncation().cloned(),
+                r.chunk_totals().skipped_scene_chunks,
+            )
+        };
+        let (all, cut_all, none_skipped) = read(false);
+        let (data, cut_data, skipped) = read(true);
+        assert_eq!(none_skipped, 0);
+        assert!(skipped > 0, "{name}: no scene chunk skipped");
+        assert!(all.len() > 1000, "{name}: {} items", all.len());
+        assert!(all == data, "{name}: skipping changed the data");
+        assert_eq!(cut_all, cut_data, "{name}");
+        assert_eq!(cut_all.is_some(), name == "cut");
+    }
+}

@@ -486,7 +486,23 @@ fn damaged_inputs_give_clear_errors_through_the_cli() {
     cfg.log.chunk_size = 64 << 10;
     let (_, good) = record_to_bytes(&cfg);
     let summary = mcap::Summary::read(&good).unwrap().unwrap();
-    let c = summary.chunk_indexes[summary.chunk_indexes.len() / 2].clone();
+    // a chunk of data (the analyser skips chunks of viewer frames unread)
+    let scene: Vec<u16> = summary
+        .channels
+        .values()
+        .filter(|ch| ch.topic.contains("/scene/"))
+        .map(|ch| ch.id)
+        .collect();
+    let data_chunks: Vec<_> = summary
+        .chunk_indexes
+        .iter()
+        .filter(|ci| {
+            ci.message_index_offsets
+                .keys()
+                .all(|id| !scene.contains(id))
+        })
+        .collect();
+    let c = data_chunks[data_chunks.len() / 2].clone();
     let chunk = c.chunk_start_offset;
 
     let mut flipped = good.clone();

@@ -54,7 +54,7 @@ pub struct WriterOptions {
 }
 
 /// Messages queued before the writer thread is woken.
-const BATCH_OPS: usize = 512;
+const BATCH_MESSAGES: usize = 512;
 /// Bytes queued before the writer thread is woken.
 const BATCH_BYTES: usize = 256 << 10;
 /// Longest a queued message waits for the writer thread.
@@ -64,34 +64,61 @@ const BATCH_WAIT: Duration = Duration::from_millis(100);
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Channel(u16);
 
+/// Encoded messages in one buffer: the unit handed to the writer thread and
+/// handed back empty, so that after the first few no message allocates.
+#[derive(Default)]
+struct Batch {
+    bytes: Vec<u8>,
+    /// Header and byte range of each message in `bytes`.
+    messages: Vec<(MessageHeader, usize, usize)>,
+}
+
+impl Batch {
+    fn with_capacity() -> Batch {
+        Batch {
+            bytes: Vec::with_capacity(BATCH_BYTES + (64 << 10)),
+            messages: Vec::with_capacity(BATCH_MESSAGES),
+        }
+    }
+
+    fn clear(&mut self) {
+        self.bytes.clear();
+        self.messages.clear();
+    }
+}
+
 /// Work for the writer thread, in the order the recorder issued it.
 enum Op {
     Schema(&'static str, SyncSender<Result<u16, LogError>>),
     Channel(u16, String, &'static str, SyncSender<Result<u16, LogError>>),
-    Message(MessageHeader, Vec<u8>),
+    Messages(Batch),
     Metadata(Metadata),
     Flush,
 }
 
-/// The log writer. Encoding happens on the caller's thread; MCAP framing,
-/// CRCs, indexes and zstd compression on a writer thread, so that the log
-/// overlaps the simulation instead of adding to it. The order of operations,
-/// and so every byte of the file, is the caller's.
+/// The log writer. Encoding happens on the caller's thread, straight into a
+/// batch buffer; MCAP framing, CRCs, indexes and zstd compression on a
+/// writer thread, so that the log overlaps the simulation instead of adding
+/// to it. The order of operations, and so every byte of the file, is the
+/// caller's.
+///
+/// Viewer frames (the JSON scene channels) are held back by the writer
+/// thread and written in chunks of their own, between data chunks, at most
+/// `chunk_size` bytes at a time: a reader of the data skips them without
+/// decompressing, a viewer finds them by index.
 ///
 /// Finish it explicitly with [`LogWriter::finish`]. A writer dropped
 /// unfinished still writes the summary (the `mcap` writer finishes itself on
 /// drop); a process killed outright leaves a file readable up to its last
 /// closed chunk.
 pub struct LogWriter<W: Write + Seek + Send + 'static> {
-    ops: Option<SyncSender<Vec<Op>>>,
-    batch: Vec<Op>,
-    batch_bytes: usize,
+    ops: Option<SyncSender<Op>>,
+    batch: Batch,
     batch_started: Instant,
     thread: Option<JoinHandle<Result<W, LogError>>>,
-    spare: Receiver<Vec<u8>>,
+    spare: Receiver<Batch>,
     schema_ids: BTreeMap<&'static str, u16>,
     sequences: Vec<u32>,
-    buf: Vec<u8>,
 }
 
 impl LogWriter<BufWriter<File>> {
@@ -103,14 +130,12 @@ impl LogWriter<BufWriter<File>> {
 }
 
 /// Viewer frames held back by the writer thread so that they go into chunks
-/// of their own: a reader that wants only the data (the analyser) skips those
-/// chunks without decompressing them, and a viewer reads them by index.
+/// of their own.
 #[derive(Default)]
 struct SceneHold {
-    /// Channel ids of the JSON (scene) channels.
+    /// By channel id: a JSON (scene) channel.
     channels: Vec<bool>,
-    messages: Vec<(MessageHeader, Vec<u8>)>,
-    bytes: u64,
+    held: Batch,
 }
 
 impl SceneHold {
@@ -121,21 +146,24 @@ impl SceneHold {
             .unwrap_or(false)
     }
 
+    fn hold(&mut self, header: MessageHeader, data: &[u8]) {
+        let start = self.held.bytes.len();
+        self.held.bytes.extend_from_slice(data);
+        self.held
+            .messages
+            .push((header, start, self.held.bytes.len()));
+    }
+
     /// Close the open (data) chunk, write the held frames, close their chunk.
-    fn write_out<W: Write + Seek>(
-        &mut self,
-        mcap: &mut mcap::Writer<W>,
-        spare: &SyncSender<Vec<u8>>,
-    ) -> Result<(), LogError> {
-        if self.messages.is_empty() {
+    fn write_out<W: Write + Seek>(&mut self, mcap: &mut mcap::Writer<W>) -> Result<(), LogError> {
+        if self.held.messages.is_empty() {
             return Ok(());
         }
         mcap.flush()?;
-        for (header, data) in self.messages.drain(..) {
-            mcap.write_to_known_channel(&header, &data)?;
-            let _ = spare.try_send(data);
+        for (header, a, b) in &self.held.messages {
+            mcap.write_to_known_channel(header, &self.held.bytes[*a..*b])?;
         }
-        self.bytes = 0;
+        self.held.clear();
         mcap.flush()?;
         Ok(())
     }
@@ -144,14 +172,14 @@ impl SceneHold {
 /// The writer thread: owns the `mcap` writer, closes chunks on wall time.
 fn writer_thread<W: Write + Seek>(
     mut mcap: mcap::Writer<W>,
-    ops: Receiver<Vec<Op>>,
-    spare: SyncSender<Vec<u8>>,
+    ops: Receiver<Op>,
+    spare: SyncSender<Batch>,
     chunk_interval: Duration,
     chunk_size: u64,
 ) -> Result<W, LogError> {
     let mut chunk_opened = Instant::now();
     let mut scene = SceneHold::default();
-    for op in ops.into_iter().flatten() {
+    for op in ops {
         match op {
             Op::Schema(name, reply) => {
                 let r = match schemas::by_name(name) {
@@ -180,38 +208,41 @@ fn writer_thread<W: Write + Seek>(
                     return Err(LogError::Closed);
                 }
             }
-            Op::Message(header, data) => {
-                if scene.is_scene(header.channel_id) {
-                    scene.bytes += data.len() as u64;
-                    scene.messages.push((header, data));
-                    if scene.bytes >= chunk_size {
-                        scene.write_out(&mut mcap, &spare)?;
+            Op::Messages(mut batch) => {
+                for (header, a, b) in &batch.messages {
+                    let data = &batch.bytes[*a..*b];
+                    if scene.is_scene(header.channel_id) {
+                        scene.hold(*header, data);
+                        if scene.held.bytes.len() as u64 >= chunk_size {
+                            scene.write_out(&mut mcap)?;
+                        }
+                    } else {
+                        mcap.write_to_known_channel(header, data)?;
                     }
-                } else {
-                    mcap.write_to_known_channel(&header, &data)?;
-                    let _ = spare.try_send(data);
                 }
+                batch.clear();
+                let _ = spare.try_send(batch);
                 if chunk_opened.elapsed() >= chunk_interval {
-                    scene.write_out(&mut mcap, &spare)?;
+                    scene.write_out(&mut mcap)?;
                     mcap.flush()?;
                     chunk_opened = Instant::now();
                 }
             }
             Op::Metadata(m) => {
-                scene.write_out(&mut mcap, &spare)?;
+                scene.write_out(&mut mcap)?;
                 mcap.write_metadata(&m)?;
                 mcap.flush()?;
                 chunk_opened = Instant::now();
             }
             Op::Flush => {
-                scene.write_out(&mut mcap, &spare)?;
+                scene.write_out(&mut mcap)?;
                 mcap.flush()?;
                 chunk_opened = Instant::now();
             }
         }
     }
     // the sender hung up: finish
-    scene.write_out(&mut mcap, &spare)?;
+    scene.write_out(&mut mcap)?;
     mcap.finish()?;
     let mut w = mcap.into_inner();
     w.flush()?;
@@ -233,60 +264,50 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
             .library(opts.library.clone())
             .profile("")
             .create(sink)?;
-        let (ops, ops_rx) = sync_channel(64);
-        let (spare_tx, spare) = sync_channel(4096);
+        let (ops, ops_rx) = sync_channel(16);
+        let (spare_tx, spare) = sync_channel(16);
         let (interval, chunk_size) = (opts.chunk_interval, opts.chunk_size);
         let thread = std::thread::Builder::new()
             .name("bedload-log".into())
             .spawn(move || writer_thread(mcap, ops_rx, spare_tx, interval, chunk_size))?;
         Ok(LogWriter {
             ops: Some(ops),
-            batch: Vec::with_capacity(BATCH_OPS),
-            batch_bytes: 0,
+            batch: Batch::with_capacity(),
             batch_started: Instant::now(),
             thread: Some(thread),
             spare,
             schema_ids: BTreeMap::new(),
             sequences: Vec::new(),
-            buf: Vec::with_capacity(4096),
         })
     }
 
-    /// Queue an operation; the queue goes to the writer thread in batches
-    /// (fewer thread wake-ups), at once for anything but a message, and at
-    /// the latest after `BATCH_WAIT` of wall time.
+    /// Send an operation other than a message: the queued messages first,
+    /// so that the order is the caller's.
     fn send(&mut self, op: Op) -> Result<(), LogError> {
-        let urgent = !matches!(op, Op::Message(..));
-        if let Op::Message(_, data) = &op {
-            self.batch_bytes += data.len();
-        }
-        if self.batch.is_empty() {
-            self.batch_started = Instant::now();
-        }
-        self.batch.push(op);
-        if urgent
-            || self.batch.len() >= BATCH_OPS
-            || self.batch_bytes >= BATCH_BYTES
-            || self.batch_started.elapsed() >= BATCH_WAIT
-        {
-            self.send_batch()?;
-        }
-        Ok(())
+        self.send_batch()?;
+        self.send_op(op)
     }
 
-    /// Hand the queued operations to the writer thread.
-    fn send_batch(&mut self) -> Result<(), LogError> {
-        if self.batch.is_empty() {
-            return Ok(());
-        }
-        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH_OPS));
-        self.batch_bytes = 0;
-        let sent = self.ops.as_ref().is_some_and(|s| s.send(batch).is_ok());
+    fn send_op(&mut self, op: Op) -> Result<(), LogError> {
+        let sent = self.ops.as_ref().is_some_and(|s| s.send(op).is_ok());
         if sent {
             Ok(())
         } else {
             Err(self.stop())
         }
+    }
+
+    /// Hand the queued messages to the writer thread.
+    fn send_batch(&mut self) -> Result<(), LogError> {
+        if self.batch.messages.is_empty() {
+            return Ok(());
+        }
+        let next = self
+            .spare
+            .try_recv()
+            .unwrap_or_else(|_| Batch::with_capacity());
+        let batch = std::mem::replace(&mut self.batch, next);
+        self.send_op(Op::Messages(batch))
     }
 
     /// Join a writer thread that stopped early and return why.
@@ -337,7 +358,22 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         Ok(Channel(id))
     }
 
-    fn write_buffered(&mut self, ch: Channel, t: f64) -> Result<(), LogError> {
+    /// Queue the message just encoded at `self.batch.bytes[start..]`; on an
+    /// encoding error drop its partial bytes instead.
+    fn queue<E>(
+        &mut self,
+        ch: Channel,
+        t: f64,
+        start: usize,
+        encoded: Result<(), E>,
+    ) -> Result<(), LogError>
+    where
+        LogError: From<E>,
+    {
+        if let Err(e) = encoded {
+            self.batch.bytes.truncate(start);
+            return Err(e.into());
+        }
         let seq = &mut self.sequences[ch.0 as usize];
         *seq = seq.wrapping_add(1);
         let time = time_to_nanos(t);
@@ -347,10 +383,19 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
             log_time: time,
             publish_time: time,
         };
-        let mut data = self.spare.try_recv().unwrap_or_default();
-        data.clear();
-        data.extend_from_slice(&self.buf);
-        self.send(Op::Message(header, data))
+        let n = self.batch.messages.len();
+        if n == 0 {
+            self.batch_started = Instant::now();
+        }
+        let end = self.batch.bytes.len();
+        self.batch.messages.push((header, start, end));
+        if n + 1 >= BATCH_MESSAGES
+            || end >= BATCH_BYTES
+            || self.batch_started.elapsed() >= BATCH_WAIT
+        {
+            self.send_batch()?;
+        }
+        Ok(())
     }
 
     /// Write a message as a MessagePack map at simulated time `t` (s).
@@ -360,9 +405,9 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         t: f64,
         msg: &T,
     ) -> Result<(), LogError> {
-        self.buf.clear();
-        rmp_serde::encode::write_named(&mut self.buf, msg)?;
-        self.write_buffered(ch, t)
+        let start = self.batch.bytes.len();
+        let r = rmp_serde::encode::write_named(&mut self.batch.bytes, msg);
+        self.queue(ch, t, start, r)
     }
 
     /// Write a message as JSON at simulated time `t` (s).
@@ -372,9 +417,9 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         t: f64,
         msg: &T,
     ) -> Result<(), LogError> {
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg)?;
-        self.write_buffered(ch, t)
+        let start = self.batch.bytes.len();
+        let r = serde_json::to_writer(&mut self.batch.bytes, msg);
+        self.queue(ch, t, start, r)
     }
 
     /// Write a metadata record (closes the current chunk).

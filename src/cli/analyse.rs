@@ -229,7 +229,22 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
 
 /// Runs `bedload analyse`. Exit code 0, or 3 when an input is truncated
 /// (results written, flagged partial); errors give 1 (see `main`).
+/// glibc's malloc raises its mmap threshold each time a large block is
+/// freed, after which buffers of varying size (chunks, table columns) come
+/// from the heap and leave holes it cannot return: peak RSS then creeps up
+/// with the length of the log although the live heap does not. A fixed
+/// threshold of 64 KiB hands every large block back to the system on free.
+fn fix_malloc_mmap_threshold() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets a glibc tuning parameter; it is called on
+    // the main thread before the analysis allocates anything large.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 64 << 10);
+    }
+}
+
 pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
+    fix_malloc_mmap_threshold();
     let o = args.options()?;
     let started = std::time::Instant::now();
     let figs = args.plots != PlotFormat::None;

@@ -218,11 +218,13 @@ pub struct LogConfig {
     pub scene: bool,
     /// One scene frame every this many steps (5).
     pub scene_every: u32,
+    /// Draw each grain's id as a text label in the viewer frames (false).
+    pub scene_labels: bool,
     /// Chunk size before compression, bytes (1 MiB).
     pub chunk_size: u64,
     /// Longest wall time a chunk stays open, s (1.0).
     pub chunk_interval: f64,
-    /// zstd compression level, -7 to -1 (fast) or 1 to 19 (-1).
+    /// zstd compression level, -7 to -1 (fast) or 1 to 19 (-3).
     pub compression_level: i32,
 }
 
@@ -277,9 +279,10 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("mpt.duration", "Simulated duration of the multiple-particle (MPT) stage, s. 100."),
     ("log.scene", "Write the Foxglove SceneUpdate channels for viewers. true."),
     ("log.scene_every", "One scene frame every this many steps. 5 (100 frames per simulated second at Δt = 0.002 s)."),
+    ("log.scene_labels", "Draw each grain's id as a text label above it in the viewer frames. false: the id is always the entity id (`grain/ID`) and its metadata, shown by the viewer for a selected grain; labels add 75 % to the frames' uncompressed bytes and about 10 % to the recording time of the paper run."),
     ("log.chunk_size", "MCAP chunk size before compression, bytes. 1048576."),
     ("log.chunk_interval", "Longest wall-clock time a chunk stays open, s, so a killed run loses at most this much. 1.0."),
-    ("log.compression_level", "zstd compression level: -7 to -1 (zstd's fast levels) or 1 to 19. -1: the state data is nearly incompressible and the viewer frames compress 20× at any level, so level 1 makes the paper log 6 % smaller but records 1.5× and replays 1.4× slower."),
+    ("log.compression_level", "zstd compression level: -7 to -1 (zstd's fast levels) or 1 to 19. -3: the state data is nearly incompressible and the viewer frames compress 20× at any level; level 1 makes the paper log 7 % smaller but records it 1.2× slower."),
 ];
 
 /// The built-in presets.
@@ -347,9 +350,10 @@ impl Config {
             log: LogConfig {
                 scene: true,
                 scene_every: 5,
+                scene_labels: false,
                 chunk_size: 1 << 20,
                 chunk_interval: 1.0,
-                compression_level: -1,
+                compression_level: -3,
             },
         }
     }

@@ -10,7 +10,7 @@ use rand_pcg::Pcg64;
 
 use crate::config::Config;
 use crate::log::messages::{BedCollision, ParticleCollision, Pickup, State};
-use crate::log::scene::{bed_scene, grains_scene, Time};
+use crate::log::scene::{bed_scene, GrainFrames, Time};
 use crate::log::topics::{
     time_to_nanos, Stage, FORMAT_VERSION, META_RUN, META_SIZING, SCHEMA_BED, SCHEMA_COLLISION,
     SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE,
@@ -137,7 +137,7 @@ struct StageRecorder<'a, W: Write + Seek + Send + 'static> {
     log: &'a mut LogWriter<W>,
     ch: StageChannels,
     scene_every: u64,
-    diameter: f64,
+    frames: GrainFrames,
     state: State,
     stops: u64,
     pickups: u64,
@@ -232,12 +232,11 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
         self.log.write_msgpack(self.ch.state, t, &self.state)?;
         if let Some(ch) = self.ch.scene_particles {
             if sys.step % self.scene_every == 0 {
-                let frame = grains_scene(
-                    Time::from_nanos(time_to_nanos(t)),
-                    self.diameter,
-                    sys.grains.iter().map(|g| (g.id, g.kin.x, g.kin.y)),
-                );
-                self.log.write_json(ch, t, &frame)?;
+                let stamp = Time::from_nanos(time_to_nanos(t));
+                let grains = sys.grains.iter().map(|g| (g.id, g.kin.x, g.kin.y));
+                let frames = &self.frames;
+                self.log
+                    .write_encoded(ch, t, |out| frames.write(out, stamp, grains))?;
             }
         }
         Ok(())
@@ -300,7 +299,7 @@ fn open_stage<'a, W: Write + Seek + Send + 'static>(
         log,
         ch,
         scene_every: u64::from(cfg.log.scene_every),
-        diameter: cfg.particle.diameter,
+        frames: GrainFrames::new(cfg.particle.diameter, cfg.log.scene_labels),
         state: State::default(),
         stops: 0,
         pickups: 0,

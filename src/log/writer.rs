@@ -422,6 +422,19 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         self.queue(ch, t, start, r)
     }
 
+    /// Write a message that `encode` appends, already encoded for its
+    /// channel, at simulated time `t` (s).
+    pub fn write_encoded(
+        &mut self,
+        ch: Channel,
+        t: f64,
+        encode: impl FnOnce(&mut Vec<u8>),
+    ) -> Result<(), LogError> {
+        let start = self.batch.bytes.len();
+        encode(&mut self.batch.bytes);
+        self.queue(ch, t, start, Ok::<(), LogError>(()))
+    }
+
     /// Write a metadata record (closes the current chunk).
     pub fn write_metadata(
         &mut self,

@@ -585,10 +585,18 @@ impl LogReader {
                     ),
                 });
             }
-            let what = format!(
-                "record 0x{op:02X} of {len} bytes at byte {off}, {} present",
-                remaining - 9
-            );
+            let what = if len == u64::MAX {
+                // the mcap writer's placeholder, overwritten when a chunk closes
+                format!(
+                    "record 0x{op:02X} at byte {off} was never finished (its length is still the writer's placeholder), {} bytes present",
+                    remaining - 9
+                )
+            } else {
+                format!(
+                    "record 0x{op:02X} of {len} bytes at byte {off}, {} present",
+                    remaining - 9
+                )
+            };
             self.truncate(off, what);
             return Ok(None);
         }

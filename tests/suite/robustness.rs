@@ -267,6 +267,10 @@ fn killed_recorder_keeps_closed_chunks_and_repairs() {
         assert_eq!(o.status.code(), Some(3), "{out}{err}");
         assert!(err.contains("truncated log"), "{err}");
         assert!(!err.contains("panicked"));
+        // an unfinished chunk is named as such, not by its placeholder length
+        for t in [&err, &info_out] {
+            assert!(!t.contains(&u64::MAX.to_string()), "{t}");
+        }
         if r.messages > 0 {
             let at = format!("spt at t = {t_spt} s");
             assert!(

@@ -20,6 +20,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
@@ -67,6 +68,38 @@ impl<T, E: std::fmt::Display> S<T> for Result<T, E> {
     fn s(self) -> Result<T, String> {
         self.map_err(|e| e.to_string())
     }
+}
+
+/// A line through `pts` with a dot at each, in the legend as `label`.
+fn line_with_points<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    pts: &[(f64, f64)],
+    col: RGBColor,
+    label: String,
+) -> R {
+    chart
+        .draw_series(LineSeries::new(pts.to_vec(), col.stroke_width(2)))
+        .s()?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+    chart
+        .draw_series(pts.iter().map(|&p| Circle::new(p, 2, col.filled())))
+        .s()?;
+    Ok(())
+}
+
+/// The legend box of a chart, upper right.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> R {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .s()
 }
 
 const SPT_C: RGBColor = RGBColor(31, 119, 180);
@@ -256,24 +289,9 @@ fn profile_figure<DB: DrawingBackend>(
         } else {
             c.stage.name().to_uppercase()
         };
-        chart
-            .draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))
-            .s()?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 2, col.filled())))
-            .s()?;
+        line_with_points(&mut chart, pts, col, label)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .s()?;
-    Ok(())
+    legend(&mut chart)
 }
 
 fn histogram_figure<DB: DrawingBackend>(
@@ -339,15 +357,7 @@ fn histogram_figure<DB: DrawingBackend>(
             .label(label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .s()?;
-    Ok(())
+    legend(&mut chart)
 }
 
 /// Fig. 8. Heights are `y/d − off`, `off` the height origin's offset above
@@ -562,15 +572,7 @@ fn trajectories_figure<DB: DrawingBackend>(
         .s()?
         .label("bed contact (•)")
         .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .s()?;
-    Ok(())
+    legend(&mut chart)
 }
 
 fn convergence_figure<DB: DrawingBackend>(
@@ -624,24 +626,9 @@ fn convergence_figure<DB: DrawingBackend>(
         } else {
             col
         };
-        chart
-            .draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))
-            .s()?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 2, col.filled())))
-            .s()?;
+        line_with_points(&mut chart, &pts, col, label)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .s()?;
-    Ok(())
+    legend(&mut chart)
 }
 
 /// Histogram of a saltation quantity per stage (pooled over logs), 30 bins

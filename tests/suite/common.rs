@@ -29,6 +29,15 @@ pub fn record_to_bytes(cfg: &Config) -> (RunSummary, Vec<u8>) {
     (summary, cursor.into_inner())
 }
 
+/// Channel ids of the viewer (scene) channels of a log.
+pub fn scene_channel_ids(s: &mcap::Summary) -> Vec<u16> {
+    s.channels
+        .values()
+        .filter(|c| c.topic.contains("/scene/"))
+        .map(|c| c.id)
+        .collect()
+}
+
 /// The built binary.
 pub fn bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_bedload"))

@@ -9,7 +9,7 @@ use bedload::log::schemas;
 use mcap::{MessageStream, Summary};
 use serde_json::Value;
 
-use super::common::{record_to_bytes, short_config};
+use super::common::{record_to_bytes, scene_channel_ids, short_config};
 
 fn validator(schema: &[u8]) -> jsonschema::Validator {
     let schema: Value = serde_json::from_slice(schema).expect("schema is JSON");
@@ -251,12 +251,7 @@ fn viewer_frames_have_chunks_of_their_own() {
     let cfg = short_config(8.0, 8.0, 5);
     let (_, bytes) = record_to_bytes(&cfg);
     let s = Summary::read(&bytes).unwrap().unwrap();
-    let scene_ids: Vec<u16> = s
-        .channels
-        .values()
-        .filter(|c| c.topic.contains("/scene/"))
-        .map(|c| c.id)
-        .collect();
+    let scene_ids = scene_channel_ids(&s);
     let (mut scene_chunks, mut data_chunks) = (0, 0);
     for ci in &s.chunk_indexes {
         let ids: Vec<u16> = ci.message_index_offsets.keys().copied().collect();

@@ -491,12 +491,7 @@ fn damaged_inputs_give_clear_errors_through_the_cli() {
     let (_, good) = record_to_bytes(&cfg);
     let summary = mcap::Summary::read(&good).unwrap().unwrap();
     // a chunk of data (the analyser skips chunks of viewer frames unread)
-    let scene: Vec<u16> = summary
-        .channels
-        .values()
-        .filter(|ch| ch.topic.contains("/scene/"))
-        .map(|ch| ch.id)
-        .collect();
+    let scene = super::common::scene_channel_ids(&summary);
     let data_chunks: Vec<_> = summary
         .chunk_indexes
         .iter()

@@ -1,8 +1,9 @@
 //! Fuzz target: the streaming log reader (`src/log/reader.rs`) on arbitrary
 //! bytes. The bytes are written to a temporary file (the reader reads files),
 //! opened with `LogReader::open` and every item is read to the end, then the
-//! truncation report and the `bedload.run` check are exercised. Errors are
-//! fine; a panic, an abort or an out-of-memory is a bug.
+//! truncation report and the `bedload.run` check are exercised; twice, the
+//! second time skipping chunks of viewer frames (as the analyser does).
+//! Errors are fine; a panic, an abort or an out-of-memory is a bug.
 //!
 //! The reader's source files are compiled into this target directly (they
 //! depend only on `src/log/topics.rs` and small crates), so the fuzz build
@@ -59,9 +60,17 @@ fuzz_target!(|data: &[u8]| {
             let mut file = std::fs::File::create(path).expect("scratch file");
             file.write_all(data).expect("write scratch file");
         }
+        for skip in [false, true] {
+            read_all(path, skip);
+        }
+    });
+});
+
+fn read_all(path: &std::path::Path, skip: bool) {
         let Ok(mut r) = LogReader::open(path) else {
             return;
         };
+        r.skip_scene_chunks(skip);
         let mut run = None;
         loop {
             match r.next_item() {
@@ -85,5 +94,4 @@ fuzz_target!(|data: &[u8]| {
         }
         std::hint::black_box((r.channels().len(), r.chunk_totals().chunks));
         let _ = check_run(run.as_ref());
-    });
-});
+}

@@ -229,7 +229,9 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
             s.u.push(g.kin.u);
             s.v.push(g.kin.v);
         }
-        self.log.write_msgpack(self.ch.state, t, &self.state)?;
+        let state = &self.state;
+        self.log
+            .write_encoded(self.ch.state, t, |out| state.write_msgpack(out))?;
         if let Some(ch) = self.ch.scene_particles {
             if sys.step % self.scene_every == 0 {
                 let stamp = Time::from_nanos(time_to_nanos(t));

@@ -119,3 +119,103 @@ pub struct ParticleCollision {
     pub uj_out: f64,
     pub vj_out: f64,
 }
+
+impl State {
+    /// Append this message as MessagePack to `out`: byte for byte what
+    /// `rmp_serde::encode::write_named` makes of it (a map keyed by the
+    /// field names, in their order; integers in their shortest form), with
+    /// `rmp`'s encoders called directly. It is the recorder's most frequent
+    /// message, written every step; serde's machinery cost as much as the
+    /// step's physics at the paper's size.
+    pub fn write_msgpack(&self, out: &mut Vec<u8>) {
+        use rmp::encode::{write_array_len, write_f64, write_map_len, write_str, write_uint};
+        // writing into a Vec cannot fail
+        let f64s = |out: &mut Vec<u8>, key: &str, v: &[f64]| {
+            let _ = write_str(out, key);
+            let _ = write_array_len(out, v.len() as u32);
+            for &x in v {
+                let _ = write_f64(out, x);
+            }
+        };
+        let _ = write_map_len(out, 9);
+        let _ = write_str(out, "t");
+        let _ = write_f64(out, self.t);
+        let _ = write_str(out, "step");
+        let _ = write_uint(out, self.step);
+        let _ = write_str(out, "id");
+        let _ = write_array_len(out, self.id.len() as u32);
+        for &i in &self.id {
+            let _ = write_uint(out, u64::from(i));
+        }
+        f64s(out, "x", &self.x);
+        f64s(out, "xu", &self.xu);
+        f64s(out, "y", &self.y);
+        f64s(out, "u", &self.u);
+        f64s(out, "v", &self.v);
+        let _ = write_str(out, "multi");
+        let _ = write_uint(out, u64::from(self.multi));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    proptest::proptest! {
+        #[test]
+        fn state_msgpack_is_rmp_serde_byte_for_byte(
+            t in proptest::num::f64::ANY,
+            step in proptest::num::u64::ANY,
+            multi in proptest::num::u32::ANY,
+            grains in proptest::collection::vec(
+                (proptest::num::u32::ANY, proptest::num::f64::ANY, -1e4..1e4f64, 0.0..1.0f64, -3.0..3.0f64, -3.0..3.0f64),
+                0..40,
+            ),
+        ) {
+            let s = State {
+                t,
+                step,
+                id: grains.iter().map(|g| g.0).collect(),
+                x: grains.iter().map(|g| g.1).collect(),
+                xu: grains.iter().map(|g| g.2).collect(),
+                y: grains.iter().map(|g| g.3).collect(),
+                u: grains.iter().map(|g| g.4).collect(),
+                v: grains.iter().map(|g| g.5).collect(),
+                multi,
+            };
+            let mut fast = Vec::new();
+            s.write_msgpack(&mut fast);
+            let serde = rmp_serde::to_vec_named(&s).unwrap();
+            proptest::prop_assert_eq!(fast, serde);
+        }
+    }
+
+    #[test]
+    fn state_msgpack_small_and_large_integers() {
+        for (step, id, multi) in [
+            (0u64, 0u32, 0u32),
+            (127, 128, 255),
+            (256, 65_535, 65_536),
+            (u64::MAX, u32::MAX, u32::MAX),
+        ] {
+            let s = State {
+                step,
+                id: vec![id],
+                x: vec![0.5],
+                xu: vec![0.5],
+                y: vec![0.004],
+                u: vec![1.0],
+                v: vec![-0.1],
+                multi,
+                ..State::default()
+            };
+            let mut fast = Vec::new();
+            s.write_msgpack(&mut fast);
+            assert_eq!(
+                fast,
+                rmp_serde::to_vec_named(&s).unwrap(),
+                "{step} {id} {multi}"
+            );
+        }
+    }
+}

@@ -300,60 +300,69 @@ impl std::fmt::Display for Loc {
     }
 }
 
-/// A bounded cursor over a record body.
-struct Cur<'a> {
+/// A bounded cursor over a record body: every length is checked against
+/// the bytes left before anything is taken or allocated (the `mcap` crate's
+/// `parse_record` allocates what a length field claims). Used by the reader
+/// and by repair.
+pub(crate) struct Cur<'a> {
     b: &'a [u8],
     p: usize,
 }
 
 impl<'a> Cur<'a> {
-    fn new(b: &'a [u8]) -> Self {
+    pub(crate) fn new(b: &'a [u8]) -> Self {
         Cur { b, p: 0 }
     }
-    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
-        if self.b.len() - self.p < n {
+    /// Whether every byte has been taken.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.p >= self.b.len()
+    }
+    pub(crate) fn take(&mut self, n: u64, what: &str) -> Result<&'a [u8], String> {
+        let left = (self.b.len() - self.p) as u64;
+        if n > left {
             return Err(format!(
-                "{what}: needs {n} bytes at body offset {}, only {} left",
-                self.p,
-                self.b.len() - self.p
+                "{what}: needs {n} bytes at body offset {}, only {left} left",
+                self.p
             ));
         }
-        let s = &self.b[self.p..self.p + n];
-        self.p += n;
+        let s = &self.b[self.p..self.p + n as usize];
+        self.p += n as usize;
         Ok(s)
     }
-    fn u16(&mut self, what: &str) -> Result<u16, String> {
+    pub(crate) fn u16(&mut self, what: &str) -> Result<u16, String> {
         let s = self.take(2, what)?;
         Ok(u16::from_le_bytes([s[0], s[1]]))
     }
-    fn u32(&mut self, what: &str) -> Result<u32, String> {
+    pub(crate) fn u32(&mut self, what: &str) -> Result<u32, String> {
         let s = self.take(4, what)?;
         Ok(u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
     }
-    fn u64(&mut self, what: &str) -> Result<u64, String> {
+    pub(crate) fn u64(&mut self, what: &str) -> Result<u64, String> {
         let s = self.take(8, what)?;
         let mut a = [0u8; 8];
         a.copy_from_slice(s);
         Ok(u64::from_le_bytes(a))
     }
-    fn string(&mut self, what: &str) -> Result<String, String> {
-        let n = self.u32(what)? as usize;
-        let s = self.take(n, what)?;
+    /// Bytes prefixed by a u32 length.
+    pub(crate) fn bytes32(&mut self, what: &str) -> Result<&'a [u8], String> {
+        let n = self.u32(what)?;
+        self.take(u64::from(n), what)
+    }
+    pub(crate) fn string(&mut self, what: &str) -> Result<String, String> {
+        let s = self.bytes32(what)?;
         String::from_utf8(s.to_vec()).map_err(|_| format!("{what}: not UTF-8"))
     }
-    fn map(&mut self, what: &str) -> Result<BTreeMap<String, String>, String> {
-        let n = self.u32(what)? as usize;
-        let body = self.take(n, what)?;
-        let mut c = Cur::new(body);
+    pub(crate) fn map(&mut self, what: &str) -> Result<BTreeMap<String, String>, String> {
+        let mut c = Cur::new(self.bytes32(what)?);
         let mut m = BTreeMap::new();
-        while c.p < body.len() {
+        while !c.is_empty() {
             let k = c.string(what)?;
             let v = c.string(what)?;
             m.insert(k, v);
         }
         Ok(m)
     }
-    fn rest(&mut self) -> &'a [u8] {
+    pub(crate) fn rest(&mut self) -> &'a [u8] {
         let s = &self.b[self.p..];
         self.p = self.b.len();
         s

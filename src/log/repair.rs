@@ -30,7 +30,7 @@ use std::path::{Path, PathBuf};
 use mcap::records::{self, Record};
 use mcap::{Compression, WriteOptions};
 
-use super::reader::{MAGIC, MAX_RECORD_BYTES};
+use super::reader::{Cur, MAGIC, MAX_RECORD_BYTES};
 use super::topics::Stage;
 
 const OP_HEADER: u8 = 0x01;
@@ -47,75 +47,12 @@ const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
 const OP_ATTACHMENT: u8 = 0x09;
 
-/// A bounded cursor over a record body: every length is checked against
-/// the bytes left before anything is allocated (the `mcap` crate's
-/// `parse_record` allocates what a length field claims).
-struct Cur<'a> {
-    b: &'a [u8],
-    p: usize,
-}
-
-impl<'a> Cur<'a> {
-    fn take(&mut self, n: u64, what: &str) -> Result<&'a [u8], String> {
-        let left = (self.b.len() - self.p) as u64;
-        if n > left {
-            return Err(format!(
-                "{what} needs {n} bytes at body offset {}, {left} left",
-                self.p
-            ));
-        }
-        let s = &self.b[self.p..self.p + n as usize];
-        self.p += n as usize;
-        Ok(s)
-    }
-    fn u16(&mut self, what: &str) -> Result<u16, String> {
-        Ok(u16::from_le_bytes(
-            self.take(2, what)?.try_into().expect("2"),
-        ))
-    }
-    fn u32(&mut self, what: &str) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(
-            self.take(4, what)?.try_into().expect("4"),
-        ))
-    }
-    fn u64(&mut self, what: &str) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(
-            self.take(8, what)?.try_into().expect("8"),
-        ))
-    }
-    fn string(&mut self, what: &str) -> Result<String, String> {
-        let n = self.u32(what)?;
-        let b = self.take(n as u64, what)?;
-        String::from_utf8(b.to_vec()).map_err(|_| format!("{what} is not UTF-8"))
-    }
-    fn bytes32(&mut self, what: &str) -> Result<&'a [u8], String> {
-        let n = self.u32(what)?;
-        self.take(n as u64, what)
-    }
-    fn map(&mut self, what: &str) -> Result<BTreeMap<String, String>, String> {
-        let body = self.bytes32(what)?;
-        let mut c = Cur { b: body, p: 0 };
-        let mut m = BTreeMap::new();
-        while c.p < body.len() {
-            let k = c.string(what)?;
-            let v = c.string(what)?;
-            m.insert(k, v);
-        }
-        Ok(m)
-    }
-    fn rest(&mut self) -> &'a [u8] {
-        let s = &self.b[self.p..];
-        self.p = self.b.len();
-        s
-    }
-}
-
 /// Parses the records repair uses (header, schema, channel, message,
 /// chunk, metadata, attachment), bounded by the body; `Ok(None)` for the
 /// others, which repair skips.
 fn parse(op: u8, body: &[u8]) -> Result<Option<Record<'_>>, String> {
     use std::borrow::Cow;
-    let mut c = Cur { b: body, p: 0 };
+    let mut c = Cur::new(body);
     let c = &mut c;
     Ok(Some(match op {
         OP_HEADER => Record::Header(records::Header {

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use tempfile::TempDir;
 
-use super::common::{bin, record_ok, run_in};
+use super::common::{record_ok, run_in};
 
 /// Each bad input, and the text its error message must contain.
 const BAD: &[(&[&str], &str)] = &[
@@ -228,27 +228,10 @@ fn record_writes_the_file_and_a_summary() {
     assert!(mcap::Summary::read(&bytes).unwrap().is_some());
 }
 
-fn long_run(dir: &std::path::Path, name: &str) -> std::process::Child {
-    Command::new(bin())
-        .args([
-            "record",
-            "--quiet",
-            "--set",
-            "spt.duration=100000",
-            "-o",
-            name,
-        ])
-        .current_dir(dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
 #[test]
 fn ctrl_c_finishes_the_file() {
     let dir = TempDir::new().unwrap();
-    let child = long_run(dir.path(), "int.mcap");
+    let child = super::common::long_run(dir.path(), "int.mcap", Stdio::piped());
     std::thread::sleep(Duration::from_millis(1500));
     let st = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
@@ -297,7 +280,7 @@ fn ctrl_c_finishes_the_file() {
 #[test]
 fn killed_run_keeps_every_closed_chunk() {
     let dir = TempDir::new().unwrap();
-    let mut child = long_run(dir.path(), "kill.mcap");
+    let mut child = super::common::long_run(dir.path(), "kill.mcap", Stdio::piped());
     std::thread::sleep(Duration::from_millis(2500));
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();

@@ -38,6 +38,25 @@ pub fn scene_channel_ids(s: &mcap::Summary) -> Vec<u16> {
         .collect()
 }
 
+/// A recording far longer than any test waits for (SPT 100,000 s), in
+/// `dir`, to be interrupted or killed; stderr piped.
+pub fn long_run(dir: &Path, name: &str, stdout: std::process::Stdio) -> std::process::Child {
+    Command::new(bin())
+        .args([
+            "record",
+            "--quiet",
+            "--set",
+            "spt.duration=100000",
+            "-o",
+            name,
+        ])
+        .current_dir(dir)
+        .stdout(stdout)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// The built binary.
 pub fn bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_bedload"))

@@ -143,23 +143,6 @@ fn python_check(p: &Path) -> (bool, String) {
     (o.status.success(), format!("{a}{b}"))
 }
 
-fn long_run(dir: &Path, name: &str) -> std::process::Child {
-    Command::new(bin())
-        .args([
-            "record",
-            "--quiet",
-            "--set",
-            "spt.duration=100000",
-            "-o",
-            name,
-        ])
-        .current_dir(dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
 /// Runs a long recording for `after`, then sends `signal` (`-KILL`,
 /// `-INT`). Returns the child's output, the wall time it ran, and the
 /// instants (since the start) at which the file grew.
@@ -171,7 +154,7 @@ fn run_and_signal(
 ) -> (Output, f64, Vec<f64>) {
     let path = dir.join(name);
     let start = Instant::now();
-    let child = long_run(dir, name);
+    let child = super::common::long_run(dir, name, Stdio::null());
     let mut growth = Vec::new();
     let mut size = 0;
     while start.elapsed() < after {

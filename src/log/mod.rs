@@ -4,6 +4,7 @@
 
 pub mod messages;
 pub mod reader;
+mod records;
 pub mod repair;
 pub mod scene;
 pub mod schemas;

@@ -232,7 +232,8 @@ pub struct Truncation {
     pub file_len: u64,
     /// What was cut (e.g. "chunk record of 1048600 bytes, 52 present").
     pub what: String,
-    /// Last `log_time` read for each stage, ns.
+    /// Last `log_time` of a data message (not a viewer frame) read for
+    /// each stage, ns: the same whether scene chunks are read or skipped.
     pub last_log_time: BTreeMap<&'static str, u64>,
 }
 
@@ -706,7 +707,9 @@ impl LogReader {
         info.message_count += 1;
         info.first_log_time = Some(info.first_log_time.map_or(log_time, |t| t.min(log_time)));
         info.last_log_time = Some(info.last_log_time.map_or(log_time, |t| t.max(log_time)));
-        if let Some(stage) = info.stage {
+        // the data a cut leaves: viewer frames live in chunks of their own,
+        // which may close later than the data around them
+        if let (Some(stage), false) = (info.stage, info.kind == TopicKind::Scene) {
             let e = &mut self.last_stage_time[stage as usize];
             *e = Some(e.map_or(log_time, |t| t.max(log_time)));
         }

@@ -4,25 +4,22 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Seek, Write};
+use std::io::{BufWriter, Write};
 use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use mcap::records::{MessageHeader, Metadata};
-use mcap::{Compression, WriteOptions};
 use serde::Serialize;
 
+use super::reader::MAGIC;
+use super::records::{self, op, Rec};
 use super::schemas;
 use super::topics::{time_to_nanos, JSON, JSONSCHEMA, MSGPACK, SCHEMA_SCENE};
 
 /// What can go wrong writing a log.
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
-    /// The MCAP layer (usually I/O underneath).
-    #[error("writing the MCAP log failed")]
-    Mcap(#[from] mcap::McapError),
     /// I/O.
     #[error("writing the log failed")]
     Io(#[from] std::io::Error),
@@ -35,6 +32,9 @@ pub enum LogError {
     /// Unknown schema name (a programming error).
     #[error("no schema named {0} in schemas/")]
     UnknownSchema(String),
+    /// More channels than MCAP's 16-bit channel ids.
+    #[error("too many channels for one MCAP file (at most 65536)")]
+    TooManyChannels,
     /// The writer thread stopped without saying why.
     #[error("the log writer stopped unexpectedly")]
     Closed,
@@ -53,72 +53,94 @@ pub struct WriterOptions {
     pub compression_level: i32,
 }
 
-/// Messages queued before the writer thread is woken.
-const BATCH_MESSAGES: usize = 512;
-/// Bytes queued before the writer thread is woken.
-const BATCH_BYTES: usize = 256 << 10;
-/// Longest a queued message waits for the writer thread.
-const BATCH_WAIT: Duration = Duration::from_millis(100);
+/// Messages between two looks at the wall clock (a look costs about as much
+/// as framing a small message).
+const CLOCK_EVERY: u32 = 32;
+
+/// Chunks handed to the writer thread and not yet written: bounds the memory
+/// (each is about `chunk_size`) and makes the recorder wait for a slow disk.
+const CHUNKS_IN_FLIGHT: usize = 4;
 
 /// A channel registered in the log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Channel(u16);
 
-/// Encoded messages in one buffer: the unit handed to the writer thread and
-/// handed back empty, so that after the first few no message allocates.
-#[derive(Default)]
-struct Batch {
-    bytes: Vec<u8>,
-    /// Header and byte range of each message in `bytes`.
-    messages: Vec<(MessageHeader, usize, usize)>,
+/// An open chunk: its records, uncompressed, and the index of its messages.
+/// Handed to the writer thread when it closes and handed back empty, so that
+/// after the first few no chunk allocates.
+struct ChunkBuf {
+    records: Vec<u8>,
+    /// By channel id: `(log_time, offset of the record in records)`.
+    index: Vec<Vec<(u64, u64)>>,
+    /// Earliest and latest log time.
+    start: u64,
+    end: u64,
+    /// When its first message came (wall time).
+    opened: Instant,
 }
 
-impl Batch {
-    fn with_capacity() -> Batch {
-        Batch {
-            bytes: Vec::with_capacity(BATCH_BYTES + (64 << 10)),
-            messages: Vec::with_capacity(BATCH_MESSAGES),
+impl ChunkBuf {
+    fn new(capacity: usize) -> ChunkBuf {
+        ChunkBuf {
+            records: Vec::with_capacity(capacity),
+            index: Vec::new(),
+            start: u64::MAX,
+            end: 0,
+            opened: Instant::now(),
         }
     }
 
+    fn is_empty(&self) -> bool {
+        self.records.is_empty()
+    }
+
     fn clear(&mut self) {
-        self.bytes.clear();
-        self.messages.clear();
+        self.records.clear();
+        self.index.iter_mut().for_each(Vec::clear);
+        self.start = u64::MAX;
+        self.end = 0;
     }
 }
 
 /// Work for the writer thread, in the order the recorder issued it.
 enum Op {
-    Schema(&'static str, SyncSender<Result<u16, LogError>>),
-    Channel(u16, String, &'static str, SyncSender<Result<u16, LogError>>),
-    Messages(Batch),
-    Metadata(Metadata),
+    Schema(u16, &'static str, &'static [u8]),
+    Channel(u16, u16, String, &'static str),
+    Chunk(ChunkBuf),
+    Metadata(String, BTreeMap<String, String>),
     Flush,
 }
 
-/// The log writer. Encoding happens on the caller's thread, straight into a
-/// batch buffer; MCAP framing, CRCs, indexes and zstd compression on a
-/// writer thread, so that the log overlaps the simulation instead of adding
-/// to it. The order of operations, and so every byte of the file, is the
-/// caller's.
+/// The log writer. The caller's thread encodes each message straight into
+/// the open chunk, framed as an MCAP Message record; a writer thread
+/// compresses each closed chunk whole (zstd), computes its CRC, writes it
+/// with its message indexes, and at the end writes the summary (schemas,
+/// channels, statistics, chunk and metadata indexes, summary offsets) and
+/// the footer. The order of operations, and so every byte of the file, is
+/// the caller's.
 ///
-/// Viewer frames (the JSON scene channels) are held back by the writer
-/// thread and written in chunks of their own, between data chunks, at most
-/// `chunk_size` bytes at a time: a reader of the data skips them without
-/// decompressing, a viewer finds them by index.
+/// Viewer frames (the JSON scene channels) go into chunks of their own,
+/// closed at `chunk_size` like the data chunks: a reader of the data skips
+/// them without decompressing, a viewer finds them by index.
 ///
 /// Finish it explicitly with [`LogWriter::finish`]. A writer dropped
-/// unfinished still writes the summary (the `mcap` writer finishes itself on
-/// drop); a process killed outright leaves a file readable up to its last
-/// closed chunk.
-pub struct LogWriter<W: Write + Seek + Send + 'static> {
+/// unfinished still writes the summary; a process killed outright leaves a
+/// file readable up to its last closed chunk.
+pub struct LogWriter<W: Write + Send + 'static> {
     ops: Option<SyncSender<Op>>,
-    batch: Batch,
-    batch_started: Instant,
+    /// The open data chunk and the open scene chunk.
+    data: ChunkBuf,
+    scene: ChunkBuf,
+    spare: Receiver<ChunkBuf>,
     thread: Option<JoinHandle<Result<W, LogError>>>,
-    spare: Receiver<Batch>,
     schema_ids: BTreeMap<&'static str, u16>,
-    sequences: Vec<u32>,
+    channel_ids: BTreeMap<(String, u16), u16>,
+    /// By channel id: a scene channel, and the last sequence number.
+    channels: Vec<(bool, u32)>,
+    chunk_size: usize,
+    chunk_interval: Duration,
+    /// Messages since the last look at the clock.
+    unchecked: u32,
 }
 
 impl LogWriter<BufWriter<File>> {
@@ -129,166 +151,35 @@ impl LogWriter<BufWriter<File>> {
     }
 }
 
-/// Viewer frames held back by the writer thread so that they go into chunks
-/// of their own.
-#[derive(Default)]
-struct SceneHold {
-    /// By channel id: a JSON (scene) channel.
-    channels: Vec<bool>,
-    held: Batch,
-}
-
-impl SceneHold {
-    fn is_scene(&self, channel: u16) -> bool {
-        self.channels
-            .get(channel as usize)
-            .copied()
-            .unwrap_or(false)
-    }
-
-    fn hold(&mut self, header: MessageHeader, data: &[u8]) {
-        let start = self.held.bytes.len();
-        self.held.bytes.extend_from_slice(data);
-        self.held
-            .messages
-            .push((header, start, self.held.bytes.len()));
-    }
-
-    /// Close the open (data) chunk, write the held frames, close their chunk.
-    fn write_out<W: Write + Seek>(&mut self, mcap: &mut mcap::Writer<W>) -> Result<(), LogError> {
-        if self.held.messages.is_empty() {
-            return Ok(());
-        }
-        mcap.flush()?;
-        for (header, a, b) in &self.held.messages {
-            mcap.write_to_known_channel(header, &self.held.bytes[*a..*b])?;
-        }
-        self.held.clear();
-        mcap.flush()?;
-        Ok(())
-    }
-}
-
-/// The writer thread: owns the `mcap` writer, closes chunks on wall time.
-fn writer_thread<W: Write + Seek>(
-    mut mcap: mcap::Writer<W>,
-    ops: Receiver<Op>,
-    spare: SyncSender<Batch>,
-    chunk_interval: Duration,
-    chunk_size: u64,
-) -> Result<W, LogError> {
-    let mut chunk_opened = Instant::now();
-    let mut scene = SceneHold::default();
-    for op in ops {
-        match op {
-            Op::Schema(name, reply) => {
-                let r = match schemas::by_name(name) {
-                    Some(data) => mcap
-                        .add_schema(name, JSONSCHEMA, data)
-                        .map_err(LogError::from),
-                    None => Err(LogError::UnknownSchema(name.into())),
-                };
-                let failed = r.is_err();
-                let _ = reply.send(r);
-                if failed {
-                    return Err(LogError::UnknownSchema(name.into()));
-                }
-            }
-            Op::Channel(schema_id, topic, encoding, reply) => {
-                let r = mcap.add_channel(schema_id, &topic, encoding, &BTreeMap::new());
-                if let Ok(id) = r {
-                    if scene.channels.len() <= id as usize {
-                        scene.channels.resize(id as usize + 1, false);
-                    }
-                    scene.channels[id as usize] = encoding == JSON;
-                }
-                let failed = r.is_err();
-                let _ = reply.send(r.map_err(LogError::from));
-                if failed {
-                    return Err(LogError::Closed);
-                }
-            }
-            Op::Messages(mut batch) => {
-                for (header, a, b) in &batch.messages {
-                    let data = &batch.bytes[*a..*b];
-                    if scene.is_scene(header.channel_id) {
-                        scene.hold(*header, data);
-                        if scene.held.bytes.len() as u64 >= chunk_size {
-                            scene.write_out(&mut mcap)?;
-                        }
-                    } else {
-                        mcap.write_to_known_channel(header, data)?;
-                    }
-                }
-                batch.clear();
-                let _ = spare.try_send(batch);
-                if chunk_opened.elapsed() >= chunk_interval {
-                    scene.write_out(&mut mcap)?;
-                    mcap.flush()?;
-                    chunk_opened = Instant::now();
-                }
-            }
-            Op::Metadata(m) => {
-                scene.write_out(&mut mcap)?;
-                mcap.write_metadata(&m)?;
-                mcap.flush()?;
-                chunk_opened = Instant::now();
-            }
-            Op::Flush => {
-                scene.write_out(&mut mcap)?;
-                mcap.flush()?;
-                chunk_opened = Instant::now();
-            }
-        }
-    }
-    // the sender hung up: finish
-    scene.write_out(&mut mcap)?;
-    mcap.finish()?;
-    let mut w = mcap.into_inner();
-    w.flush()?;
-    Ok(w)
-}
-
-impl<W: Write + Seek + Send + 'static> LogWriter<W> {
-    /// A writer over any seekable sink.
+impl<W: Write + Send + 'static> LogWriter<W> {
+    /// A writer over any sink; it writes the magic and the Header record
+    /// before it returns.
     pub fn new(sink: W, opts: &WriterOptions) -> Result<Self, LogError> {
-        let mcap = WriteOptions::new()
-            .compression(Some(Compression::Zstd))
-            // the mcap crate takes a u32 and hands it to zstd as an i32, so
-            // zstd's negative (fast) levels pass through as their two's
-            // complement
-            .compression_level(opts.compression_level as u32)
-            // single-threaded zstd: the same bytes on every machine
-            .compression_threads(0)
-            .chunk_size(Some(opts.chunk_size))
-            .library(opts.library.clone())
-            .profile("")
-            .create(sink)?;
-        let (ops, ops_rx) = sync_channel(16);
-        let (spare_tx, spare) = sync_channel(16);
-        let (interval, chunk_size) = (opts.chunk_interval, opts.chunk_size);
+        let mut file = FileWriter::new(sink, opts.compression_level)?;
+        file.header(&opts.library)?;
+        let (ops, ops_rx) = sync_channel(CHUNKS_IN_FLIGHT);
+        let (spare_tx, spare) = sync_channel(CHUNKS_IN_FLIGHT + 2);
         let thread = std::thread::Builder::new()
             .name("bedload-log".into())
-            .spawn(move || writer_thread(mcap, ops_rx, spare_tx, interval, chunk_size))?;
+            .spawn(move || file.run(ops_rx, spare_tx))?;
+        let chunk_size = usize::try_from(opts.chunk_size).unwrap_or(usize::MAX);
+        let capacity = chunk_size.min(64 << 20) + (64 << 10);
         Ok(LogWriter {
             ops: Some(ops),
-            batch: Batch::with_capacity(),
-            batch_started: Instant::now(),
-            thread: Some(thread),
+            data: ChunkBuf::new(capacity),
+            scene: ChunkBuf::new(capacity),
             spare,
+            thread: Some(thread),
             schema_ids: BTreeMap::new(),
-            sequences: Vec::new(),
+            channel_ids: BTreeMap::new(),
+            channels: Vec::new(),
+            chunk_size,
+            chunk_interval: opts.chunk_interval,
+            unchecked: 0,
         })
     }
 
-    /// Send an operation other than a message: the queued messages first,
-    /// so that the order is the caller's.
     fn send(&mut self, op: Op) -> Result<(), LogError> {
-        self.send_batch()?;
-        self.send_op(op)
-    }
-
-    fn send_op(&mut self, op: Op) -> Result<(), LogError> {
         let sent = self.ops.as_ref().is_some_and(|s| s.send(op).is_ok());
         if sent {
             Ok(())
@@ -297,17 +188,31 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         }
     }
 
-    /// Hand the queued messages to the writer thread.
-    fn send_batch(&mut self) -> Result<(), LogError> {
-        if self.batch.messages.is_empty() {
+    /// Close the data or the scene chunk (if it holds anything).
+    fn close(&mut self, scene: bool) -> Result<(), LogError> {
+        let open = if scene { &self.scene } else { &self.data };
+        if open.is_empty() {
             return Ok(());
         }
         let next = self
             .spare
             .try_recv()
-            .unwrap_or_else(|_| Batch::with_capacity());
-        let batch = std::mem::replace(&mut self.batch, next);
-        self.send_op(Op::Messages(batch))
+            .unwrap_or_else(|_| ChunkBuf::new(open.records.capacity()));
+        let full = std::mem::replace(
+            if scene {
+                &mut self.scene
+            } else {
+                &mut self.data
+            },
+            next,
+        );
+        self.send(Op::Chunk(full))
+    }
+
+    /// Close both open chunks, data first.
+    fn close_both(&mut self) -> Result<(), LogError> {
+        self.close(false)?;
+        self.close(true)
     }
 
     /// Join a writer thread that stopped early and return why.
@@ -315,20 +220,7 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         self.ops = None;
         match self.thread.take().map(JoinHandle::join) {
             Some(Ok(Err(e))) => e,
-            Some(Err(_)) => LogError::Closed,
             _ => LogError::Closed,
-        }
-    }
-
-    fn request(
-        &mut self,
-        make: impl FnOnce(SyncSender<Result<u16, LogError>>) -> Op,
-    ) -> Result<u16, LogError> {
-        let (tx, rx) = sync_channel(1);
-        self.send(make(tx))?;
-        match rx.recv() {
-            Ok(r) => r,
-            Err(_) => Err(self.stop()),
         }
     }
 
@@ -336,64 +228,86 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         if let Some(&id) = self.schema_ids.get(name) {
             return Ok(id);
         }
-        let id = self.request(|tx| Op::Schema(name, tx))?;
+        let data = schemas::by_name(name).ok_or_else(|| LogError::UnknownSchema(name.into()))?;
+        // schema id 0 means "no schema"
+        let id = self.schema_ids.len() as u16 + 1;
+        self.send(Op::Schema(id, name, data))?;
         self.schema_ids.insert(name, id);
         Ok(id)
     }
 
     /// Register a channel whose messages follow the named schema of `schemas/`
     /// (`foxglove.SceneUpdate` channels are JSON, the others MessagePack).
+    /// The same topic and schema again give the same channel.
     pub fn add_channel(&mut self, topic: &str, schema: &'static str) -> Result<Channel, LogError> {
         let schema_id = self.schema(schema)?;
-        let encoding = if schema == SCHEMA_SCENE {
-            JSON
-        } else {
-            MSGPACK
-        };
-        let topic = topic.to_string();
-        let id = self.request(|tx| Op::Channel(schema_id, topic, encoding, tx))?;
-        if self.sequences.len() <= id as usize {
-            self.sequences.resize(id as usize + 1, 0);
+        if let Some(&id) = self.channel_ids.get(&(topic.to_string(), schema_id)) {
+            return Ok(Channel(id));
         }
+        let scene = schema == SCHEMA_SCENE;
+        let encoding = if scene { JSON } else { MSGPACK };
+        let id = u16::try_from(self.channels.len()).map_err(|_| LogError::TooManyChannels)?;
+        self.send(Op::Channel(id, schema_id, topic.to_string(), encoding))?;
+        self.channel_ids.insert((topic.to_string(), schema_id), id);
+        self.channels.push((scene, 0));
         Ok(Channel(id))
     }
 
-    /// Queue the message just encoded at `self.batch.bytes[start..]`; on an
-    /// encoding error drop its partial bytes instead.
-    fn queue<E>(
+    /// Frame a message of channel `ch` at simulated time `t` (s) whose data
+    /// `encode` appends; on an encoding error drop its partial bytes.
+    fn message<E>(
         &mut self,
         ch: Channel,
         t: f64,
-        start: usize,
-        encoded: Result<(), E>,
+        encode: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
     ) -> Result<(), LogError>
     where
         LogError: From<E>,
     {
-        if let Err(e) = encoded {
-            self.batch.bytes.truncate(start);
+        let Some(&(scene, seq)) = self.channels.get(ch.0 as usize) else {
+            return Err(LogError::Closed);
+        };
+        let seq = seq.wrapping_add(1);
+        let time = time_to_nanos(t);
+        let chunk = if scene {
+            &mut self.scene
+        } else {
+            &mut self.data
+        };
+        let first = chunk.is_empty();
+        let at = records::begin_message(&mut chunk.records, ch.0, seq, time);
+        if let Err(e) = encode(&mut chunk.records) {
+            chunk.records.truncate(at);
             return Err(e.into());
         }
-        let seq = &mut self.sequences[ch.0 as usize];
-        *seq = seq.wrapping_add(1);
-        let time = time_to_nanos(t);
-        let header = MessageHeader {
-            channel_id: ch.0,
-            sequence: *seq,
-            log_time: time,
-            publish_time: time,
-        };
-        let n = self.batch.messages.len();
-        if n == 0 {
-            self.batch_started = Instant::now();
+        records::end_message(&mut chunk.records, at);
+        let i = ch.0 as usize;
+        if chunk.index.len() <= i {
+            chunk.index.resize_with(i + 1, Vec::new);
         }
-        let end = self.batch.bytes.len();
-        self.batch.messages.push((header, start, end));
-        if n + 1 >= BATCH_MESSAGES
-            || end >= BATCH_BYTES
-            || self.batch_started.elapsed() >= BATCH_WAIT
-        {
-            self.send_batch()?;
+        chunk.index[i].push((time, at as u64));
+        chunk.start = chunk.start.min(time);
+        chunk.end = chunk.end.max(time);
+        let large = chunk.records.len() - at > (16 << 10);
+        let full = chunk.records.len() >= self.chunk_size;
+        if first {
+            chunk.opened = Instant::now();
+        }
+        self.channels[i].1 = seq;
+        if full {
+            self.close(scene)?;
+        }
+        self.unchecked += 1;
+        if self.unchecked >= CLOCK_EVERY || large {
+            self.unchecked = 0;
+            let oldest = [&self.data, &self.scene]
+                .into_iter()
+                .filter(|c| !c.is_empty())
+                .map(|c| c.opened)
+                .min();
+            if oldest.is_some_and(|o| o.elapsed() >= self.chunk_interval) {
+                self.close_both()?;
+            }
         }
         Ok(())
     }
@@ -405,9 +319,7 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         t: f64,
         msg: &T,
     ) -> Result<(), LogError> {
-        let start = self.batch.bytes.len();
-        let r = rmp_serde::encode::write_named(&mut self.batch.bytes, msg);
-        self.queue(ch, t, start, r)
+        self.message(ch, t, |out| rmp_serde::encode::write_named(out, msg))
     }
 
     /// Write a message as JSON at simulated time `t` (s).
@@ -417,9 +329,7 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         t: f64,
         msg: &T,
     ) -> Result<(), LogError> {
-        let start = self.batch.bytes.len();
-        let r = serde_json::to_writer(&mut self.batch.bytes, msg);
-        self.queue(ch, t, start, r)
+        self.message(ch, t, |out| serde_json::to_writer(out, msg))
     }
 
     /// Write a message that `encode` appends, already encoded for its
@@ -430,31 +340,31 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
         t: f64,
         encode: impl FnOnce(&mut Vec<u8>),
     ) -> Result<(), LogError> {
-        let start = self.batch.bytes.len();
-        encode(&mut self.batch.bytes);
-        self.queue(ch, t, start, Ok::<(), LogError>(()))
+        self.message(ch, t, |out| {
+            encode(out);
+            Ok::<(), LogError>(())
+        })
     }
 
-    /// Write a metadata record (closes the current chunk).
+    /// Write a metadata record (closes the open chunks first).
     pub fn write_metadata(
         &mut self,
         name: &str,
         entries: BTreeMap<String, String>,
     ) -> Result<(), LogError> {
-        self.send(Op::Metadata(Metadata {
-            name: name.to_string(),
-            metadata: entries,
-        }))
+        self.close_both()?;
+        self.send(Op::Metadata(name.to_string(), entries))
     }
 
-    /// Close the current chunk and push it to the file.
+    /// Close the open chunks and push them to the file.
     pub fn flush(&mut self) -> Result<(), LogError> {
+        self.close_both()?;
         self.send(Op::Flush)
     }
 
     /// Write the summary, statistics and indexes and the footer, and flush.
     pub fn finish(mut self) -> Result<W, LogError> {
-        self.send_batch()?;
+        self.close_both()?;
         self.ops = None; // hang up: the thread finishes the file
         match self.thread.take().map(JoinHandle::join) {
             Some(Ok(r)) => r,
@@ -463,12 +373,462 @@ impl<W: Write + Seek + Send + 'static> LogWriter<W> {
     }
 }
 
-impl<W: Write + Seek + Send + 'static> Drop for LogWriter<W> {
+impl<W: Write + Send + 'static> Drop for LogWriter<W> {
     fn drop(&mut self) {
-        let _ = self.send_batch();
+        if self.thread.is_none() {
+            return;
+        }
+        let _ = self.close_both();
         self.ops = None;
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+    }
+}
+
+/// A Chunk Index record's fields.
+struct ChunkIndex {
+    start: u64,
+    end: u64,
+    offset: u64,
+    length: u64,
+    message_indexes: Vec<(u16, u64)>,
+    message_index_length: u64,
+    compressed: u64,
+    uncompressed: u64,
+}
+
+/// The writer thread's side: the sink, its position and CRC, the zstd
+/// context, and what the summary needs.
+struct FileWriter<W: Write> {
+    out: W,
+    /// Bytes written so far.
+    pos: u64,
+    /// CRC of the bytes since the start of the current section.
+    crc: crc32fast::Hasher,
+    zstd: zstd::bulk::Compressor<'static>,
+    compressed: Vec<u8>,
+    /// A record being framed.
+    rec: Vec<u8>,
+    schemas: Vec<(u16, &'static str, &'static [u8])>,
+    channels: Vec<(u16, u16, String, &'static str)>,
+    chunks: Vec<ChunkIndex>,
+    /// Metadata records: offset, length, name.
+    metadata: Vec<(u64, u64, String)>,
+    /// By channel id: messages written.
+    counts: Vec<u64>,
+    times: Option<(u64, u64)>,
+}
+
+impl<W: Write> FileWriter<W> {
+    fn new(out: W, level: i32) -> Result<Self, LogError> {
+        Ok(FileWriter {
+            out,
+            pos: 0,
+            crc: crc32fast::Hasher::new(),
+            // single-threaded: the same bytes on every machine
+            zstd: zstd::bulk::Compressor::new(level)?,
+            compressed: Vec::new(),
+            rec: Vec::with_capacity(1 << 10),
+            schemas: Vec::new(),
+            channels: Vec::new(),
+            chunks: Vec::new(),
+            metadata: Vec::new(),
+            counts: Vec::new(),
+            times: None,
+        })
+    }
+
+    fn put(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        self.out.write_all(bytes)?;
+        self.crc.update(bytes);
+        self.pos += bytes.len() as u64;
+        Ok(())
+    }
+
+    /// Write the record framed in `self.rec`; returns its offset and length.
+    fn put_rec(&mut self) -> std::io::Result<(u64, u64)> {
+        let rec = std::mem::take(&mut self.rec);
+        let at = self.pos;
+        let r = self.put(&rec);
+        self.rec = rec;
+        self.rec.clear();
+        r.map(|()| (at, self.pos - at))
+    }
+
+    fn header(&mut self, library: &str) -> Result<(), LogError> {
+        self.put(&MAGIC)?;
+        let mut r = Rec::begin(&mut self.rec, op::HEADER);
+        r.str("").str(library);
+        r.end();
+        self.put_rec()?;
+        Ok(())
+    }
+
+    fn schema_record(buf: &mut Vec<u8>, id: u16, name: &str, data: &[u8]) {
+        let mut r = Rec::begin(buf, op::SCHEMA);
+        r.u16(id).str(name).str(JSONSCHEMA).bytes32(data);
+        r.end();
+    }
+
+    fn channel_record(buf: &mut Vec<u8>, id: u16, schema: u16, topic: &str, enc: &str) {
+        let mut r = Rec::begin(buf, op::CHANNEL);
+        r.u16(id).u16(schema).str(topic).str(enc).str_map([]);
+        r.end();
+    }
+
+    /// Compress a closed chunk whole and write it with its message indexes.
+    fn chunk(&mut self, c: &ChunkBuf) -> Result<(), LogError> {
+        let crc = crc32fast::hash(&c.records);
+        self.compressed.clear();
+        self.compressed
+            .reserve(zstd::zstd_safe::compress_bound(c.records.len()));
+        let n = self
+            .zstd
+            .compress_to_buffer(&c.records[..], &mut self.compressed)?;
+        let offset = self.pos;
+        let mut r = Rec::begin(&mut self.rec, op::CHUNK);
+        r.u64(c.start)
+            .u64(c.end)
+            .u64(c.records.len() as u64)
+            .u32(crc)
+            .str("zstd")
+            .u64(n as u64);
+        // the record's length covers the compressed bytes that follow
+        let len = (self.rec.len() - 9 + n) as u64;
+        self.rec[1..9].copy_from_slice(&len.to_le_bytes());
+        self.put_rec()?;
+        let compressed = std::mem::take(&mut self.compressed);
+        let w = self.put(&compressed[..n]);
+        self.compressed = compressed;
+        w?;
+        let length = self.pos - offset;
+        let index_start = self.pos;
+        let mut message_indexes = Vec::new();
+        for (ch, entries) in c.index.iter().enumerate() {
+            if entries.is_empty() {
+                continue;
+            }
+            let ch = ch as u16;
+            let mut r = Rec::begin(&mut self.rec, op::MESSAGE_INDEX);
+            r.u16(ch).sized(|r| {
+                for &(t, o) in entries {
+                    r.u64(t).u64(o);
+                }
+            });
+            r.end();
+            let (at, _) = self.put_rec()?;
+            message_indexes.push((ch, at));
+            if self.counts.len() <= ch as usize {
+                self.counts.resize(ch as usize + 1, 0);
+            }
+            self.counts[ch as usize] += entries.len() as u64;
+        }
+        self.times = Some(match self.times {
+            None => (c.start, c.end),
+            Some((a, b)) => (a.min(c.start), b.max(c.end)),
+        });
+        self.chunks.push(ChunkIndex {
+            start: c.start,
+            end: c.end,
+            offset,
+            length,
+            message_indexes,
+            message_index_length: self.pos - index_start,
+            compressed: n as u64,
+            uncompressed: c.records.len() as u64,
+        });
+        // a closed chunk reaches the file now, not when a buffer fills
+        self.out.flush()?;
+        Ok(())
+    }
+
+    fn run(mut self, ops: Receiver<Op>, spare: SyncSender<ChunkBuf>) -> Result<W, LogError> {
+        for op in ops {
+            match op {
+                Op::Schema(id, name, data) => {
+                    Self::schema_record(&mut self.rec, id, name, data);
+                    self.put_rec()?;
+                    self.schemas.push((id, name, data));
+                }
+                Op::Channel(id, schema, topic, enc) => {
+                    Self::channel_record(&mut self.rec, id, schema, &topic, enc);
+                    self.put_rec()?;
+                    self.channels.push((id, schema, topic, enc));
+                }
+                Op::Chunk(mut c) => {
+                    self.chunk(&c)?;
+                    c.clear();
+                    let _ = spare.try_send(c);
+                }
+                Op::Metadata(name, entries) => {
+                    let mut r = Rec::begin(&mut self.rec, op::METADATA);
+                    r.str(&name)
+                        .str_map(entries.iter().map(|(k, v)| (k.as_str(), v.as_str())));
+                    r.end();
+                    let (at, len) = self.put_rec()?;
+                    self.metadata.push((at, len, name));
+                    self.out.flush()?;
+                }
+                Op::Flush => self.out.flush()?,
+            }
+        }
+        // the sender hung up: finish
+        self.finish()?;
+        Ok(self.out)
+    }
+
+    /// Data End, the summary section, its offsets, the footer and the magic.
+    fn finish(&mut self) -> Result<(), LogError> {
+        let data_crc = std::mem::take(&mut self.crc).finalize();
+        let mut r = Rec::begin(&mut self.rec, op::DATA_END);
+        r.u32(data_crc);
+        r.end();
+        self.put_rec()?;
+        self.crc = crc32fast::Hasher::new();
+
+        let summary_start = self.pos;
+        let mut groups: Vec<(u8, u64, u64)> = Vec::new();
+        let mut group = |w: &mut Self, opcode: u8, start: u64| {
+            if w.pos > start {
+                groups.push((opcode, start, w.pos - start));
+            }
+        };
+        let start = self.pos;
+        for i in 0..self.schemas.len() {
+            let (id, name, data) = self.schemas[i];
+            Self::schema_record(&mut self.rec, id, name, data);
+            self.put_rec()?;
+        }
+        group(self, op::SCHEMA, start);
+        let start = self.pos;
+        for i in 0..self.channels.len() {
+            let (id, schema, ref topic, enc) = self.channels[i];
+            let topic = topic.clone();
+            Self::channel_record(&mut self.rec, id, schema, &topic, enc);
+            self.put_rec()?;
+        }
+        group(self, op::CHANNEL, start);
+        let start = self.pos;
+        let (first, last) = self.times.unwrap_or((0, 0));
+        let counts = std::mem::take(&mut self.counts);
+        let mut r = Rec::begin(&mut self.rec, op::STATISTICS);
+        r.u64(counts.iter().sum())
+            .u16(self.schemas.len() as u16)
+            .u32(self.channels.len() as u32)
+            .u32(0) // attachments
+            .u32(self.metadata.len() as u32)
+            .u32(self.chunks.len() as u32)
+            .u64(first)
+            .u64(last)
+            .sized(|r| {
+                for (ch, &n) in counts.iter().enumerate() {
+                    if n > 0 {
+                        r.u16(ch as u16).u64(n);
+                    }
+                }
+            });
+        r.end();
+        self.put_rec()?;
+        group(self, op::STATISTICS, start);
+        let start = self.pos;
+        let chunks = std::mem::take(&mut self.chunks);
+        for c in &chunks {
+            let mut r = Rec::begin(&mut self.rec, op::CHUNK_INDEX);
+            r.u64(c.start)
+                .u64(c.end)
+                .u64(c.offset)
+                .u64(c.length)
+                .sized(|r| {
+                    for &(ch, at) in &c.message_indexes {
+                        r.u16(ch).u64(at);
+                    }
+                })
+                .u64(c.message_index_length)
+                .str("zstd")
+                .u64(c.compressed)
+                .u64(c.uncompressed);
+            r.end();
+            self.put_rec()?;
+        }
+        group(self, op::CHUNK_INDEX, start);
+        let start = self.pos;
+        let metadata = std::mem::take(&mut self.metadata);
+        for (at, len, name) in &metadata {
+            let mut r = Rec::begin(&mut self.rec, op::METADATA_INDEX);
+            r.u64(*at).u64(*len).str(name);
+            r.end();
+            self.put_rec()?;
+        }
+        group(self, op::METADATA_INDEX, start);
+
+        let offsets_start = self.pos;
+        for &(opcode, start, length) in &groups {
+            let mut r = Rec::begin(&mut self.rec, op::SUMMARY_OFFSET);
+            r.u8(opcode).u64(start).u64(length);
+            r.end();
+            self.put_rec()?;
+        }
+        // the summary CRC covers the summary and the footer up to itself
+        let mut footer = vec![op::FOOTER];
+        footer.extend_from_slice(&20u64.to_le_bytes());
+        footer.extend_from_slice(&summary_start.to_le_bytes());
+        footer.extend_from_slice(&offsets_start.to_le_bytes());
+        self.put(&footer)?;
+        let summary_crc = std::mem::take(&mut self.crc).finalize();
+        self.put(&summary_crc.to_le_bytes())?;
+        self.put(&MAGIC)?;
+        self.out.flush()?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::topics::SCHEMA_STATE;
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    use std::io::{Cursor, Read};
+
+    fn opts(chunk_size: u64) -> WriterOptions {
+        WriterOptions {
+            library: "bedload test".into(),
+            chunk_size,
+            chunk_interval: Duration::from_secs(3600),
+            compression_level: -3,
+        }
+    }
+
+    /// Messages as written: channel id, log time, data.
+    type Sent = Vec<(u16, u64, Vec<u8>)>;
+
+    /// A log of two data channels (one added halfway) and a scene channel,
+    /// over many chunks, with metadata in between.
+    fn sample() -> (Vec<u8>, Sent) {
+        let mut w = LogWriter::new(Cursor::new(Vec::new()), &opts(4096)).unwrap();
+        let state = w.add_channel("/mpt/state", SCHEMA_STATE).unwrap();
+        let scene = w.add_channel("/mpt/scene/particles", SCHEMA_SCENE).unwrap();
+        assert_eq!(w.add_channel("/mpt/state", SCHEMA_STATE).unwrap(), state);
+        let mut other = None;
+        let mut sent = Vec::new();
+        for k in 0..2000u64 {
+            let t = k as f64 * 0.002;
+            let data = format!("state {k} {}", "x".repeat((k % 97) as usize)).into_bytes();
+            w.write_encoded(state, t, |o| o.extend_from_slice(&data))
+                .unwrap();
+            sent.push((state.0, time_to_nanos(t), data));
+            if k % 5 == 0 {
+                let frame = serde_json::json!({"k": k, "pad": "y".repeat(200)});
+                w.write_json(scene, t, &frame).unwrap();
+                sent.push((
+                    scene.0,
+                    time_to_nanos(t),
+                    serde_json::to_vec(&frame).unwrap(),
+                ));
+            }
+            if k == 1000 {
+                w.write_metadata("half", [("k".into(), "1000".into())].into())
+                    .unwrap();
+                other = Some(
+                    w.add_channel("/mpt/bed", crate::log::topics::SCHEMA_BED)
+                        .unwrap(),
+                );
+            }
+            if let (Some(ch), 0) = (other, k % 7) {
+                w.write_encoded(ch, t, |o| o.push(k as u8)).unwrap();
+                sent.push((ch.0, time_to_nanos(t), vec![k as u8]));
+            }
+        }
+        let bytes = w.finish().unwrap().into_inner();
+        (bytes, sent)
+    }
+
+    #[test]
+    fn the_mcap_crate_reads_our_files_with_every_crc_checked() {
+        let (bytes, sent) = sample();
+        // front to back, every CRC (chunks, data section, summary) checked
+        let mut reader = LinearReader::new_with_options(
+            LinearReaderOptions::default()
+                .with_validate_chunk_crcs(true)
+                .with_validate_data_section_crc(true)
+                .with_validate_summary_section_crc(true),
+        );
+        let mut src = Cursor::new(&bytes);
+        let mut read = Vec::new();
+        let mut opcodes = Vec::new();
+        while let Some(event) = reader.next_event() {
+            match event.unwrap() {
+                LinearReadEvent::ReadRequest(n) => {
+                    let got = src.read(reader.insert(n)).unwrap();
+                    reader.notify_read(got);
+                }
+                LinearReadEvent::Record { opcode, data } => {
+                    opcodes.push(opcode);
+                    if let mcap::records::Record::Message { header, data } =
+                        mcap::parse_record(opcode, data).unwrap()
+                    {
+                        read.push((header.channel_id, header.log_time, data.to_vec()));
+                    }
+                }
+            }
+        }
+        // file order is call order within each channel (scene frames go
+        // into chunks of their own)
+        let per_channel = |v: &[(u16, u64, Vec<u8>)], ch: u16| -> Vec<(u64, Vec<u8>)> {
+            v.iter()
+                .filter(|m| m.0 == ch)
+                .map(|m| (m.1, m.2.clone()))
+                .collect()
+        };
+        assert_eq!(read.len(), sent.len());
+        for ch in 0..3 {
+            assert!(
+                per_channel(&read, ch) == per_channel(&sent, ch),
+                "channel {ch}"
+            );
+        }
+        assert!(opcodes.contains(&op::DATA_END) && opcodes.contains(&op::FOOTER));
+
+        // the summary: statistics, and every index entry finds its message
+        let s = mcap::Summary::read(&bytes).unwrap().expect("summary");
+        let stats = s.stats.as_ref().unwrap();
+        assert_eq!(stats.message_count, sent.len() as u64);
+        assert_eq!((stats.schema_count, stats.channel_count), (3, 3));
+        assert_eq!(stats.metadata_count, 1);
+        assert_eq!(stats.chunk_count as usize, s.chunk_indexes.len());
+        assert!(s.chunk_indexes.len() > 10, "{}", s.chunk_indexes.len());
+        assert_eq!(
+            stats.message_end_time,
+            sent.iter().map(|m| m.1).max().unwrap()
+        );
+        assert_eq!(s.metadata_indexes.len(), 1);
+        let mut indexed = Vec::new();
+        for ci in &s.chunk_indexes {
+            let idx = s.read_message_indexes(&bytes, ci).unwrap();
+            let scene_chunk = idx.keys().any(|c| c.id == 1);
+            assert!(
+                !scene_chunk || idx.len() == 1,
+                "a chunk mixes scene and data"
+            );
+            for (ch, entries) in idx {
+                for e in entries {
+                    let m = s.seek_message(&bytes, ci, &e).unwrap();
+                    assert_eq!((m.channel.id, m.log_time), (ch.id, e.log_time));
+                    indexed.push((ch.id, m.log_time, m.data.to_vec()));
+                }
+            }
+        }
+        let mut want = sent.clone();
+        want.sort();
+        indexed.sort();
+        assert!(indexed == want, "the message indexes miss messages");
+        // the mcap crate's own message stream agrees
+        let n = mcap::MessageStream::new(&bytes).unwrap().count();
+        assert_eq!(n, sent.len());
+    }
+
+    #[test]
+    fn the_same_calls_give_the_same_bytes() {
+        assert_eq!(sample().0, sample().0);
     }
 }

@@ -124,36 +124,89 @@ impl State {
     /// Append this message as MessagePack to `out`: byte for byte what
     /// `rmp_serde::encode::write_named` makes of it (a map keyed by the
     /// field names, in their order; integers in their shortest form), with
-    /// `rmp`'s encoders called directly. It is the recorder's most frequent
-    /// message, written every step; serde's machinery cost as much as the
-    /// step's physics at the paper's size.
+    /// the MessagePack markers written directly (MessagePack specification,
+    /// "int", "float", "str", "array", "map"). It is the recorder's most
+    /// frequent message, written every step; serde's machinery cost as much
+    /// as the step's physics at the paper's size.
     pub fn write_msgpack(&self, out: &mut Vec<u8>) {
-        use rmp::encode::{write_array_len, write_f64, write_map_len, write_str, write_uint};
-        // writing into a Vec cannot fail
-        let f64s = |out: &mut Vec<u8>, key: &str, v: &[f64]| {
-            let _ = write_str(out, key);
-            let _ = write_array_len(out, v.len() as u32);
-            for &x in v {
-                let _ = write_f64(out, x);
-            }
-        };
-        let _ = write_map_len(out, 9);
-        let _ = write_str(out, "t");
-        let _ = write_f64(out, self.t);
-        let _ = write_str(out, "step");
-        let _ = write_uint(out, self.step);
-        let _ = write_str(out, "id");
-        let _ = write_array_len(out, self.id.len() as u32);
+        let n = self.id.len();
+        // 9 keys of at most 6 bytes, t, step, multi, 6 array headers
+        out.reserve(9 * 6 + 9 + 9 + 5 + 6 * 5 + n * (5 + 5 * 9));
+        out.push(0x89); // fixmap of 9
+        mp_key(out, "t");
+        mp_f64s(out, std::slice::from_ref(&self.t));
+        mp_key(out, "step");
+        mp_uint(out, self.step);
+        mp_key(out, "id");
+        mp_array_len(out, n);
         for &i in &self.id {
-            let _ = write_uint(out, u64::from(i));
+            mp_uint(out, u64::from(i));
         }
-        f64s(out, "x", &self.x);
-        f64s(out, "xu", &self.xu);
-        f64s(out, "y", &self.y);
-        f64s(out, "u", &self.u);
-        f64s(out, "v", &self.v);
-        let _ = write_str(out, "multi");
-        let _ = write_uint(out, u64::from(self.multi));
+        for (key, v) in [
+            ("x", &self.x),
+            ("xu", &self.xu),
+            ("y", &self.y),
+            ("u", &self.u),
+            ("v", &self.v),
+        ] {
+            mp_key(out, key);
+            mp_array_len(out, v.len());
+            mp_f64s(out, v);
+        }
+        mp_key(out, "multi");
+        mp_uint(out, u64::from(self.multi));
+    }
+}
+
+/// A MessagePack key of fewer than 32 bytes (fixstr).
+#[inline]
+fn mp_key(out: &mut Vec<u8>, key: &str) {
+    debug_assert!(key.len() < 32);
+    out.push(0xa0 | key.len() as u8);
+    out.extend_from_slice(key.as_bytes());
+}
+
+/// An unsigned integer in its shortest MessagePack form.
+#[inline]
+fn mp_uint(out: &mut Vec<u8>, v: u64) {
+    if v < 128 {
+        out.push(v as u8);
+    } else if v < 1 << 8 {
+        out.extend_from_slice(&[0xcc, v as u8]);
+    } else if v < 1 << 16 {
+        out.push(0xcd);
+        out.extend_from_slice(&(v as u16).to_be_bytes());
+    } else if v < 1 << 32 {
+        out.push(0xce);
+        out.extend_from_slice(&(v as u32).to_be_bytes());
+    } else {
+        out.push(0xcf);
+        out.extend_from_slice(&v.to_be_bytes());
+    }
+}
+
+/// A MessagePack array header.
+#[inline]
+fn mp_array_len(out: &mut Vec<u8>, n: usize) {
+    if n < 16 {
+        out.push(0x90 | n as u8);
+    } else if n < 1 << 16 {
+        out.push(0xdc);
+        out.extend_from_slice(&(n as u16).to_be_bytes());
+    } else {
+        out.push(0xdd);
+        out.extend_from_slice(&(n as u32).to_be_bytes());
+    }
+}
+
+/// MessagePack float 64s, one after the other.
+#[inline]
+fn mp_f64s(out: &mut Vec<u8>, v: &[f64]) {
+    let at = out.len();
+    out.resize(at + 9 * v.len(), 0);
+    for (b, x) in out[at..].chunks_exact_mut(9).zip(v) {
+        b[0] = 0xcb;
+        b[1..].copy_from_slice(&x.to_be_bytes());
     }
 }
 
@@ -191,12 +244,35 @@ mod tests {
     }
 
     #[test]
+    fn state_msgpack_of_a_hundred_thousand_grains() {
+        // array lengths of 16 bits and of 32 bits
+        for n in [65_535usize, 100_000] {
+            let s = State {
+                t: 1.5,
+                step: 750,
+                id: (0..n as u32).collect(),
+                x: (0..n).map(|i| i as f64 * 1e-3).collect(),
+                xu: (0..n).map(|i| -(i as f64)).collect(),
+                y: vec![0.004; n],
+                u: vec![1.0; n],
+                v: vec![-0.1; n],
+                multi: 3,
+            };
+            let mut fast = vec![7u8]; // appends after what is there
+            s.write_msgpack(&mut fast);
+            assert_eq!(fast[0], 7);
+            assert!(fast[1..] == rmp_serde::to_vec_named(&s).unwrap()[..], "{n}");
+        }
+    }
+
+    #[test]
     fn state_msgpack_small_and_large_integers() {
         for (step, id, multi) in [
             (0u64, 0u32, 0u32),
             (127, 128, 255),
             (256, 65_535, 65_536),
             (u64::MAX, u32::MAX, u32::MAX),
+            (1 << 32, 1 << 31, 1 << 16),
         ] {
             let s = State {
                 step,

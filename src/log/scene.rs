@@ -411,25 +411,43 @@ impl GrainFrames {
             return;
         }
         out.extend_from_slice(self.head.as_bytes());
+        // integers as serde_json writes them (itoa), each formatted once
+        let (mut sec, mut nsec, mut idb) = (
+            itoa::Buffer::new(),
+            itoa::Buffer::new(),
+            itoa::Buffer::new(),
+        );
+        let (sec, nsec) = (sec.format(t.sec).as_bytes(), nsec.format(t.nsec).as_bytes());
         for (k, (id, x, y)) in grains.enumerate() {
             if k > 0 {
                 out.push(b',');
             }
+            let id = idb.format(id).as_bytes();
             let (sx, sz) = (x as f32, y as f32);
             let (lx, lz) = (x as f32, label_height(y, d) as f32);
             for (piece, slot) in &self.pieces {
                 out.extend_from_slice(piece.as_bytes());
-                // writing numbers into a Vec cannot fail
-                let _ = match slot {
-                    None => Ok(()),
-                    Some(Slot::Sec) => serde_json::to_writer(&mut *out, &t.sec),
-                    Some(Slot::Nsec) => serde_json::to_writer(&mut *out, &t.nsec),
-                    Some(Slot::Id) => serde_json::to_writer(&mut *out, &id),
-                    Some(Slot::SphereX) => serde_json::to_writer(&mut *out, &sx),
-                    Some(Slot::SphereZ) => serde_json::to_writer(&mut *out, &sz),
-                    Some(Slot::LabelX) => serde_json::to_writer(&mut *out, &lx),
-                    Some(Slot::LabelZ) => serde_json::to_writer(&mut *out, &lz),
+                let float = match slot {
+                    None => continue,
+                    Some(Slot::Sec) => {
+                        out.extend_from_slice(sec);
+                        continue;
+                    }
+                    Some(Slot::Nsec) => {
+                        out.extend_from_slice(nsec);
+                        continue;
+                    }
+                    Some(Slot::Id) => {
+                        out.extend_from_slice(id);
+                        continue;
+                    }
+                    Some(Slot::SphereX) => sx,
+                    Some(Slot::SphereZ) => sz,
+                    Some(Slot::LabelX) => lx,
+                    Some(Slot::LabelZ) => lz,
                 };
+                // writing a number into a Vec cannot fail
+                let _ = serde_json::to_writer(&mut *out, &float);
             }
         }
         out.extend_from_slice(self.tail.as_bytes());

@@ -59,7 +59,7 @@ const CLOCK_EVERY: u32 = 32;
 
 /// Chunks handed to the writer thread and not yet written: bounds the memory
 /// (each is about `chunk_size`) and makes the recorder wait for a slow disk.
-const CHUNKS_IN_FLIGHT: usize = 4;
+const CHUNKS_IN_FLIGHT: usize = 1;
 
 /// A channel registered in the log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -130,40 +130,31 @@ impl State {
     /// as the step's physics at the paper's size.
     pub fn write_msgpack(&self, out: &mut Vec<u8>) {
         let n = self.id.len();
-        // 9 keys of at most 6 bytes, t, step, multi, 6 array headers
-        out.reserve(9 * 6 + 9 + 9 + 5 + 6 * 5 + n * (5 + 5 * 9));
-        out.push(0x89); // fixmap of 9
-        mp_key(out, "t");
-        mp_f64s(out, std::slice::from_ref(&self.t));
-        mp_key(out, "step");
+        // keys, t, step, multi and array headers: under 100 bytes
+        out.reserve(100 + n * (5 + 5 * 9));
+        // fixmap of 9; fixstr "t"; float 64
+        out.extend_from_slice(&[0x89, 0xa1, b't']);
+        mp_f64(out, self.t);
+        out.extend_from_slice(b"\xa4step");
         mp_uint(out, self.step);
-        mp_key(out, "id");
+        out.extend_from_slice(b"\xa2id");
         mp_array_len(out, n);
         for &i in &self.id {
             mp_uint(out, u64::from(i));
         }
-        for (key, v) in [
-            ("x", &self.x),
-            ("xu", &self.xu),
-            ("y", &self.y),
-            ("u", &self.u),
-            ("v", &self.v),
-        ] {
-            mp_key(out, key);
-            mp_array_len(out, v.len());
-            mp_f64s(out, v);
-        }
-        mp_key(out, "multi");
+        out.extend_from_slice(b"\xa1x");
+        mp_f64s(out, &self.x);
+        out.extend_from_slice(b"\xa2xu");
+        mp_f64s(out, &self.xu);
+        out.extend_from_slice(b"\xa1y");
+        mp_f64s(out, &self.y);
+        out.extend_from_slice(b"\xa1u");
+        mp_f64s(out, &self.u);
+        out.extend_from_slice(b"\xa1v");
+        mp_f64s(out, &self.v);
+        out.extend_from_slice(b"\xa5multi");
         mp_uint(out, u64::from(self.multi));
     }
-}
-
-/// A MessagePack key of fewer than 32 bytes (fixstr).
-#[inline]
-fn mp_key(out: &mut Vec<u8>, key: &str) {
-    debug_assert!(key.len() < 32);
-    out.push(0xa0 | key.len() as u8);
-    out.extend_from_slice(key.as_bytes());
 }
 
 /// An unsigned integer in its shortest MessagePack form.
@@ -199,14 +190,20 @@ fn mp_array_len(out: &mut Vec<u8>, n: usize) {
     }
 }
 
-/// MessagePack float 64s, one after the other.
+/// A MessagePack float 64.
+#[inline]
+fn mp_f64(out: &mut Vec<u8>, x: f64) {
+    let mut b = [0xcb; 9];
+    b[1..].copy_from_slice(&x.to_be_bytes());
+    out.extend_from_slice(&b);
+}
+
+/// A MessagePack array of float 64s.
 #[inline]
 fn mp_f64s(out: &mut Vec<u8>, v: &[f64]) {
-    let at = out.len();
-    out.resize(at + 9 * v.len(), 0);
-    for (b, x) in out[at..].chunks_exact_mut(9).zip(v) {
-        b[0] = 0xcb;
-        b[1..].copy_from_slice(&x.to_be_bytes());
+    mp_array_len(out, v.len());
+    for &x in v {
+        mp_f64(out, x);
     }
 }
 

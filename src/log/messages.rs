@@ -158,7 +158,7 @@ impl State {
 }
 
 /// An unsigned integer in its shortest MessagePack form.
-#[inline]
+#[inline(always)]
 fn mp_uint(out: &mut Vec<u8>, v: u64) {
     if v < 128 {
         out.push(v as u8);
@@ -177,7 +177,7 @@ fn mp_uint(out: &mut Vec<u8>, v: u64) {
 }
 
 /// A MessagePack array header.
-#[inline]
+#[inline(always)]
 fn mp_array_len(out: &mut Vec<u8>, n: usize) {
     if n < 16 {
         out.push(0x90 | n as u8);
@@ -191,7 +191,7 @@ fn mp_array_len(out: &mut Vec<u8>, n: usize) {
 }
 
 /// A MessagePack float 64.
-#[inline]
+#[inline(always)]
 fn mp_f64(out: &mut Vec<u8>, x: f64) {
     let mut b = [0xcb; 9];
     b[1..].copy_from_slice(&x.to_be_bytes());
@@ -199,7 +199,7 @@ fn mp_f64(out: &mut Vec<u8>, x: f64) {
 }
 
 /// A MessagePack array of float 64s.
-#[inline]
+#[inline(always)]
 fn mp_f64s(out: &mut Vec<u8>, v: &[f64]) {
     mp_array_len(out, v.len());
     for &x in v {

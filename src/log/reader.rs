@@ -574,7 +574,9 @@ impl LogReader {
         let len = u64::from_le_bytes(lb);
         // A record running past the end of a file without end magic is a cut,
         // whatever its length: a killed recorder leaves the chunk it was
-        // writing with the mcap writer's placeholder length (u64::MAX).
+        // writing part-written (ours with its true length; the `mcap`
+        // crate's writer, and so logs of earlier versions, with the
+        // placeholder length u64::MAX).
         if len > MAX_RECORD_BYTES && (self.has_end_magic || len <= remaining - 9) {
             return Err(ReadError::BadRecordLength {
                 offset: off,

@@ -79,16 +79,18 @@ pub fn pair_contact_on_segments(
             PairContact::SegmentOverlap
         }
     };
+    // Segments that close in by less than the round-off of a difference of
+    // positions this far from the origin are no segment overlap: a
+    // correction that small cannot move them, and would be found again
+    // forever (whether they start overlapping or touching).
+    let scale = ai.x.abs().max(aj.x.abs()).max(bi.x.abs()).max(bj.x.abs()) + d;
+    let slack = 8.0 * f64::EPSILON * scale;
+    let closing = -0.5 * qb; // |Δb| times the normal closing displacement
+    let round_off = closing <= (qc + d * d).max(0.0).sqrt() * slack;
     if qc < 0.0 {
         // already overlapping: collide at once if approaching; if only the
-        // segments close in, keep them from digging deeper, unless they close
-        // in by less than the round-off of a difference of positions this far
-        // from the origin (a correction that small cannot move them, and
-        // would be found again forever)
-        let scale = ai.x.abs().max(aj.x.abs()).max(bi.x.abs()).max(bj.x.abs()) + d;
-        let slack = 8.0 * f64::EPSILON * scale;
-        let closing = -0.5 * qb; // |Δb| times the normal closing displacement
-        return if approaching(0.0) || closing > (qc + d * d).max(0.0).sqrt() * slack {
+        // segments close in, keep them from digging deeper
+        return if approaching(0.0) || !round_off {
             Some((0.0, classify(0.0)))
         } else {
             None
@@ -98,7 +100,11 @@ pub fn pair_contact_on_segments(
         return None;
     }
     let (s1, _) = quadratic_roots(qa, qb, qc)?;
-    (0.0..=1.0).contains(&s1).then(|| (s1, classify(s1)))
+    let kind = classify(s1);
+    if kind == PairContact::SegmentOverlap && round_off {
+        return None;
+    }
+    (0.0..=1.0).contains(&s1).then_some((s1, kind))
 }
 
 #[cfg(test)]
@@ -262,5 +268,37 @@ mod tests {
             pair_contact_on_segments(&ai, &bi, &aj, &bj_in, 0.004, 2686.0),
             Some((0.0, PairContact::SegmentOverlap))
         );
+    }
+
+    #[test]
+    fn round_off_closing_of_a_touching_pair_far_downstream_is_not_an_overlap() {
+        // the pair a property test found at x = 500 m after a correction:
+        // touching (|Δb| ≥ d), the segments closing in by 6e-15 m, below
+        // the 1e-13 m round-off of x there; the correction moved only y
+        // and it was found again until the event cap
+        let ai = k(500.0, 0.005482154590955678, 0.0, 0.116);
+        let bi = k(500.00005368158867, 0.005697054352812856, 0.0495, 0.1005);
+        let aj = k(499.9962961580468, 0.006992636231239521, 0.0, 0.116);
+        let bj = k(499.9963508609306, 0.007210040304065143, 0.0574, 0.1001);
+        let l = 2686.0;
+        let dbx = ai.x - aj.x;
+        let dby = ai.y - aj.y;
+        let d = (dbx * dbx + dby * dby).sqrt(); // touching exactly
+        assert_eq!(pair_contact_on_segments(&ai, &bi, &aj, &bj, d, l), None);
+        // near the origin the same closing is an overlap to correct
+        let shift = |g: Kinematics| k(g.x - 499.99, g.y, g.u, g.v);
+        let (ai0, bi0, aj0, bj0) = (shift(ai), shift(bi), shift(aj), shift(bj));
+        let dbx0 = ai0.x - aj0.x;
+        let d0 = (dbx0 * dbx0 + dby * dby).sqrt();
+        let ddx0 = (bi0.x - ai0.x) - (bj0.x - aj0.x);
+        let ddy = (bi.y - ai.y) - (bj.y - aj.y);
+        assert!(
+            dbx0 * ddx0 + dby * ddy < 0.0,
+            "the shifted segments close in"
+        );
+        assert!(matches!(
+            pair_contact_on_segments(&ai0, &bi0, &aj0, &bj0, d0, l),
+            Some((_, PairContact::SegmentOverlap))
+        ));
     }
 }

@@ -13,6 +13,10 @@ use libfuzzer_sys::fuzz_target;
 pub mod topics;
 
 #[allow(dead_code, clippy::all)]
+#[path = "../../src/log/records.rs"]
+pub mod records;
+
+#[allow(dead_code, clippy::all)]
 #[path = "../../src/log/reader.rs"]
 pub mod reader;
 

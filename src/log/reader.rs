@@ -32,15 +32,11 @@ pub const MAGIC: [u8; 8] = [0x89, b'M', b'C', b'A', b'P', b'0', b'\r', b'\n'];
 /// chunks are about 1 MiB; anything this large is a damaged length field.
 pub const MAX_RECORD_BYTES: u64 = 256 << 20;
 
-const OP_HEADER: u8 = 0x01;
-const OP_FOOTER: u8 = 0x02;
-const OP_SCHEMA: u8 = 0x03;
-const OP_CHANNEL: u8 = 0x04;
-const OP_MESSAGE: u8 = 0x05;
-const OP_CHUNK: u8 = 0x06;
-const OP_MESSAGE_INDEX: u8 = 0x07;
-const OP_METADATA: u8 = 0x0C;
-const OP_DATA_END: u8 = 0x0F;
+use super::records::op::{
+    CHANNEL as OP_CHANNEL, CHUNK as OP_CHUNK, DATA_END as OP_DATA_END, FOOTER as OP_FOOTER,
+    HEADER as OP_HEADER, MESSAGE as OP_MESSAGE, MESSAGE_INDEX as OP_MESSAGE_INDEX,
+    METADATA as OP_METADATA, SCHEMA as OP_SCHEMA,
+};
 
 /// Errors of the reader. Every message names the byte offset (from the start
 /// of the file, or inside a chunk's decompressed records) and what was expected.

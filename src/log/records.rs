@@ -9,7 +9,7 @@
 //! compresses each one whole. The crate still writes `repair`'s output and
 //! reads our logs in the tests.
 
-/// Record opcodes.
+/// Record opcodes (the reader and `repair` name them from here too).
 pub mod op {
     pub const HEADER: u8 = 0x01;
     pub const FOOTER: u8 = 0x02;
@@ -19,6 +19,7 @@ pub mod op {
     pub const CHUNK: u8 = 0x06;
     pub const MESSAGE_INDEX: u8 = 0x07;
     pub const CHUNK_INDEX: u8 = 0x08;
+    pub const ATTACHMENT: u8 = 0x09;
     pub const STATISTICS: u8 = 0x0B;
     pub const METADATA: u8 = 0x0C;
     pub const METADATA_INDEX: u8 = 0x0D;

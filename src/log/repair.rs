@@ -31,21 +31,15 @@ use mcap::records::{self, Record};
 use mcap::{Compression, WriteOptions};
 
 use super::reader::{Cur, MAGIC, MAX_RECORD_BYTES};
+use super::records::op::{
+    ATTACHMENT as OP_ATTACHMENT, CHANNEL as OP_CHANNEL, CHUNK as OP_CHUNK, DATA_END as OP_DATA_END,
+    FOOTER as OP_FOOTER, HEADER as OP_HEADER, MESSAGE as OP_MESSAGE, METADATA as OP_METADATA,
+    SCHEMA as OP_SCHEMA,
+};
 use super::topics::Stage;
-
-const OP_HEADER: u8 = 0x01;
-const OP_FOOTER: u8 = 0x02;
-const OP_CHUNK: u8 = 0x06;
-const OP_METADATA: u8 = 0x0C;
-const OP_DATA_END: u8 = 0x0F;
 
 /// Name of the metadata record that says how a run ended.
 pub const META_END: &str = "bedload.end";
-
-const OP_SCHEMA: u8 = 0x03;
-const OP_CHANNEL: u8 = 0x04;
-const OP_MESSAGE: u8 = 0x05;
-const OP_ATTACHMENT: u8 = 0x09;
 
 /// Parses the records repair uses (header, schema, channel, message,
 /// chunk, metadata, attachment), bounded by the body; `Ok(None)` for the

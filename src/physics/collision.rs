@@ -83,28 +83,35 @@ pub fn pair_contact_on_segments(
     // positions this far from the origin are no segment overlap: a
     // correction that small cannot move them, and would be found again
     // forever (whether they start overlapping or touching).
-    let scale = ai.x.abs().max(aj.x.abs()).max(bi.x.abs()).max(bj.x.abs()) + d;
-    let slack = 8.0 * f64::EPSILON * scale;
-    let closing = -0.5 * qb; // |Δb| times the normal closing displacement
-    let round_off = closing <= (qc + d * d).max(0.0).sqrt() * slack;
+    // (Evaluated only for a segment overlap: this is the pair search's hot path.)
+    let round_off = || {
+        let scale = ai.x.abs().max(aj.x.abs()).max(bi.x.abs()).max(bj.x.abs()) + d;
+        let slack = 8.0 * f64::EPSILON * scale;
+        let closing = -0.5 * qb; // |Δb| times the normal closing displacement
+        closing <= (qc + d * d).max(0.0).sqrt() * slack
+    };
     if qc < 0.0 {
         // already overlapping: collide at once if approaching; if only the
         // segments close in, keep them from digging deeper
-        return if approaching(0.0) || !round_off {
-            Some((0.0, classify(0.0)))
-        } else {
+        return if approaching(0.0) {
+            Some((0.0, PairContact::Collision))
+        } else if round_off() {
             None
+        } else {
+            Some((0.0, PairContact::SegmentOverlap))
         };
     }
     if qa <= 0.0 || qb >= 0.0 {
         return None;
     }
     let (s1, _) = quadratic_roots(qa, qb, qc)?;
-    let kind = classify(s1);
-    if kind == PairContact::SegmentOverlap && round_off {
+    if !(0.0..=1.0).contains(&s1) {
         return None;
     }
-    (0.0..=1.0).contains(&s1).then_some((s1, kind))
+    match classify(s1) {
+        PairContact::SegmentOverlap if round_off() => None,
+        kind => Some((s1, kind)),
+    }
 }
 
 #[cfg(test)]

@@ -188,24 +188,27 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         }
     }
 
+    /// The open scene or data chunk.
+    fn open_chunk(&mut self, scene: bool) -> &mut ChunkBuf {
+        if scene {
+            &mut self.scene
+        } else {
+            &mut self.data
+        }
+    }
+
     /// Close the data or the scene chunk (if it holds anything).
     fn close(&mut self, scene: bool) -> Result<(), LogError> {
-        let open = if scene { &self.scene } else { &self.data };
+        let open = self.open_chunk(scene);
         if open.is_empty() {
             return Ok(());
         }
+        let capacity = open.records.capacity();
         let next = self
             .spare
             .try_recv()
-            .unwrap_or_else(|_| ChunkBuf::new(open.records.capacity()));
-        let full = std::mem::replace(
-            if scene {
-                &mut self.scene
-            } else {
-                &mut self.data
-            },
-            next,
-        );
+            .unwrap_or_else(|_| ChunkBuf::new(capacity));
+        let full = std::mem::replace(self.open_chunk(scene), next);
         self.send(Op::Chunk(full))
     }
 
@@ -269,11 +272,8 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         };
         let seq = seq.wrapping_add(1);
         let time = time_to_nanos(t);
-        let chunk = if scene {
-            &mut self.scene
-        } else {
-            &mut self.data
-        };
+        let chunk_size = self.chunk_size;
+        let chunk = self.open_chunk(scene);
         let first = chunk.is_empty();
         let at = records::begin_message(&mut chunk.records, ch.0, seq, time);
         if let Err(e) = encode(&mut chunk.records) {
@@ -289,7 +289,7 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         chunk.start = chunk.start.min(time);
         chunk.end = chunk.end.max(time);
         let large = chunk.records.len() - at > (16 << 10);
-        let full = chunk.records.len() >= self.chunk_size;
+        let full = chunk.records.len() >= chunk_size;
         if first {
             chunk.opened = Instant::now();
         }
@@ -417,7 +417,6 @@ struct FileWriter<W: Write> {
     metadata: Vec<(u64, u64, String)>,
     /// By channel id: messages written.
     counts: Vec<u64>,
-    times: Option<(u64, u64)>,
 }
 
 impl<W: Write> FileWriter<W> {
@@ -435,7 +434,6 @@ impl<W: Write> FileWriter<W> {
             chunks: Vec::new(),
             metadata: Vec::new(),
             counts: Vec::new(),
-            times: None,
         })
     }
 
@@ -524,10 +522,6 @@ impl<W: Write> FileWriter<W> {
             }
             self.counts[ch as usize] += entries.len() as u64;
         }
-        self.times = Some(match self.times {
-            None => (c.start, c.end),
-            Some((a, b)) => (a.min(c.start), b.max(c.end)),
-        });
         self.chunks.push(ChunkIndex {
             start: c.start,
             end: c.end,
@@ -610,7 +604,8 @@ impl<W: Write> FileWriter<W> {
         }
         group(self, op::CHANNEL, start);
         let start = self.pos;
-        let (first, last) = self.times.unwrap_or((0, 0));
+        let first = self.chunks.iter().map(|c| c.start).min().unwrap_or(0);
+        let last = self.chunks.iter().map(|c| c.end).max().unwrap_or(0);
         let counts = std::mem::take(&mut self.counts);
         let mut r = Rec::begin(&mut self.rec, op::STATISTICS);
         r.u64(counts.iter().sum())

@@ -2,6 +2,7 @@ mod broad_phase;
 mod cli;
 mod common;
 mod interop;
+mod pin;
 mod properties;
 mod record_log;
 mod robustness;

@@ -7,3 +7,4 @@ pub mod config;
 pub mod log;
 pub mod physics;
 pub mod record;
+pub mod sweep;

@@ -68,6 +68,18 @@ pub struct AnalyseArgs {
     /// Time span of Fig. 9, s.
     #[arg(long, default_value_t = 1.0)]
     pub trajectory_span: f64,
+    /// Pool per case (sweep manifests only): one output folder per case,
+    /// `OUT/CASE/`, each with its logs and their pooled results. Without
+    /// it every log given, of every case, is pooled together.
+    #[arg(long, value_enum)]
+    pub by: Option<GroupBy>,
+}
+
+/// How `--by` groups the logs of sweep manifests.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum GroupBy {
+    /// The manifest's `case` column.
+    Case,
 }
 
 fn parse_range(s: &str) -> anyhow::Result<(f64, f64)> {
@@ -124,86 +136,41 @@ impl AnalyseArgs {
     }
 }
 
-/// Splits one CSV line into fields (RFC 4180 quoting: `"a,b"`, `""` for `"`).
-fn csv_fields(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', true) => quoted = false,
-            ('"', false) if cur.is_empty() => quoted = true,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            (c, _) => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
-}
-
-/// The logs of a `bedload sweep` manifest (`task,case,seed,log,status,...`):
-/// the `log` column of the rows whose `status` is `ok`. A log path is taken
-/// relative to the current directory (as the sweep wrote it: `DIR/x.mcap`)
-/// and, if no file is there, relative to the manifest's directory; failing
-/// both, its file name in the manifest's directory (where the sweep wrote
-/// it), so a manifest works from any directory.
-pub fn manifest_logs(manifest: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let text = std::fs::read_to_string(manifest)
-        .with_context(|| format!("cannot read manifest {}", manifest.display()))?;
-    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-    let header = csv_fields(
-        lines
-            .next()
-            .with_context(|| format!("manifest {} is empty", manifest.display()))?,
-    );
-    let col = |name: &str| {
-        header.iter().position(|h| h.trim() == name).with_context(|| {
-            format!(
-                "manifest {}: no `{name}` column in the header (expected task,case,seed,log,status,...)",
-                manifest.display()
-            )
-        })
-    };
-    let (log_col, status_col) = (col("log")?, col("status")?);
+/// The logs of a `bedload sweep` manifest with their case: the `log`
+/// column of the rows whose `status` is `ok`. A log path is taken relative
+/// to the current directory (as the sweep wrote it: `DIR/x.mcap`) and, if
+/// no file is there, relative to the manifest's directory; failing both,
+/// its file name in the manifest's directory (where the sweep wrote it), so
+/// a manifest works from any directory.
+pub fn manifest_logs(manifest: &Path) -> anyhow::Result<Vec<(PathBuf, String)>> {
+    let rows = crate::sweep::manifest::read(manifest)?;
     let base = manifest.parent().unwrap_or(Path::new(""));
     let mut logs = Vec::new();
-    for (k, line) in lines.enumerate() {
-        let f = csv_fields(line);
-        let row = k + 2;
-        let (Some(log), Some(status)) = (f.get(log_col), f.get(status_col)) else {
-            bail!(
-                "manifest {} line {row}: {} fields, the header has {}",
-                manifest.display(),
-                f.len(),
-                header.len()
-            );
-        };
-        if status.trim() != "ok" {
+    for (k, row) in rows.iter().enumerate() {
+        if row.status != crate::sweep::Status::Ok {
             continue;
         }
-        let p = PathBuf::from(log.trim());
+        let p = PathBuf::from(row.log.trim());
         let alt = base.join(&p);
         // `bedload sweep --out DIR` writes its logs beside the manifest.
         let beside = p.file_name().map(|n| base.join(n));
-        if p.is_file() {
-            logs.push(p);
+        let found = if p.is_file() {
+            p
         } else if alt.is_file() {
-            logs.push(alt);
+            alt
         } else if let Some(b) = beside.filter(|b| b.is_file()) {
-            logs.push(b);
+            b
         } else {
             bail!(
-                "manifest {} line {row}: log {} found neither relative to the current directory nor as {}",
+                "manifest {} row {} (task {}): log {} found neither relative to the current directory nor as {}",
                 manifest.display(),
+                k + 1,
+                row.task,
                 p.display(),
                 alt.display()
             );
-        }
+        };
+        logs.push((found, row.case.clone()));
     }
     if logs.is_empty() {
         bail!("manifest {}: no row with status ok", manifest.display());
@@ -211,17 +178,31 @@ pub fn manifest_logs(manifest: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(logs)
 }
 
-/// The inputs with every manifest (`*.csv`) replaced by its logs, in order.
-pub fn expand_inputs(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+/// The inputs with every manifest (`*.csv`) replaced by its logs, in
+/// order, each with its group: its case (`by_case`, manifests only) or
+/// `None` (all pooled together).
+pub fn expand_inputs(
+    inputs: &[PathBuf],
+    by_case: bool,
+) -> anyhow::Result<Vec<(PathBuf, Option<String>)>> {
     let mut out = Vec::new();
     for p in inputs {
         let is_csv = p
             .extension()
             .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("csv"));
         if is_csv {
-            out.extend(manifest_logs(p)?);
+            out.extend(
+                manifest_logs(p)?
+                    .into_iter()
+                    .map(|(l, case)| (l, by_case.then_some(case))),
+            );
+        } else if by_case {
+            bail!(
+                "--by case: {} is not a sweep manifest (*.csv); cases come from a manifest's `case` column",
+                p.display()
+            );
         } else {
-            out.push(p.clone());
+            out.push((p.clone(), None));
         }
     }
     Ok(out)
@@ -246,9 +227,40 @@ fn fix_malloc_mmap_threshold() {
 pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
     fix_malloc_mmap_threshold();
     let o = args.options()?;
+    let inputs = expand_inputs(&args.logs, args.by == Some(GroupBy::Case))?;
+    // groups in order of first appearance: one output folder each
+    let mut groups: Vec<(Option<String>, Vec<PathBuf>)> = Vec::new();
+    for (p, g) in inputs {
+        match groups.iter_mut().find(|(k, _)| *k == g) {
+            Some((_, v)) => v.push(p),
+            None => groups.push((g, vec![p])),
+        }
+    }
+    let mut partial = false;
+    for (g, paths) in &groups {
+        let dir = match g {
+            Some(case) => args.out_dir().join(case),
+            None => args.out_dir(),
+        };
+        partial |= analyse_group(args, &o, paths, &dir)?;
+    }
+    if partial {
+        eprintln!("warning: results are partial: at least one log is truncated (exit code 3)");
+        return Ok(ExitCode::from(3));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Analyse `inputs` per log and pooled into `dir`; whether a result is partial.
+fn analyse_group(
+    args: &AnalyseArgs,
+    o: &Options,
+    inputs: &[PathBuf],
+    dir: &Path,
+) -> anyhow::Result<bool> {
+    let o = o.clone();
     let started = std::time::Instant::now();
     let figs = args.plots != PlotFormat::None;
-    let inputs = expand_inputs(&args.logs)?;
     let mut logs: Vec<analysis::LogResult> = Vec::new();
     for (k, p) in inputs.iter().enumerate() {
         let mut r = analysis::analyse_log(p, k, &o, figs && k == 0)
@@ -281,10 +293,9 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
         .iter()
         .filter_map(|&s| pool::pool(&logs, s))
         .collect();
-    let dir = args.out_dir();
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    tables::write_all(&dir, &logs, &pooled, &o)?;
-    let written = figures::write_all(&dir, args.plots, &logs, &pooled, &o)?;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    tables::write_all(dir, &logs, &pooled, &o)?;
+    let written = figures::write_all(dir, args.plots, &logs, &pooled, &o)?;
     let s = summary::build(&logs, &pooled, &o);
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&s)?;
@@ -312,11 +323,7 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
         dir.display(),
         started.elapsed().as_secs_f64()
     );
-    if s.partial {
-        eprintln!("warning: results are partial: at least one log is truncated (exit code 3)");
-        return Ok(ExitCode::from(3));
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(s.partial)
 }
 
 fn fmt_opt(x: Option<f64>) -> String {
@@ -326,15 +333,6 @@ fn fmt_opt(x: Option<f64>) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn csv_fields_handle_quotes() {
-        assert_eq!(csv_fields("a,b,,c"), ["a", "b", "", "c"]);
-        assert_eq!(
-            csv_fields(r#"1,"x,y.mcap","say ""hi""",ok"#),
-            ["1", "x,y.mcap", r#"say "hi""#, "ok"]
-        );
-    }
 
     #[test]
     fn manifest_rows_ok_only_relative_to_cwd_or_manifest() {
@@ -354,10 +352,17 @@ mod tests {
         )
         .unwrap();
         let logs = manifest_logs(&m).unwrap();
-        assert_eq!(logs, [sub.join("a.mcap"), sub.join("b,1.mcap")]);
+        let base = String::from("base");
+        assert_eq!(
+            logs,
+            [
+                (sub.join("a.mcap"), base.clone()),
+                (sub.join("b,1.mcap"), base)
+            ]
+        );
         std::fs::write(&m, "task,case,seed,log,status\n0,base,1,nope.mcap,ok\n").unwrap();
         let e = format!("{:#}", manifest_logs(&m).unwrap_err());
-        assert!(e.contains("nope.mcap") && e.contains("line 2"), "{e}");
+        assert!(e.contains("nope.mcap") && e.contains("row 1"), "{e}");
         std::fs::write(&m, "task,case,seed,path\n").unwrap();
         let e = format!("{:#}", manifest_logs(&m).unwrap_err());
         assert!(e.contains("no `log` column"), "{e}");

@@ -9,6 +9,7 @@ pub mod config;
 pub mod info;
 pub mod record;
 pub mod repair;
+pub mod signals;
 pub mod sweep;
 
 /// Simulate the bed-load layer (MPT model of Gotoh, Tsujimoto & Nakagawa),

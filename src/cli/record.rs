@@ -4,14 +4,13 @@ use std::fs::OpenOptions;
 use std::io::BufWriter;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::config::ConfigSource;
+use super::signals::StopSignal;
 use crate::config::Config;
 use crate::log::topics::Stage;
 use crate::log::writer::LogWriter;
@@ -35,10 +34,10 @@ pub struct RecordArgs {
     pub quiet: bool,
 }
 
-/// Progress bars and Ctrl-C.
+/// Progress bars, and stopping on SIGINT, SIGTERM or SIGHUP.
 struct Progress {
     quiet: bool,
-    interrupted: Arc<AtomicBool>,
+    stop: StopSignal,
     bar: Option<ProgressBar>,
     dt: f64,
     started: Instant,
@@ -74,7 +73,7 @@ impl RecordHooks for Progress {
                 ));
             }
         }
-        if self.interrupted.load(Ordering::Relaxed) {
+        if self.stop.requested() {
             self.stopped_at = Some((stage, sys.time()));
             return false;
         }
@@ -123,15 +122,9 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
     let log = LogWriter::new(BufWriter::with_capacity(1 << 20, file), &opts)
         .with_context(|| format!("cannot start the log {}", args.output.display()))?;
 
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        // a second handler cannot be installed in one process (tests): ignore
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
-    }
     let mut progress = Progress {
         quiet: args.quiet,
-        interrupted,
+        stop: StopSignal::install()?,
         bar: None,
         dt: cfg.time.dt,
         started: Instant::now(),
@@ -146,11 +139,12 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
     print_summary(&cfg, &summary, args, size, wall.elapsed());
     if let Some((stage, t)) = progress.stopped_at {
         eprintln!(
-            "interrupted: stopped in the {} stage at t = {t} s; {} is finished and readable up to there",
+            "interrupted by {}: stopped in the {} stage at t = {t} s; {} is finished and readable up to there",
+            progress.stop.name(),
             stage.name().to_uppercase(),
             args.output.display()
         );
-        return Ok(ExitCode::from(130));
+        return Ok(progress.stop.exit_code());
     }
     Ok(ExitCode::SUCCESS)
 }

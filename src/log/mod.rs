@@ -8,5 +8,6 @@ mod records;
 pub mod repair;
 pub mod scene;
 pub mod schemas;
+pub mod summary;
 pub mod topics;
 pub mod writer;

@@ -1,6 +1,9 @@
 //! The MCAP writer of LOG-FORMAT.md: chunked, zstd-compressed, with summary,
-//! statistics and indexes; chunks close on size and at least every
-//! `chunk_interval` of wall time, so a killed recorder loses at most that.
+//! statistics and indexes. A chunk closes on its uncompressed size and when
+//! it would span more than `chunk_span` of log time (simulated time), never
+//! on the wall clock: the same calls give the same bytes under any load,
+//! and a killed recorder loses at most the open chunks and the closed ones
+//! not yet written (see [`CHUNKS_IN_FLIGHT`]).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -8,7 +11,6 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
@@ -47,19 +49,18 @@ pub struct WriterOptions {
     pub library: String,
     /// Chunk size before compression, bytes.
     pub chunk_size: u64,
-    /// Longest wall time a chunk stays open.
-    pub chunk_interval: Duration,
+    /// Longest span of log time one chunk holds, ns: a message later than
+    /// its chunk's first by this much or more goes into a new chunk.
+    pub chunk_span: u64,
     /// zstd level.
     pub compression_level: i32,
 }
 
-/// Messages between two looks at the wall clock (a look costs about as much
-/// as framing a small message).
-const CLOCK_EVERY: u32 = 32;
-
 /// Chunks handed to the writer thread and not yet written: bounds the memory
 /// (each is about `chunk_size`) and makes the recorder wait for a slow disk.
-const CHUNKS_IN_FLIGHT: usize = 1;
+/// A recorder killed outright loses the open data and scene chunks, this
+/// many queued chunks and the one the writer thread is writing.
+pub const CHUNKS_IN_FLIGHT: usize = 1;
 
 /// A channel registered in the log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -75,8 +76,6 @@ struct ChunkBuf {
     /// Earliest and latest log time.
     start: u64,
     end: u64,
-    /// When its first message came (wall time).
-    opened: Instant,
 }
 
 impl ChunkBuf {
@@ -86,7 +85,6 @@ impl ChunkBuf {
             index: Vec::new(),
             start: u64::MAX,
             end: 0,
-            opened: Instant::now(),
         }
     }
 
@@ -138,9 +136,7 @@ pub struct LogWriter<W: Write + Send + 'static> {
     /// By channel id: a scene channel, and the last sequence number.
     channels: Vec<(bool, u32)>,
     chunk_size: usize,
-    chunk_interval: Duration,
-    /// Messages since the last look at the clock.
-    unchecked: u32,
+    chunk_span: u64,
 }
 
 impl LogWriter<BufWriter<File>> {
@@ -174,8 +170,7 @@ impl<W: Write + Send + 'static> LogWriter<W> {
             channel_ids: BTreeMap::new(),
             channels: Vec::new(),
             chunk_size,
-            chunk_interval: opts.chunk_interval,
-            unchecked: 0,
+            chunk_span: opts.chunk_span,
         })
     }
 
@@ -272,9 +267,13 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         };
         let seq = seq.wrapping_add(1);
         let time = time_to_nanos(t);
+        let span = self.chunk_span;
+        let open = self.open_chunk(scene);
+        if !open.is_empty() && time.saturating_sub(open.start) >= span {
+            self.close(scene)?;
+        }
         let chunk_size = self.chunk_size;
         let chunk = self.open_chunk(scene);
-        let first = chunk.is_empty();
         let at = records::begin_message(&mut chunk.records, ch.0, seq, time);
         if let Err(e) = encode(&mut chunk.records) {
             chunk.records.truncate(at);
@@ -288,26 +287,10 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         chunk.index[i].push((time, at as u64));
         chunk.start = chunk.start.min(time);
         chunk.end = chunk.end.max(time);
-        let large = chunk.records.len() - at > (16 << 10);
         let full = chunk.records.len() >= chunk_size;
-        if first {
-            chunk.opened = Instant::now();
-        }
         self.channels[i].1 = seq;
         if full {
             self.close(scene)?;
-        }
-        self.unchecked += 1;
-        if self.unchecked >= CLOCK_EVERY || large {
-            self.unchecked = 0;
-            let oldest = [&self.data, &self.scene]
-                .into_iter()
-                .filter(|c| !c.is_empty())
-                .map(|c| c.opened)
-                .min();
-            if oldest.is_some_and(|o| o.elapsed() >= self.chunk_interval) {
-                self.close_both()?;
-            }
         }
         Ok(())
     }
@@ -689,7 +672,7 @@ mod tests {
         WriterOptions {
             library: "bedload test".into(),
             chunk_size,
-            chunk_interval: Duration::from_secs(3600),
+            chunk_span: u64::MAX,
             compression_level: -3,
         }
     }

@@ -646,7 +646,7 @@ fn output_errors_fail_clearly_and_leave_no_complete_looking_file() {
     let opts = WriterOptions {
         library: software(),
         chunk_size: 64 << 10,
-        chunk_interval: Duration::from_secs(1),
+        chunk_span: 20_000_000_000,
         compression_level: 1,
     };
     let (_, complete) = record_to_bytes(&cfg);

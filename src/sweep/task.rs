@@ -1,0 +1,244 @@
+//! One grid entry: reuse its log if it is complete and of the entry's
+//! config, else record it (again), and describe it as a manifest row.
+
+use std::fs::OpenOptions;
+use std::io::BufWriter;
+use std::time::Instant;
+
+use anyhow::Context;
+
+use super::manifest::{Row, Status};
+use super::Entry;
+use crate::log::summary::{finished_metadata, MetadataByName};
+use crate::log::topics::{Stage, META_RUN, META_SIZING};
+use crate::log::writer::LogWriter;
+use crate::physics::system::System;
+use crate::record::{record, RecordHooks, RunSummary, StageCounts, META_END};
+
+/// What is at an entry's log path.
+#[derive(Debug)]
+pub enum LogCheck {
+    /// No file.
+    Missing,
+    /// A complete log of the entry's config: its row, rebuilt from the
+    /// log's metadata (`wall_s` empty).
+    Complete(Box<Row>),
+    /// A log to redo: cut, interrupted or failed (why).
+    Unfinished(String),
+    /// A complete log of another config (why): replaced only with `--force`.
+    Other(String),
+}
+
+/// Look at the log of `entry` (its footer, summary and metadata only).
+pub fn inspect(entry: &Entry) -> LogCheck {
+    let path = &entry.log;
+    if !path.exists() {
+        return LogCheck::Missing;
+    }
+    let md = match finished_metadata(path) {
+        Ok(Some(md)) => md,
+        Ok(None) => return LogCheck::Unfinished("it was cut before it was finished".into()),
+        Err(e) => return LogCheck::Unfinished(format!("it cannot be read ({e})")),
+    };
+    let Some(run) = md.get(META_RUN) else {
+        return LogCheck::Other("it has no bedload.run metadata: not a bedload log".into());
+    };
+    let want = serde_json::to_string(&entry.config).unwrap_or_default();
+    let same = match (
+        serde_json::from_str::<serde_json::Value>(run.get("config").map_or("", String::as_str)),
+        serde_json::from_str::<serde_json::Value>(&want),
+    ) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if !same {
+        return LogCheck::Other(
+            "it holds a run of another config (its bedload.run differs from this entry's)".into(),
+        );
+    }
+    let end = md.get(META_END);
+    match end.and_then(|e| e.get("completed")).map(String::as_str) {
+        Some("true") => LogCheck::Complete(Box::new(row_from_metadata(entry, &md))),
+        _ => LogCheck::Unfinished(match end.and_then(|e| e.get("error")) {
+            Some(e) => format!("its run failed ({e})"),
+            None => "its run was stopped early (bedload.end completed = false)".into(),
+        }),
+    }
+}
+
+/// A row with the entry's identity and the given status, no results.
+fn bare_row(entry: &Entry, status: Status, wall_s: Option<f64>, note: String) -> Row {
+    Row {
+        task: entry.index,
+        case: entry.case.clone(),
+        seed: entry.seed,
+        log: entry.log.display().to_string(),
+        status,
+        wall_s,
+        q_b: None,
+        mean_u_spt: None,
+        n_particles: None,
+        length: None,
+        n_bed: None,
+        implied_q_b: None,
+        spt_bed_contacts: None,
+        spt_stops: None,
+        mpt_bed_contacts: None,
+        mpt_stops: None,
+        mpt_collisions: None,
+        mpt_multi_steps: None,
+        overrides: entry.overrides_field(),
+        note,
+    }
+}
+
+/// The row of a complete log, from its `bedload.sizing` and `bedload.end`.
+fn row_from_metadata(entry: &Entry, md: &MetadataByName) -> Row {
+    let mut row = bare_row(entry, Status::Ok, None, String::new());
+    let get = |rec: &str, key: &str| md.get(rec).and_then(|m| m.get(key));
+    let f = |rec: &str, key: &str| get(rec, key).and_then(|v| v.parse::<f64>().ok());
+    let n = |rec: &str, key: &str| get(rec, key).and_then(|v| v.parse::<u64>().ok());
+    row.q_b = f(META_SIZING, "q_b");
+    row.mean_u_spt = f(META_SIZING, "mean_u_spt");
+    row.n_particles = n(META_SIZING, "n_particles");
+    row.length = f(META_SIZING, "length");
+    row.n_bed = n(META_SIZING, "n_bed");
+    row.implied_q_b = f(META_SIZING, "implied_q_b");
+    row.spt_bed_contacts = n(META_END, "spt.bed_contacts");
+    row.spt_stops = n(META_END, "spt.stops");
+    row.mpt_bed_contacts = n(META_END, "mpt.bed_contacts");
+    row.mpt_stops = n(META_END, "mpt.stops");
+    row.mpt_collisions = n(META_END, "mpt.collisions");
+    row.mpt_multi_steps = n(META_END, "mpt.multi_steps");
+    row
+}
+
+/// The row of a recording that returned.
+fn row_from_summary(entry: &Entry, s: &RunSummary, wall_s: f64, stopped_by: &str) -> Row {
+    let (status, note) = if s.completed() {
+        (Status::Ok, String::new())
+    } else {
+        let (stage, t) = match &s.mpt {
+            Some(m) if s.spt.completed => ("mpt", m.t_end),
+            _ => ("spt", s.spt.t_end),
+        };
+        (
+            Status::Interrupted,
+            format!("stopped by {stopped_by} in the {stage} stage at t = {t} s"),
+        )
+    };
+    let mut row = bare_row(entry, status, Some(wall_s), note);
+    if let Some(z) = s.sizing {
+        row.q_b = Some(z.q_b);
+        row.mean_u_spt = Some(z.mean_u_spt);
+        row.n_particles = Some(z.n_particles as u64);
+        row.length = Some(z.length);
+        row.n_bed = Some(z.n_bed as u64);
+        row.implied_q_b = Some(z.implied_q_b);
+    }
+    row.spt_bed_contacts = Some(s.spt.totals.bed_contacts);
+    row.spt_stops = Some(s.spt.stops);
+    if let Some(m) = &s.mpt {
+        row.mpt_bed_contacts = Some(m.totals.bed_contacts);
+        row.mpt_stops = Some(m.stops);
+        row.mpt_collisions = Some(m.totals.collisions);
+        row.mpt_multi_steps = Some(m.totals.multi_steps);
+    }
+    row
+}
+
+/// What became of an entry.
+#[derive(Debug)]
+pub struct EntryOutcome {
+    /// Its manifest row.
+    pub row: Row,
+    /// What was done, for the user: reused, redone and why, or nothing.
+    pub action: Option<String>,
+}
+
+struct Hooks<'a> {
+    stop: &'a (dyn Fn() -> Option<&'static str> + Sync),
+    stopped_by: Option<&'static str>,
+}
+
+impl RecordHooks for Hooks<'_> {
+    fn stage_started(&mut self, _: Stage, _: u64) {}
+    fn keep_going(&mut self, _: Stage, _: &System) -> bool {
+        self.stopped_by = (self.stop)();
+        self.stopped_by.is_none()
+    }
+    fn stage_finished(&mut self, _: Stage, _: &StageCounts) {}
+}
+
+/// Reuse or record the log of `entry`. `stop` is asked after every step
+/// and names what asked to stop (e.g. `SIGTERM`); `previous` is the entry's
+/// row from an earlier task manifest, whose wall time a reused log keeps.
+/// With `force` the log is recorded again whatever is there.
+pub fn run_entry(
+    entry: &Entry,
+    force: bool,
+    stop: &(dyn Fn() -> Option<&'static str> + Sync),
+    previous: Option<&Row>,
+) -> EntryOutcome {
+    let mut action = None;
+    if !force {
+        match inspect(entry) {
+            LogCheck::Missing => {}
+            LogCheck::Complete(mut row) => {
+                row.wall_s = previous
+                    .filter(|p| p.status == Status::Ok && p.task == entry.index)
+                    .and_then(|p| p.wall_s);
+                row.note = "reused: the log was complete and of this config".into();
+                let msg = format!(
+                    "{}: reused (complete, and of this entry's config)",
+                    entry.log.display()
+                );
+                return EntryOutcome {
+                    row: *row,
+                    action: Some(msg),
+                };
+            }
+            LogCheck::Unfinished(why) => {
+                action = Some(format!("{}: recorded again: {why}", entry.log.display()));
+            }
+            LogCheck::Other(why) => {
+                let note = format!(
+                    "{} exists and was kept: {why}; pass --force to replace it, or choose another --out",
+                    entry.log.display()
+                );
+                return EntryOutcome {
+                    row: bare_row(entry, Status::Error, None, note),
+                    action: None,
+                };
+            }
+        }
+    }
+    let started = Instant::now();
+    let mut hooks = Hooks {
+        stop,
+        stopped_by: None,
+    };
+    let result = (|| -> anyhow::Result<RunSummary> {
+        let file = OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&entry.log)
+            .with_context(|| format!("cannot create {}", entry.log.display()))?;
+        let opts = entry.config.log.writer_options();
+        let log = LogWriter::new(BufWriter::with_capacity(1 << 20, file), &opts)?;
+        let (summary, _) = record(&entry.config, "sweep", log, &mut hooks)?;
+        Ok(summary)
+    })();
+    let wall = (started.elapsed().as_secs_f64() * 1e3).round() / 1e3;
+    let row = match result {
+        Ok(s) => row_from_summary(
+            entry,
+            &s,
+            wall,
+            hooks.stopped_by.unwrap_or("a stop request"),
+        ),
+        Err(e) => bare_row(entry, Status::Error, Some(wall), format!("{e:#}")),
+    };
+    EntryOutcome { row, action }
+}

@@ -222,7 +222,7 @@ pub struct LogConfig {
     pub scene_labels: bool,
     /// Chunk size before compression, bytes (1 MiB).
     pub chunk_size: u64,
-    /// Longest span of simulated time one chunk holds, s (20.0).
+    /// Longest span of simulated time one chunk holds, s (10.0).
     pub chunk_span: f64,
     /// zstd compression level, -7 to -1 (fast) or 1 to 19 (-3).
     pub compression_level: i32,
@@ -281,7 +281,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("log.scene_every", "One scene frame every this many steps. 5 (100 frames per simulated second at Δt = 0.002 s)."),
     ("log.scene_labels", "Draw each grain's id as a text label above it in the viewer frames. false: the id is always the entity id (`grain/ID`) and its metadata, shown by the viewer for a selected grain; labels add 75 % to the frames' uncompressed bytes and about 10 % to the recording time of the paper run."),
     ("log.chunk_size", "MCAP chunk size before compression, bytes. 1048576."),
-    ("log.chunk_span", "Longest span of simulated time one chunk holds, s: a chunk closes at log.chunk_size or when the next message is this much later than its first, never on the wall clock (same seed and config, same bytes). A killed run loses at most its open chunks and the one or two closed ones not yet written. 20.0."),
+    ("log.chunk_span", "Longest span of simulated time one chunk holds, s: a chunk closes at log.chunk_size or when the next message is this much later than its first, never on the wall clock (same seed and config, same bytes). A killed run loses at most its open chunks and the one or two closed ones not yet written. 10.0."),
     ("log.compression_level", "zstd compression level: -7 to -1 (zstd's fast levels) or 1 to 19. -3: the state data is nearly incompressible and the viewer frames compress 20× at any level; level 1 makes the paper log 7 % smaller but records it 1.2× slower."),
 ];
 
@@ -352,7 +352,7 @@ impl Config {
                 scene_every: 5,
                 scene_labels: false,
                 chunk_size: 1 << 20,
-                chunk_span: 20.0,
+                chunk_span: 10.0,
                 compression_level: -3,
             },
         }

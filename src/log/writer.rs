@@ -667,6 +667,7 @@ mod tests {
     use crate::log::topics::SCHEMA_STATE;
     use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
     use std::io::{Cursor, Read};
+    use std::time::Duration;
 
     fn opts(chunk_size: u64) -> WriterOptions {
         WriterOptions {
@@ -808,5 +809,55 @@ mod tests {
     #[test]
     fn the_same_calls_give_the_same_bytes() {
         assert_eq!(sample().0, sample().0);
+    }
+
+    /// Chunk bounds of a log: (start, end) log times of each chunk.
+    fn chunk_bounds(bytes: &[u8]) -> Vec<(u64, u64)> {
+        let s = mcap::Summary::read(bytes).unwrap().expect("summary");
+        s.chunk_indexes
+            .iter()
+            .map(|c| (c.message_start_time, c.message_end_time))
+            .collect()
+    }
+
+    /// 100 messages 0.1 s apart, with a pause of `pause` after the 50th.
+    fn spanned(span_ns: u64, pause: Duration) -> Vec<u8> {
+        let mut o = opts(1 << 30);
+        o.chunk_span = span_ns;
+        let mut w = LogWriter::new(Cursor::new(Vec::new()), &o).unwrap();
+        let ch = w.add_channel("/spt/state", SCHEMA_STATE).unwrap();
+        let scene = w.add_channel("/spt/scene/particles", SCHEMA_SCENE).unwrap();
+        for k in 0..100u32 {
+            let t = f64::from(k) * 0.1;
+            w.write_encoded(ch, t, |b| b.extend_from_slice(&k.to_le_bytes()))
+                .unwrap();
+            if k % 2 == 0 {
+                w.write_json(scene, t, &k).unwrap();
+            }
+            if k == 50 {
+                std::thread::sleep(pause);
+            }
+        }
+        w.finish().unwrap().into_inner()
+    }
+
+    /// Issue 14: chunks close on size and on log-time span, never on the
+    /// wall clock: a writer paused for longer than the old 1-s wall-clock
+    /// interval writes the same bytes, and each chunk (data or scene) spans
+    /// less than `chunk_span` of log time.
+    #[test]
+    fn chunks_close_on_log_time_span_not_on_the_wall_clock() {
+        let a = spanned(1_000_000_000, Duration::ZERO);
+        let b = spanned(1_000_000_000, Duration::from_millis(1200));
+        assert!(a == b, "a pause changed the bytes");
+        let bounds = chunk_bounds(&a);
+        // 10 s of data and of scene frames, 1 s per chunk
+        assert_eq!(bounds.len(), 20, "{bounds:?}");
+        for (start, end) in bounds {
+            assert_eq!(start % 1_000_000_000, 0, "chunk starts at {start}");
+            assert!(end - start < 1_000_000_000, "{start}..{end}");
+        }
+        // without the span rule (and far from the size limit): one chunk each
+        assert_eq!(chunk_bounds(&spanned(u64::MAX, Duration::ZERO)).len(), 2);
     }
 }

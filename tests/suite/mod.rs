@@ -6,5 +6,7 @@ mod pin;
 mod properties;
 mod record_log;
 mod robustness;
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+mod slurm;
 mod sweep;
 mod vectors;

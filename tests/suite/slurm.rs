@@ -1,0 +1,330 @@
+//! Issue 14: the README's cluster recipe on a real single-node Slurm 22.05
+//! (`../shared/slurm/setup`, as root). A plan of 2 cases × 2 seeds runs as
+//! a job array with the merge as an `afterany` job; task 1 is cancelled
+//! mid-run (`scancel`: SIGTERM), task 3 is suspended for 2 s mid-run
+//! (`scontrol suspend`/`resume`). The merge must name task 1 and exit 3;
+//! task 1 resubmitted alone, the merge passes, `analyse --by case` runs,
+//! and every log has the sha256 of the same plan's local sweep.
+//!
+//! Every wait has a deadline. The test holds a lock file while it uses the
+//! cluster (another run of it waits) and stops the daemons at the end only
+//! if it started them. If Slurm cannot be started the test fails, saying
+//! why; it never passes without a cluster.
+
+use std::fs::File;
+use std::os::unix::io::AsRawFd;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+use sha2::{Digest, Sha256};
+use tempfile::TempDir;
+
+use super::common::{bin, repo_file, run_in};
+
+/// Four entries of about 2 s each here (debug build; paper physics, MPT
+/// 150 s, no viewer channels): long enough to be cancelled and suspended
+/// mid-run.
+const PLAN: &str = r#"
+preset = "paper"
+seeds = [1, 2]
+[[cases]]
+name = "base"
+overrides = ["log.scene=false", "mpt.duration=150"]
+[[cases]]
+name = "geometric"
+overrides = ["log.scene=false", "mpt.duration=150", "bed.rebound=geometric"]
+"#;
+
+/// Longest wait for anything (a task to start, the array to finish).
+const PATIENCE: Duration = Duration::from_secs(240);
+
+fn text(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// Run `prog args` under `timeout SECS` (coreutils), in `dir`.
+fn run_bounded(secs: u64, dir: &Path, prog: &str, args: &[&str]) -> Output {
+    Command::new("timeout")
+        .arg(secs.to_string())
+        .arg(prog)
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {prog}: {e}"))
+}
+
+/// Poll `ok` every 20 ms until it holds; panic naming `what` after `limit`.
+fn wait_for(what: &str, limit: Duration, mut ok: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !ok() {
+        assert!(
+            start.elapsed() < limit,
+            "timed out after {limit:?} waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The cluster for the test's duration: a lock against other runs of the
+/// test, started with `setup`, stopped with `teardown` if it was not
+/// running before.
+struct Cluster {
+    _lock: File,
+    started: bool,
+}
+
+fn slurm_script(name: &str) -> PathBuf {
+    repo_file(&format!("../shared/slurm/{name}"))
+}
+
+fn slurm_up() -> bool {
+    Command::new("timeout")
+        .args(["10", "scontrol", "ping"])
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).contains("UP"))
+}
+
+impl Cluster {
+    fn start() -> Cluster {
+        let lock =
+            File::create(std::env::temp_dir().join("bedload-slurm-test.lock")).expect("lock file");
+        // SAFETY: flock on a file descriptor we own; released when it closes.
+        let r = unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX) };
+        assert_eq!(r, 0, "cannot lock: {}", std::io::Error::last_os_error());
+        let was_up = slurm_up();
+        let setup = slurm_script("setup");
+        assert!(
+            setup.exists(),
+            "Slurm cannot be started: {} is missing",
+            setup.display()
+        );
+        let o = Command::new("timeout")
+            .arg("600")
+            .arg("bash")
+            .arg(&setup)
+            .output()
+            .expect("run the Slurm setup");
+        assert!(
+            o.status.success() && slurm_up(),
+            "Slurm could not be started by {} (it needs root and Debian's packages):\n{}",
+            setup.display(),
+            text(&o)
+        );
+        Cluster {
+            _lock: lock,
+            started: !was_up,
+        }
+    }
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        if self.started {
+            let _ = Command::new("timeout")
+                .arg("60")
+                .arg("bash")
+                .arg(slurm_script("teardown"))
+                .status();
+        }
+    }
+}
+
+/// `sbatch --parsable ARGS` in `dir`: the job id.
+fn sbatch(dir: &Path, args: &[&str]) -> String {
+    let mut all = vec!["--parsable", "--chdir", dir.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let o = run_bounded(60, dir, "sbatch", &all);
+    assert!(o.status.success(), "sbatch {args:?}: {}", text(&o));
+    let id = String::from_utf8_lossy(&o.stdout).trim().to_string();
+    assert!(
+        !id.is_empty() && id.chars().all(|c| c.is_ascii_digit()),
+        "{id}"
+    );
+    id
+}
+
+/// The state of a job or array task in `squeue` (empty once it has left).
+fn squeue_state(dir: &Path, job: &str) -> String {
+    let o = run_bounded(30, dir, "squeue", &["-h", "-j", job, "-o", "%T"]);
+    String::from_utf8_lossy(&o.stdout).trim().to_string()
+}
+
+fn wait_gone(dir: &Path, job: &str) {
+    wait_for(&format!("job {job} to end"), PATIENCE, || {
+        squeue_state(dir, job).is_empty()
+    });
+}
+
+fn sha256(p: &Path) -> String {
+    let bytes = std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Wait until the log of an entry exists and is being written (its task
+/// running), its task manifest not yet.
+fn wait_running(dir: &Path, log: &str, k: usize) {
+    let log = dir.join("sweep").join(log);
+    let manifest = dir.join(format!("sweep/manifest-task-{k}.csv"));
+    wait_for(
+        &format!("task {k} to start writing {}", log.display()),
+        PATIENCE,
+        || std::fs::metadata(&log).is_ok_and(|m| m.len() > 0),
+    );
+    assert!(
+        !manifest.exists(),
+        "task {k} ended before it could be stopped"
+    );
+}
+
+#[test]
+fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
+    let _cluster = Cluster::start();
+    let tmp = TempDir::new().unwrap();
+    let dir = tmp.path();
+    std::fs::write(dir.join("plan.toml"), PLAN).unwrap();
+    let bin = bin();
+    let bin = bin.to_str().unwrap();
+
+    // the reference: the same plan swept locally
+    let local = run_in(dir, &["sweep", "plan.toml", "--out", "local", "--quiet"]);
+    assert!(local.status.success(), "local sweep: {}", text(&local));
+
+    // the README's recipe: the array, then the merge as an afterany job
+    let n = run_in(dir, &["sweep", "plan.toml", "--out", "sweep", "--count"]);
+    assert_eq!(String::from_utf8_lossy(&n.stdout).trim(), "4");
+    let wrap = format!("{bin} sweep plan.toml --out sweep --task $SLURM_ARRAY_TASK_ID --quiet");
+    let job = sbatch(
+        dir,
+        &[
+            "--array=0-3",
+            "--cpus-per-task=2",
+            "-o",
+            "slurm-%A_%a.out",
+            "--wrap",
+            &wrap,
+        ],
+    );
+    let merge_wrap = format!("{bin} sweep plan.toml --out sweep --merge");
+    let merge_job = sbatch(
+        dir,
+        &[
+            &format!("--dependency=afterany:{job}"),
+            "-o",
+            "merge-%j.out",
+            "--wrap",
+            &merge_wrap,
+        ],
+    );
+
+    // task 1 cancelled mid-run (Slurm sends SIGTERM, then SIGKILL after 30 s)
+    wait_running(dir, "base-seed2.mcap", 1);
+    let o = run_bounded(30, dir, "scancel", &[&format!("{job}_1")]);
+    assert!(o.status.success(), "scancel: {}", text(&o));
+
+    // task 3 suspended for 2 s mid-run
+    wait_running(dir, "geometric-seed2.mcap", 3);
+    let task3 = format!("{job}_3");
+    let o = run_bounded(30, dir, "scontrol", &["suspend", &task3]);
+    assert!(o.status.success(), "scontrol suspend: {}", text(&o));
+    wait_for(
+        "task 3 to show as suspended",
+        Duration::from_secs(30),
+        || squeue_state(dir, &task3) == "SUSPENDED",
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    let o = run_bounded(30, dir, "scontrol", &["resume", &task3]);
+    assert!(o.status.success(), "scontrol resume: {}", text(&o));
+
+    wait_gone(dir, &job);
+    wait_gone(dir, &merge_job);
+
+    // the cancelled task finished its log and said so in its Slurm output
+    let out1 = std::fs::read_to_string(dir.join(format!("slurm-{job}_1.out"))).unwrap();
+    assert!(
+        out1.contains("interrupted") && out1.contains("SIGTERM"),
+        "task 1's Slurm output: {out1}"
+    );
+    let rows = bedload::sweep::manifest::read(&dir.join("sweep/manifest-task-1.csv")).unwrap();
+    assert_eq!(
+        rows[0].status,
+        bedload::sweep::Status::Interrupted,
+        "{rows:?}"
+    );
+    let md = bedload::log::summary::finished_metadata(&dir.join("sweep/base-seed2.mcap"))
+        .unwrap()
+        .expect("the cancelled task's log has its summary");
+    assert_eq!(md["bedload.end"]["completed"], "false");
+
+    // the afterany merge ran, and the merge names task 1 and exits 3
+    let merged = std::fs::read_to_string(dir.join(format!("merge-{merge_job}.out"))).unwrap();
+    assert!(merged.contains("--array=1"), "merge job output: {merged}");
+    let m = run_in(dir, &["sweep", "plan.toml", "--out", "sweep", "--merge"]);
+    let mt = text(&m);
+    assert_eq!(m.status.code(), Some(3), "{mt}");
+    assert!(
+        mt.contains("task 1 (base seed 2)") && mt.contains("--array=1\n"),
+        "{mt}"
+    );
+
+    // resubmit task 1 alone, merge again, analyse per case
+    let again = sbatch(
+        dir,
+        &[
+            "--array=1",
+            "--cpus-per-task=2",
+            "-o",
+            "slurm-%A_%a.out",
+            "--wrap",
+            &wrap,
+        ],
+    );
+    wait_gone(dir, &again);
+    let out = std::fs::read_to_string(dir.join(format!("slurm-{again}_1.out"))).unwrap();
+    assert!(out.contains("recorded again"), "resubmitted task 1: {out}");
+    let m = run_in(dir, &["sweep", "plan.toml", "--out", "sweep", "--merge"]);
+    assert_eq!(m.status.code(), Some(0), "{}", text(&m));
+    let a = run_in(
+        dir,
+        &[
+            "analyse",
+            "sweep/manifest.csv",
+            "--by",
+            "case",
+            "--plots",
+            "none",
+            "-o",
+            "an",
+        ],
+    );
+    assert_eq!(a.status.code(), Some(0), "{}", text(&a));
+    for case in ["base", "geometric"] {
+        assert!(
+            dir.join(format!("an/{case}/summary.json")).is_file(),
+            "{case}"
+        );
+    }
+
+    // every log, the cancelled-and-resubmitted and the suspended ones too,
+    // is the local sweep's, byte for byte
+    for log in [
+        "base-seed1.mcap",
+        "base-seed2.mcap",
+        "geometric-seed1.mcap",
+        "geometric-seed2.mcap",
+    ] {
+        assert_eq!(
+            sha256(&dir.join("sweep").join(log)),
+            sha256(&dir.join("local").join(log)),
+            "{log} differs from the local sweep's"
+        );
+    }
+}

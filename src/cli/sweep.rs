@@ -110,7 +110,8 @@ fn task(
             "{} (status ok) kept as it was, not replaced by this failure",
             path.display()
         );
-    } else if !(kept_ok && previous.as_ref() == Some(row)) {
+    } else if !(kept_ok && out.reused) {
+        // (a reused log's good task manifest is left as it is)
         manifest::write(&path, std::slice::from_ref(row))?;
     }
     println!("{}", path.display());

@@ -154,6 +154,8 @@ pub struct EntryOutcome {
     pub row: Row,
     /// What was done, for the user: reused, redone and why, or nothing.
     pub action: Option<String>,
+    /// The log was complete and of the entry's config, and was kept.
+    pub reused: bool,
 }
 
 struct Hooks<'a> {
@@ -196,6 +198,7 @@ pub fn run_entry(
                 return EntryOutcome {
                     row: *row,
                     action: Some(msg),
+                    reused: true,
                 };
             }
             LogCheck::Unfinished(why) => {
@@ -209,6 +212,7 @@ pub fn run_entry(
                 return EntryOutcome {
                     row: bare_row(entry, Status::Error, None, note),
                     action: None,
+                    reused: false,
                 };
             }
         }
@@ -240,5 +244,9 @@ pub fn run_entry(
         ),
         Err(e) => bare_row(entry, Status::Error, Some(wall), format!("{e:#}")),
     };
-    EntryOutcome { row, action }
+    EntryOutcome {
+        row,
+        action,
+        reused: false,
+    }
 }

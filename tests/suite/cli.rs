@@ -1,6 +1,6 @@
 //! The command line as a user meets it: bad configs are rejected before any
-//! simulation, naming the field; a run writes its file; Ctrl-C finishes the
-//! file; a killed run leaves every closed chunk readable.
+//! simulation, naming the field; a run writes its file; Ctrl-C, SIGTERM and
+//! SIGHUP finish the file; a killed run leaves every closed chunk readable.
 
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -228,26 +228,35 @@ fn record_writes_the_file_and_a_summary() {
     assert!(mcap::Summary::read(&bytes).unwrap().is_some());
 }
 
-#[test]
-fn ctrl_c_finishes_the_file() {
+/// A running recorder sent `signal` (`INT`, `TERM`, `HUP`) finishes its
+/// file, names the signal and the simulated time, and exits with `code`.
+/// The time from the signal to the exit is printed (measured, not asserted).
+fn signal_finishes_the_file(signal: &str, code: i32) {
     let dir = TempDir::new().unwrap();
     let child = super::common::long_run(dir.path(), "int.mcap", Stdio::piped());
     std::thread::sleep(Duration::from_millis(1500));
+    let sent = std::time::Instant::now();
     let st = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
         .unwrap();
     assert!(st.success());
     let out = child.wait_with_output().unwrap();
+    eprintln!(
+        "SIG{signal}: the recorder exited {:.3} s after the signal",
+        sent.elapsed().as_secs_f64()
+    );
     assert_eq!(
         out.status.code(),
-        Some(130),
+        Some(code),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("interrupted") && err.contains("SPT") && err.contains("t = "),
+        err.contains(&format!("interrupted by SIG{signal}"))
+            && err.contains("SPT")
+            && err.contains("t = "),
         "{err}"
     );
     let bytes = std::fs::read(dir.path().join("int.mcap")).unwrap();
@@ -278,6 +287,19 @@ fn ctrl_c_finishes_the_file() {
 }
 
 #[test]
+fn ctrl_c_finishes_the_file() {
+    signal_finishes_the_file("INT", 130);
+}
+
+/// Issue 14: `scancel`, a scheduler's time limit, `docker stop` and `kill`
+/// send SIGTERM; a closed terminal SIGHUP.
+#[test]
+fn sigterm_and_sighup_finish_the_file_like_ctrl_c() {
+    signal_finishes_the_file("TERM", 143);
+    signal_finishes_the_file("HUP", 129);
+}
+
+#[test]
 fn killed_run_keeps_every_closed_chunk() {
     let dir = TempDir::new().unwrap();
     let mut child = super::common::long_run(dir.path(), "kill.mcap", Stdio::piped());
@@ -301,7 +323,9 @@ fn killed_run_keeps_every_closed_chunk() {
     }
     assert!(chunks > 0);
     // 2.5 s of wall time at any sane speed covers far more than 1 s of
-    // simulated time; at most the last second of wall time is lost
+    // simulated time; at most the open chunks and the one or two closed
+    // ones not yet written are lost (chunks close at 1 MiB and 10 s of
+    // simulated time, a few milliseconds of work here)
     assert!(
         last_state_time > 1_000_000_000,
         "only {last_state_time} ns readable"

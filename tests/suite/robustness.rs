@@ -1,6 +1,8 @@
 //! Robustness (issue 4): a recorder killed outright leaves a file whose
 //! every closed chunk `analyse` and `info` read, flagged truncated, losing at
-//! most the last second of wall-clock work; `bedload repair` turns such a
+//! most its open chunks and the one or two closed ones not yet written
+//! (chunks close at 1 MiB and 10 s of simulated time: a few milliseconds of
+//! work at the recorder's speed); `bedload repair` turns such a
 //! file (or a damaged one) into a complete, indexed log every reader
 //! accepts; damaged and foreign inputs give a clear error naming what and
 //! where, a non-zero exit and no panic; output errors (a full device, a path
@@ -178,8 +180,8 @@ fn run_and_signal(
 
 /// SIGKILL at several instants: every closed chunk is read, the file is
 /// flagged truncated by `info` (exit 3) and `analyse` (exit 3, partial),
-/// naming the stage and time where it ends; at most the last second of wall
-/// time is lost; `repair` makes each a complete log.
+/// naming the stage and time where it ends; the file was still growing
+/// within about a second of the kill; `repair` makes each a complete log.
 #[test]
 fn killed_recorder_keeps_closed_chunks_and_repairs() {
     let dir = TempDir::new().unwrap();
@@ -214,8 +216,9 @@ fn killed_recorder_keeps_closed_chunks_and_repairs() {
         assert!(r.metadata.iter().any(|m| m == "bedload.run"));
         let t_spt = r.last.get("spt").copied().unwrap_or(0) as f64 * 1e-9;
         // Wall-clock loss: the file last grew at most ~1 s before the kill
-        // (chunks close at least every second and on 1 MiB; 0.5 s of slack
-        // for a recorder starved of CPU by other builds) ...
+        // (chunks close on 1 MiB and 10 s of simulated time, which the
+        // recorder fills in milliseconds; the slack is for a recorder
+        // starved of CPU by other builds) ...
         let last_growth = growth.last().copied().unwrap_or(0.0);
         // ... and the readable simulated time is at least what the recorder
         // reaches in (ran − 1 s), at half the calibrated speed (other

@@ -56,7 +56,8 @@ pub struct Row {
     pub log: String,
     /// How it ended.
     pub status: Status,
-    /// Wall time of the run, s (of the run that wrote the log, when reused).
+    /// Wall time of the run, s (a reused log keeps its earlier task row's,
+    /// else it is empty).
     #[serde(default)]
     pub wall_s: Option<f64>,
     /// Sizing `q_B`, m²/s.

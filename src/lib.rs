@@ -1,7 +1,9 @@
 //! `bedload`: the multiple-particle-tracing model of the bed-load layer
 //! (Gotoh, Tsujimoto & Nakagawa), recorded into MCAP logs and analysed from them.
 
+#[cfg(feature = "analysis")]
 pub mod analysis;
+#[cfg(feature = "analysis")]
 pub mod cli;
 pub mod config;
 pub mod log;

@@ -12,8 +12,8 @@ use crate::config::Config;
 use crate::log::messages::{BedCollision, ParticleCollision, Pickup, State};
 use crate::log::scene::{bed_scene, GrainFrames, Time};
 use crate::log::topics::{
-    time_to_nanos, Stage, FORMAT_VERSION, META_RUN, META_SIZING, SCHEMA_BED, SCHEMA_COLLISION,
-    SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE,
+    time_to_nanos, Stage, FORMAT_VERSION, META_END, META_RUN, META_SIZING, SCHEMA_BED,
+    SCHEMA_COLLISION, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE,
 };
 use crate::log::writer::{Channel, LogError, LogWriter};
 use crate::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
@@ -383,9 +383,6 @@ pub fn record<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
         }
     }
 }
-
-/// Metadata record name of how the run ended (an addition to format 1).
-pub const META_END: &str = "bedload.end";
 
 fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     cfg: &Config,

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 use bedload::analysis::{analyse_log, pool, summary, AnalysisError, Options, A3};
 use bedload::log::messages::{ParticleCollision, Pickup, State};
-use bedload::log::reader::{LogReader, ReadError, RunError};
+use bedload::log::reader::{LogReader, ReadError, RecordError};
+use bedload::log::run::RunError;
 use bedload::log::topics::Stage;
 use logbuilder::{bed, state, LogBuilder};
 
@@ -630,8 +631,9 @@ mod damaged {
             bad[at + 1] ^= 0xA5;
             let e = err_of(dir.path(), &bad);
             match &e {
-                AnalysisError::Read(ReadError::ChunkCrc { offset, .. })
-                | AnalysisError::Read(ReadError::Decompress { offset, .. }) => {
+                AnalysisError::Read(ReadError::Record(
+                    RecordError::ChunkCrc { offset, .. } | RecordError::Decompress { offset, .. },
+                )) => {
                     assert_eq!(*offset, c.chunk_start_offset, "{e}");
                 }
                 other => panic!("flip at {at}: unexpected {other}"),
@@ -653,7 +655,10 @@ mod damaged {
         bad[at..at + 8].copy_from_slice(&(b.len() as u64).to_le_bytes());
         let e = err_of(dir.path(), &bad);
         assert!(
-            matches!(e, AnalysisError::Read(ReadError::BadRecordLength { .. })),
+            matches!(
+                e,
+                AnalysisError::Read(ReadError::Record(RecordError::BadRecordLength { .. }))
+            ),
             "{e}"
         );
         assert!(

@@ -5,33 +5,16 @@
 //! second time skipping chunks of viewer frames (as the analyser does).
 //! Errors are fine; a panic, an abort or an out-of-memory is a bug.
 //!
-//! The reader's source files are compiled into this target directly (they
-//! depend only on `src/log/topics.rs` and small crates), so the fuzz build
-//! does not instrument the whole bedload crate.
+//! The target uses the bedload library without its `analysis` feature, so
+//! the fuzz build does not instrument polars.
 #![no_main]
 
 use std::io::Write;
 
 use libfuzzer_sys::fuzz_target;
 
-#[allow(dead_code, clippy::all)]
-#[path = "../../src/log/topics.rs"]
-pub mod topics;
-
-#[allow(dead_code, clippy::all)]
-#[path = "../../src/log/records.rs"]
-pub mod records;
-
-#[allow(dead_code, clippy::all)]
-#[path = "../../src/log/reader.rs"]
-pub mod reader;
-
-/// `crate::log::topics`, as the reader names it.
-mod log {
-    pub use crate::topics;
-}
-
-use reader::{check_run, Item, LogReader};
+use bedload::log::reader::{Item, LogReader};
+use bedload::log::run::check_run;
 
 thread_local! {
     static FILE: tempfile_path::TempPath = tempfile_path::TempPath::new();
@@ -97,5 +80,5 @@ fn read_all(path: &std::path::Path, skip: bool) {
             std::hint::black_box(t.describe());
         }
         std::hint::black_box((r.channels().len(), r.chunk_totals().chunks));
-        let _ = check_run(run.as_ref());
+        let _ = check_run(run.as_ref().map(|m| &m.map));
 }

@@ -8,26 +8,7 @@
 
 use libfuzzer_sys::fuzz_target;
 
-#[allow(dead_code, clippy::all)]
-#[path = "../../src/log/topics.rs"]
-pub mod topics;
-
-#[allow(dead_code, clippy::all)]
-#[path = "../../src/log/records.rs"]
-pub mod records;
-
-#[allow(dead_code, clippy::all)]
-#[path = "../../src/log/reader.rs"]
-pub mod reader;
-
-#[allow(dead_code, clippy::all)]
-#[path = "../../src/log/repair.rs"]
-pub mod repair;
-
-/// `crate::log::topics`, as the reader names it.
-mod log {
-    pub use crate::topics;
-}
+use bedload::log::{reader, repair};
 
 fn scratch(what: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!(

@@ -31,7 +31,8 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
-use crate::log::reader::{ReadError, RunError, RunInfo, Truncation};
+use crate::log::reader::{ReadError, Truncation};
+use crate::log::run::{RunError, RunInfo};
 use crate::log::topics::Stage;
 
 pub use replay::{analyse_log, StageResult};

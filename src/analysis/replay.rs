@@ -17,8 +17,9 @@ use crate::analysis::events::{BedStats, CollisionStats};
 use crate::analysis::saltation::{SaltationTracker, Saltations};
 use crate::analysis::{AnalysisError, LogResult, Options, RunParams};
 use crate::log::messages::{BedCollision, ParticleCollision, Pickup};
-use crate::log::reader::{check_run, Item, LogReader, TopicKind};
-use crate::log::topics::{self, Stage};
+use crate::log::reader::{Item, LogReader};
+use crate::log::run::check_run;
+use crate::log::topics::{self, Stage, TopicKind};
 
 /// One snapshot of the MPT grains (Fig. 8).
 #[derive(Debug, Clone, PartialEq)]
@@ -374,16 +375,12 @@ pub fn analyse_log(
         match item {
             Item::Metadata(m) => {
                 if m.name == topics::META_RUN && run.is_none() {
-                    let r = check_run(Some(&m))?;
+                    let r = check_run(Some(&m.map))?;
                     params = Some(RunParams::from_config(&r.config)?);
                     run = Some(r);
                 } else if m.name == topics::META_SIZING {
                     sizing = Some(m.map);
-                } else if let Some(s) = m
-                    .name
-                    .strip_prefix("bedload.stage.")
-                    .and_then(Stage::from_name)
-                {
+                } else if let Some(s) = Stage::from_metadata_name(&m.name) {
                     stage_meta.insert(s.name(), m.map);
                 }
             }
@@ -450,7 +447,7 @@ pub fn analyse_log(
                 Some(t) => format!(" (the file is cut at byte {} of {})", t.offset, t.file_len),
                 None => String::new(),
             };
-            return Err(crate::log::reader::RunError::NotBedload(why).into());
+            return Err(crate::log::run::RunError::NotBedload(why).into());
         }
     };
     let params = params.expect("params are set with run");
@@ -469,12 +466,12 @@ pub fn analyse_log(
         let l = stage_meta
             .get(s.name())
             .and_then(meta_length)
-            .map(|l| (l, format!("bedload.stage.{}", s.name())))
+            .map(|l| (l, s.metadata_name()))
             .or_else(|| {
                 (s == Stage::Mpt)
                     .then(|| sizing.as_ref().and_then(meta_length))
                     .flatten()
-                    .map(|l| (l, "bedload.sizing".to_string()))
+                    .map(|l| (l, topics::META_SIZING.to_string()))
             });
         if l.is_some() {
             a.r.length = l;

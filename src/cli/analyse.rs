@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 
 use crate::analysis::figures::{self, PlotFormat};
 use crate::analysis::{self, pool, summary, tables, HeightOrigin, Options};
-use crate::log::reader::RunError;
+use crate::log::run::RunError;
 use crate::log::topics::Stage;
 
 /// Which stages to analyse.

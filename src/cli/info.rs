@@ -11,7 +11,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
-use crate::log::reader::{check_run, Item, LogReader, Metadata, RunError};
+use crate::log::reader::{Item, LogReader, Metadata};
+use crate::log::run::{check_run, RunError};
 use crate::log::topics;
 
 /// Arguments of `bedload info`.
@@ -48,7 +49,9 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
             " (the file is cut at byte {} of {}: {})",
             t.offset, t.file_len, t.what
         )))),
-        (Some(_), _) => check_run(run_meta).context("in its bedload.run metadata record"),
+        (Some(_), _) => {
+            check_run(run_meta.map(|m| &m.map)).context("in its bedload.run metadata record")
+        }
         // say what the file is instead (another program's MCAP file)
         (None, None) => Err(anyhow::Error::from(RunError::NotBedload(format!(
             " (header library `{}`; channels: {})",

@@ -6,6 +6,7 @@ pub mod messages;
 pub mod reader;
 mod records;
 pub mod repair;
+pub mod run;
 pub mod scene;
 pub mod schemas;
 pub mod topics;

@@ -9,6 +9,8 @@
 //! compresses each one whole. The crate still writes `repair`'s output and
 //! reads our logs in the tests.
 
+pub mod parse;
+
 /// Record opcodes (the reader and `repair` name them from here too).
 pub mod op {
     pub const HEADER: u8 = 0x01;

@@ -24,97 +24,19 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
-use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use mcap::records::{self, Record};
 use mcap::{Compression, WriteOptions};
 
-use super::reader::{Cur, MAGIC, MAX_RECORD_BYTES};
-use super::records::op::{
-    ATTACHMENT as OP_ATTACHMENT, CHANNEL as OP_CHANNEL, CHUNK as OP_CHUNK, DATA_END as OP_DATA_END,
-    FOOTER as OP_FOOTER, HEADER as OP_HEADER, MESSAGE as OP_MESSAGE, METADATA as OP_METADATA,
-    SCHEMA as OP_SCHEMA,
+use super::records::op;
+use super::records::parse::{
+    parse_record, ChunkDecoder, ChunkRecords, Frame, Loc, RecordError, RecordFile, MAGIC,
+    MAX_RECORD_BYTES,
 };
-use super::topics::Stage;
-
-/// Name of the metadata record that says how a run ended.
-pub const META_END: &str = "bedload.end";
-
-/// Parses the records repair uses (header, schema, channel, message,
-/// chunk, metadata, attachment), bounded by the body; `Ok(None)` for the
-/// others, which repair skips.
-fn parse(op: u8, body: &[u8]) -> Result<Option<Record<'_>>, String> {
-    use std::borrow::Cow;
-    let mut c = Cur::new(body);
-    let c = &mut c;
-    Ok(Some(match op {
-        OP_HEADER => Record::Header(records::Header {
-            profile: c.string("header profile")?,
-            library: c.string("header library")?,
-        }),
-        OP_SCHEMA => Record::Schema {
-            header: records::SchemaHeader {
-                id: c.u16("schema id")?,
-                name: c.string("schema name")?,
-                encoding: c.string("schema encoding")?,
-            },
-            data: Cow::Borrowed(c.bytes32("schema data")?),
-        },
-        OP_CHANNEL => Record::Channel(records::Channel {
-            id: c.u16("channel id")?,
-            schema_id: c.u16("channel schema id")?,
-            topic: c.string("channel topic")?,
-            message_encoding: c.string("channel message encoding")?,
-            metadata: c.map("channel metadata")?,
-        }),
-        OP_MESSAGE => Record::Message {
-            header: records::MessageHeader {
-                channel_id: c.u16("message channel id")?,
-                sequence: c.u32("message sequence")?,
-                log_time: c.u64("message log_time")?,
-                publish_time: c.u64("message publish_time")?,
-            },
-            data: Cow::Borrowed(c.rest()),
-        },
-        OP_CHUNK => {
-            let header = records::ChunkHeader {
-                message_start_time: c.u64("chunk start time")?,
-                message_end_time: c.u64("chunk end time")?,
-                uncompressed_size: c.u64("chunk uncompressed size")?,
-                uncompressed_crc: c.u32("chunk CRC")?,
-                compression: c.string("chunk compression")?,
-                compressed_size: c.u64("chunk records length")?,
-            };
-            let data = c.take(header.compressed_size, "chunk records")?;
-            Record::Chunk {
-                header,
-                data: Cow::Borrowed(data),
-            }
-        }
-        OP_METADATA => Record::Metadata(records::Metadata {
-            name: c.string("metadata name")?,
-            metadata: c.map("metadata map")?,
-        }),
-        OP_ATTACHMENT => {
-            let header = records::AttachmentHeader {
-                log_time: c.u64("attachment log_time")?,
-                create_time: c.u64("attachment create_time")?,
-                name: c.string("attachment name")?,
-                media_type: c.string("attachment media type")?,
-            };
-            let n = c.u64("attachment data length")?;
-            let data = c.take(n, "attachment data")?;
-            let crc = c.u32("attachment CRC")?;
-            Record::Attachment {
-                header,
-                data: Cow::Borrowed(data),
-                crc,
-            }
-        }
-        _ => return Ok(None),
-    }))
-}
+use super::run::StageTimes;
+use super::topics::{classify, Stage, TopicKind, META_END};
 
 /// Errors that stop a repair (nothing usable was written).
 #[derive(Debug, thiserror::Error)]
@@ -215,23 +137,22 @@ pub struct RepairOptions {
 
 /// The input, read at offsets, every length checked against its size.
 struct Input {
-    file: File,
+    file: RecordFile<File>,
     len: u64,
     path: String,
 }
 
 impl Input {
     fn read_at(&mut self, off: u64, n: u64) -> std::io::Result<Vec<u8>> {
-        self.file.seek(SeekFrom::Start(off))?;
         let mut b = vec![0u8; n as usize];
-        self.file.read_exact(&mut b)?;
+        self.file.read_at(off, &mut b)?;
         Ok(b)
     }
 }
 
 /// A record that is usable as it stands (checked), or why not.
-enum Frame {
-    /// A record of `len` body bytes at `off`, with its body.
+enum Framed {
+    /// A record of opcode `op`, with its body.
     Record { op: u8, body: Vec<u8> },
     /// The file ends inside this record.
     Cut(String),
@@ -239,97 +160,35 @@ enum Frame {
     Bad(String),
 }
 
-fn frame(input: &mut Input, off: u64) -> std::io::Result<Frame> {
-    let remaining = input.len.saturating_sub(off);
-    if remaining < 9 {
-        return Ok(Frame::Cut(if remaining == 0 {
-            "the file ends between records, with no data-end record".into()
-        } else {
-            format!("record header of 9 bytes, {remaining} present")
-        }));
-    }
-    let h = input.read_at(off, 9)?;
-    let op = h[0];
-    let len = u64::from_le_bytes(h[1..9].try_into().expect("8 bytes"));
-    if len > remaining - 9 {
-        return Ok(Frame::Cut(if len == u64::MAX {
-            // the mcap writer's placeholder, filled in when the chunk closes
-            format!(
-                "record 0x{op:02X} still being written (length not filled in), {} bytes present",
-                remaining - 9
-            )
-        } else {
-            format!(
-                "record 0x{op:02X} of {len} bytes, {} present",
-                remaining - 9
-            )
-        }));
-    }
-    if len > MAX_RECORD_BYTES {
-        return Ok(Frame::Bad(format!(
+fn frame(input: &mut Input, off: u64) -> std::io::Result<Framed> {
+    Ok(match input.file.frame_at(off)? {
+        Frame::Whole { op, len } if len > MAX_RECORD_BYTES => Framed::Bad(format!(
             "record 0x{op:02X} claims {len} bytes, more than the limit of {MAX_RECORD_BYTES}"
-        )));
-    }
-    let body = input.read_at(off + 9, len)?;
-    Ok(Frame::Record { op, body })
+        )),
+        Frame::Whole { op, len } => {
+            let mut body = Vec::new();
+            input.file.body(off, len, &mut body)?;
+            Framed::Record { op, body }
+        }
+        f => Framed::Cut(f.cut_description(off)),
+    })
 }
 
-/// The decompressed records of a chunk body, CRC checked.
-fn chunk_records(body: &[u8]) -> Result<Vec<u8>, String> {
-    let rec = parse(OP_CHUNK, body).map_err(|e| format!("malformed chunk: {e}"))?;
-    let Some(Record::Chunk { header, data }) = rec else {
-        return Err("malformed chunk".into());
+/// The decompressed records of the chunk record body `body` at `off`, CRC
+/// checked.
+fn chunk_records(body: &[u8], off: u64) -> Result<Vec<u8>, RecordError> {
+    let Some(Record::Chunk { header, data }) = parse_record(op::CHUNK, body, Loc::File(off))?
+    else {
+        unreachable!("parse_record gives a chunk for a chunk opcode")
     };
-    if header.uncompressed_size > MAX_RECORD_BYTES {
-        return Err(format!(
-            "chunk claims {} uncompressed bytes, more than the limit of {MAX_RECORD_BYTES}",
-            header.uncompressed_size
-        ));
-    }
-    let out = match header.compression.as_str() {
-        "" => data.to_vec(),
-        "zstd" => zstd::bulk::decompress(&data, header.uncompressed_size as usize)
-            .map_err(|e| format!("zstd data does not decompress: {e}"))?,
-        other => return Err(format!("{other} compression is not supported")),
-    };
-    if out.len() as u64 != header.uncompressed_size {
-        return Err(format!(
-            "decompresses to {} bytes, the header says {}",
-            out.len(),
-            header.uncompressed_size
-        ));
-    }
-    if header.uncompressed_crc != 0 {
-        let crc = crc32fast::hash(&out);
-        if crc != header.uncompressed_crc {
-            return Err(format!(
-                "CRC mismatch (header says {:08X}, data gives {crc:08X})",
-                header.uncompressed_crc
-            ));
-        }
-    }
+    let mut out = Vec::new();
+    ChunkDecoder::default().decode(&header, &data, off, &mut out)?;
     Ok(out)
 }
 
-/// Splits decompressed chunk records into (opcode, body) pairs, bounded.
-fn split_records(b: &[u8]) -> Result<Vec<(u8, &[u8])>, String> {
-    let mut v = Vec::new();
-    let mut p = 0usize;
-    while p < b.len() {
-        if b.len() - p < 9 {
-            return Err(format!("record header at chunk byte {p} cut"));
-        }
-        let op = b[p];
-        let len = u64::from_le_bytes(b[p + 1..p + 9].try_into().expect("8 bytes"));
-        if len > (b.len() - p - 9) as u64 {
-            return Err(format!(
-                "record 0x{op:02X} at chunk byte {p} claims {len} bytes, beyond the chunk"
-            ));
-        }
-        v.push((op, &b[p + 9..p + 9 + len as usize]));
-        p += 9 + len as usize;
-    }
-    Ok(v)
+/// Whether every record of a chunk's decompressed records is framed within it.
+fn records_fit(recs: &[u8], off: u64) -> bool {
+    ChunkRecords::new(recs, off).all(|r| r.is_ok())
 }
 
 /// A metadata body that parses exactly (used when resynchronising).
@@ -345,7 +204,7 @@ fn exact_metadata(body: &[u8]) -> bool {
         return false;
     }
     let Some(m) = u32_at(4 + n) else { return false };
-    body.len() == 8 + n + m && parse(OP_METADATA, body).is_ok()
+    body.len() == 8 + n + m && parse_record(op::METADATA, body, Loc::File(0)).is_ok()
 }
 
 /// The next offset after `from` where a complete, valid chunk, metadata or
@@ -358,7 +217,7 @@ fn resync(input: &mut Input, from: u64) -> std::io::Result<Option<u64>> {
         let w = input.read_at(start, n)?;
         for i in 0..(w.len() - 8) {
             let op = w[i];
-            if op != OP_CHUNK && op != OP_METADATA && op != OP_DATA_END {
+            if op != op::CHUNK && op != op::METADATA && op != op::DATA_END {
                 continue;
             }
             let off = start + i as u64;
@@ -366,15 +225,15 @@ fn resync(input: &mut Input, from: u64) -> std::io::Result<Option<u64>> {
             if len > MAX_RECORD_BYTES || len > input.len - off - 9 {
                 continue;
             }
-            if op == OP_DATA_END {
+            if op == op::DATA_END {
                 if len == 4 {
                     return Ok(Some(off));
                 }
                 continue;
             }
             let body = input.read_at(off + 9, len)?;
-            let ok = if op == OP_CHUNK {
-                chunk_records(&body).is_ok_and(|r| split_records(&r).is_ok())
+            let ok = if op == op::CHUNK {
+                chunk_records(&body, off).is_ok_and(|r| records_fit(&r, off))
             } else {
                 exact_metadata(&body)
             };
@@ -394,8 +253,9 @@ fn record_starts(input: &mut Input, off: u64) -> std::io::Result<bool> {
         return Ok(true);
     }
     Ok(match frame(input, off)? {
-        Frame::Record { op, body } => {
-            (OP_HEADER + 1..=OP_DATA_END).contains(&op) && parse(op, &body).is_ok()
+        Framed::Record { op, body } => {
+            (op::HEADER + 1..=op::DATA_END).contains(&op)
+                && parse_record(op, &body, Loc::File(off)).is_ok()
         }
         _ => false,
     })
@@ -406,8 +266,10 @@ struct Out {
     w: mcap::Writer<BufWriter<File>>,
     /// Input schema id → whether it is in the output.
     schemas: BTreeSet<u16>,
-    /// Input channel id → stage of its topic.
-    channels: BTreeMap<u16, Option<Stage>>,
+    /// Input channel id → stage and kind of its topic.
+    channels: BTreeMap<u16, (Option<Stage>, TopicKind)>,
+    /// Last data time copied per stage.
+    times: StageTimes,
     end_seen: bool,
 }
 
@@ -456,13 +318,7 @@ impl Out {
                         if let std::collections::btree_map::Entry::Vacant(e) =
                             self.channels.entry(c.id)
                         {
-                            e.insert(
-                                c.topic
-                                    .trim_start_matches('/')
-                                    .split('/')
-                                    .next()
-                                    .and_then(Stage::from_name),
-                            );
+                            e.insert(classify(&c.topic));
                             rep.channels += 1;
                         }
                     }
@@ -474,13 +330,10 @@ impl Out {
                 }
             }
             Record::Message { header, data } => match self.channels.get(&header.channel_id) {
-                Some(stage) => {
+                Some(&(stage, kind)) => {
                     self.w.write_to_known_channel(&header, &data)?;
                     rep.messages += 1;
-                    if let Some(s) = stage {
-                        let e = rep.last_log_time.entry(s.name()).or_insert(header.log_time);
-                        *e = (*e).max(header.log_time);
-                    }
+                    self.times.observe(stage, kind, header.log_time);
                 }
                 None => rep.orphan_messages += 1,
             },
@@ -507,16 +360,6 @@ impl Out {
     }
 }
 
-fn describe_times(t: &BTreeMap<&'static str, u64>) -> String {
-    if t.is_empty() {
-        return "no messages".into();
-    }
-    t.iter()
-        .map(|(s, ns)| format!("{s} at t = {} s", *ns as f64 * 1e-9))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
 /// Repairs `input` into `output` (see the module documentation). The output
 /// is written to a temporary file beside it and renamed into place only when
 /// complete, so a failed repair never leaves a file at `output`.
@@ -540,7 +383,7 @@ pub fn repair(
         return Err(RepairError::OutputExists(output.display().to_string()));
     }
     let mut inp = Input {
-        file,
+        file: RecordFile::new(file, len, 0),
         len,
         path: input.display().to_string(),
     };
@@ -560,19 +403,19 @@ pub fn repair(
         )));
     }
     let header = match frame(&mut inp, 8).map_err(in_err)? {
-        Frame::Record {
-            op: OP_HEADER,
+        Framed::Record {
+            op: op::HEADER,
             body,
-        } => match parse(OP_HEADER, &body) {
+        } => match parse_record(op::HEADER, &body, Loc::File(8)) {
             Ok(Some(Record::Header(h))) => h,
             _ => return Err(not_mcap("the header record at byte 8 is malformed".into())),
         },
-        Frame::Record { op, .. } => {
+        Framed::Record { op, .. } => {
             return Err(not_mcap(format!(
                 "the record at byte 8 has opcode 0x{op:02X}, expected the header (0x01)"
             )))
         }
-        Frame::Cut(w) | Frame::Bad(w) => {
+        Framed::Cut(w) | Framed::Bad(w) => {
             return Err(not_mcap(format!("the header at byte 8 is incomplete: {w}")))
         }
     };
@@ -602,6 +445,7 @@ pub fn repair(
             w,
             schemas: BTreeSet::new(),
             channels: BTreeMap::new(),
+            times: StageTimes::default(),
             end_seen: false,
         };
         let mut rep = RepairReport {
@@ -612,6 +456,7 @@ pub fn repair(
             WalkError::Input(e) => in_err(e),
             WalkError::Output(e) => out_err(e.into()),
         })?;
+        rep.last_log_time = out.times.by_name();
         if !out.end_seen {
             let mut m = BTreeMap::from([
                 ("completed".to_string(), "false".to_string()),
@@ -696,25 +541,50 @@ impl From<std::io::Error> for WalkError {
     }
 }
 
+/// Copies the records of a chunk (its decompressed `recs`, the chunk at
+/// `off`); what stopped the copy early, if anything (the records before it
+/// are kept).
+fn copy_chunk(
+    recs: &[u8],
+    off: u64,
+    out: &mut Out,
+    rep: &mut RepairReport,
+) -> Result<Option<String>, WalkError> {
+    if !records_fit(recs, off) {
+        // a record claims more than its chunk: nothing of it is trusted
+        let e = ChunkRecords::new(recs, off).find_map(Result::err);
+        return Ok(e.map(|e| e.to_string()));
+    }
+    for r in ChunkRecords::new(recs, off) {
+        let (at, op, body) = r.expect("records checked to fit");
+        match parse_record(op, body, at) {
+            Ok(Some(r)) => out.record(r, rep)?,
+            Ok(None) => {}
+            Err(e) => return Ok(Some(e.to_string())),
+        }
+    }
+    Ok(None)
+}
+
 /// Walks the data section after the header.
 fn walk(inp: &mut Input, out: &mut Out, rep: &mut RepairReport) -> Result<(), WalkError> {
     let mut off = match frame(inp, 8)? {
-        Frame::Record { body, .. } => 8 + 9 + body.len() as u64,
+        Framed::Record { body, .. } => 8 + 9 + body.len() as u64,
         _ => unreachable!("the header was checked"),
     };
     rep.recovered_bytes = off;
     loop {
         // Why the record at `off` is unusable, if it is.
         let damage = match frame(inp, off)? {
-            Frame::Record { op, body } => {
+            Framed::Record { op, body } => {
                 let size = 9 + body.len() as u64;
                 match op {
-                    OP_DATA_END | OP_FOOTER => {
-                        rep.data_end_seen = op == OP_DATA_END;
+                    op::DATA_END | op::FOOTER => {
+                        rep.data_end_seen = op == op::DATA_END;
                         rep.recovered_bytes += size;
                         rep.input_end = format!(
                             "complete data section: {} record at byte {off} of {}",
-                            if op == OP_DATA_END {
+                            if op == op::DATA_END {
                                 "data-end"
                             } else {
                                 "footer"
@@ -723,23 +593,9 @@ fn walk(inp: &mut Input, out: &mut Out, rep: &mut RepairReport) -> Result<(), Wa
                         );
                         return Ok(());
                     }
-                    OP_CHUNK => match chunk_records(&body) {
+                    op::CHUNK => match chunk_records(&body, off) {
                         Ok(recs) => {
-                            let (parts, bad) = match split_records(&recs) {
-                                Ok(p) => (p, None),
-                                Err(e) => (Vec::new(), Some(e)),
-                            };
-                            let mut failed = bad;
-                            for (op, b) in parts {
-                                match parse(op, b) {
-                                    Ok(Some(r)) => out.record(r, rep)?,
-                                    Ok(None) => {}
-                                    Err(e) => {
-                                        failed = Some(format!("record 0x{op:02X}: {e}"));
-                                        break;
-                                    }
-                                }
-                            }
+                            let failed = copy_chunk(&recs, off, out, rep)?;
                             if let Some(e) = failed {
                                 rep.warnings.push(format!(
                                     "chunk at byte {off}: {e}; its records up to there were kept"
@@ -766,7 +622,7 @@ fn walk(inp: &mut Input, out: &mut Out, rep: &mut RepairReport) -> Result<(), Wa
                             format!("chunk at byte {off}: {e}")
                         }
                     },
-                    _ => match parse(op, &body) {
+                    _ => match parse_record(op, &body, Loc::File(off)) {
                         Ok(None) => {
                             off += size;
                             continue;
@@ -791,8 +647,8 @@ fn walk(inp: &mut Input, out: &mut Out, rep: &mut RepairReport) -> Result<(), Wa
                     },
                 }
             }
-            Frame::Bad(w) => format!("at byte {off}: {w}"),
-            Frame::Cut(w) => {
+            Framed::Bad(w) => format!("at byte {off}: {w}"),
+            Framed::Cut(w) => {
                 // A cut: the rest cannot hold a complete record of its own,
                 // unless the length field was damaged; look once.
                 match resync(inp, off + 1)? {
@@ -816,7 +672,7 @@ fn walk(inp: &mut Input, out: &mut Out, rep: &mut RepairReport) -> Result<(), Wa
                         rep.input_end = format!(
                             "cut at byte {off} of {} ({w}); complete data up to {}",
                             inp.len,
-                            describe_times(&rep.last_log_time)
+                            out.times.describe()
                         );
                         return Ok(());
                     }
@@ -841,7 +697,7 @@ fn walk(inp: &mut Input, out: &mut Out, rep: &mut RepairReport) -> Result<(), Wa
                 rep.input_end = format!(
                     "damaged at byte {off} of {} ({damage}), nothing readable after it; complete data up to {}",
                     inp.len,
-                    describe_times(&rep.last_log_time)
+                    out.times.describe()
                 );
                 return Ok(());
             }

@@ -20,6 +20,54 @@ pub const SCHEMA_SCENE: &str = "foxglove.SceneUpdate";
 /// Metadata record names.
 pub const META_RUN: &str = "bedload.run";
 pub const META_SIZING: &str = "bedload.sizing";
+/// How a run ended (an addition to format 1).
+pub const META_END: &str = "bedload.end";
+/// Prefix of the per-stage metadata records (`bedload.stage.spt`, ...).
+pub const META_STAGE_PREFIX: &str = "bedload.stage.";
+
+/// Topic suffixes after `/STAGE/` (LOG-FORMAT.md, *Channels*).
+const STATE: &str = "state";
+const BED: &str = "bed";
+const PICKUP: &str = "pickup";
+const COLLISION: &str = "collision";
+const SCENE: &str = "scene/";
+const SCENE_PARTICLES: &str = "scene/particles";
+const SCENE_BED: &str = "scene/bed";
+
+/// What a channel carries, decided once from its topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TopicKind {
+    /// `/STAGE/state`.
+    State,
+    /// `/STAGE/bed`.
+    Bed,
+    /// `/STAGE/pickup`.
+    Pickup,
+    /// `/mpt/collision`.
+    Collision,
+    /// `/STAGE/scene/...` (viewer frames).
+    Scene,
+    /// Anything else.
+    Other,
+}
+
+/// The stage and kind of a topic (the inverse of the `Stage::*_topic`
+/// builders); a topic outside `/spt/` and `/mpt/` is `(None, Other)`.
+pub fn classify(topic: &str) -> (Option<Stage>, TopicKind) {
+    let mut parts = topic.trim_start_matches('/').splitn(2, '/');
+    let Some(stage) = parts.next().and_then(Stage::from_name) else {
+        return (None, TopicKind::Other);
+    };
+    let kind = match parts.next().unwrap_or("") {
+        STATE => TopicKind::State,
+        BED => TopicKind::Bed,
+        PICKUP => TopicKind::Pickup,
+        COLLISION => TopicKind::Collision,
+        r if r.starts_with(SCENE) => TopicKind::Scene,
+        _ => TopicKind::Other,
+    };
+    (Some(stage), kind)
+}
 
 /// The two stages of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -51,37 +99,73 @@ impl Stage {
         }
     }
 
+    fn topic(self, suffix: &str) -> String {
+        format!("/{}/{suffix}", self.name())
+    }
     /// `/STAGE/state`.
     pub fn state_topic(self) -> String {
-        format!("/{}/state", self.name())
+        self.topic(STATE)
     }
     /// `/STAGE/bed`.
     pub fn bed_topic(self) -> String {
-        format!("/{}/bed", self.name())
+        self.topic(BED)
     }
     /// `/STAGE/pickup`.
     pub fn pickup_topic(self) -> String {
-        format!("/{}/pickup", self.name())
+        self.topic(PICKUP)
     }
     /// `/mpt/collision` (only the MPT stage has particle collisions).
     pub fn collision_topic(self) -> String {
-        format!("/{}/collision", self.name())
+        self.topic(COLLISION)
     }
     /// `/STAGE/scene/particles`.
     pub fn scene_particles_topic(self) -> String {
-        format!("/{}/scene/particles", self.name())
+        self.topic(SCENE_PARTICLES)
     }
     /// `/STAGE/scene/bed`.
     pub fn scene_bed_topic(self) -> String {
-        format!("/{}/scene/bed", self.name())
+        self.topic(SCENE_BED)
     }
     /// `bedload.stage.STAGE`.
     pub fn metadata_name(self) -> String {
-        format!("bedload.stage.{}", self.name())
+        format!("{META_STAGE_PREFIX}{}", self.name())
+    }
+    /// The stage of a `bedload.stage.STAGE` metadata name.
+    pub fn from_metadata_name(name: &str) -> Option<Stage> {
+        name.strip_prefix(META_STAGE_PREFIX)
+            .and_then(Stage::from_name)
     }
 }
 
 /// `log_time` of a simulated time: `round(t · 1e9)` nanoseconds.
 pub fn time_to_nanos(t: f64) -> u64 {
     (t * 1e9).round() as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn classify_inverts_the_topic_builders() {
+        for s in Stage::ALL {
+            assert_eq!(classify(&s.state_topic()), (Some(s), TopicKind::State));
+            assert_eq!(classify(&s.bed_topic()), (Some(s), TopicKind::Bed));
+            assert_eq!(classify(&s.pickup_topic()), (Some(s), TopicKind::Pickup));
+            assert_eq!(
+                classify(&s.collision_topic()),
+                (Some(s), TopicKind::Collision)
+            );
+            assert_eq!(
+                classify(&s.scene_particles_topic()),
+                (Some(s), TopicKind::Scene)
+            );
+            assert_eq!(classify(&s.scene_bed_topic()), (Some(s), TopicKind::Scene));
+            assert_eq!(Stage::from_metadata_name(&s.metadata_name()), Some(s));
+        }
+        assert_eq!(classify("/spt/other"), (Some(Stage::Spt), TopicKind::Other));
+        assert_eq!(classify("/xyz/state"), (None, TopicKind::Other));
+        assert_eq!(classify("state"), (None, TopicKind::Other));
+        assert_eq!(Stage::from_metadata_name("bedload.run"), None);
+    }
 }

@@ -278,7 +278,8 @@ fn viewer_frames_have_chunks_of_their_own() {
 /// of a chunk, and reports the same cut.
 #[test]
 fn skipping_scene_chunks_yields_the_same_data() {
-    use bedload::log::reader::{Item, LogReader, TopicKind};
+    use bedload::log::reader::{Item, LogReader};
+    use bedload::log::topics::TopicKind;
     let cfg = short_config(8.0, 8.0, 5);
     let (_, bytes) = record_to_bytes(&cfg);
     let dir = tempfile::tempdir().unwrap();

@@ -60,7 +60,7 @@ fn read_all(p: &Path) -> Read {
         match item {
             Item::Message(m) => {
                 messages += 1;
-                let data = m.channel.kind != bedload::log::reader::TopicKind::Scene;
+                let data = m.channel.kind != bedload::log::topics::TopicKind::Scene;
                 if let (Some(st), true) = (m.channel.stage, data) {
                     let e = last.entry(st.name()).or_insert(0);
                     *e = (*e).max(m.log_time);

@@ -9,8 +9,8 @@ use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::Path;
 
-use super::reader::{Cur, MAGIC};
 use super::records::op;
+use super::records::parse::{Cur, MAGIC};
 
 /// The largest summary section read (a log's is a few KiB plus about 100
 /// bytes per chunk).

@@ -10,10 +10,10 @@ use anyhow::Context;
 use super::manifest::{Row, Status};
 use super::Entry;
 use crate::log::summary::{finished_metadata, MetadataByName};
-use crate::log::topics::{Stage, META_RUN, META_SIZING};
+use crate::log::topics::{Stage, META_END, META_RUN, META_SIZING};
 use crate::log::writer::LogWriter;
 use crate::physics::system::System;
-use crate::record::{record, RecordHooks, RunSummary, StageCounts, META_END};
+use crate::record::{record, RecordHooks, RunSummary, StageCounts};
 
 /// What is at an entry's log path.
 #[derive(Debug)]

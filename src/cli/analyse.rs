@@ -136,48 +136,6 @@ impl AnalyseArgs {
     }
 }
 
-/// The logs of a `bedload sweep` manifest with their case: the `log`
-/// column of the rows whose `status` is `ok`. A log path is taken relative
-/// to the current directory (as the sweep wrote it: `DIR/x.mcap`) and, if
-/// no file is there, relative to the manifest's directory; failing both,
-/// its file name in the manifest's directory (where the sweep wrote it), so
-/// a manifest works from any directory.
-pub fn manifest_logs(manifest: &Path) -> anyhow::Result<Vec<(PathBuf, String)>> {
-    let rows = crate::sweep::manifest::read(manifest)?;
-    let base = manifest.parent().unwrap_or(Path::new(""));
-    let mut logs = Vec::new();
-    for (k, row) in rows.iter().enumerate() {
-        if row.status != crate::sweep::Status::Ok {
-            continue;
-        }
-        let p = PathBuf::from(row.log.trim());
-        let alt = base.join(&p);
-        // `bedload sweep --out DIR` writes its logs beside the manifest.
-        let beside = p.file_name().map(|n| base.join(n));
-        let found = if p.is_file() {
-            p
-        } else if alt.is_file() {
-            alt
-        } else if let Some(b) = beside.filter(|b| b.is_file()) {
-            b
-        } else {
-            bail!(
-                "manifest {} row {} (task {}): log {} found neither relative to the current directory nor as {}",
-                manifest.display(),
-                k + 1,
-                row.task,
-                p.display(),
-                alt.display()
-            );
-        };
-        logs.push((found, row.case.clone()));
-    }
-    if logs.is_empty() {
-        bail!("manifest {}: no row with status ok", manifest.display());
-    }
-    Ok(logs)
-}
-
 /// The inputs with every manifest (`*.csv`) replaced by its logs, in
 /// order, each with its group: its case (`by_case`, manifests only) or
 /// `None` (all pooled together).
@@ -192,7 +150,7 @@ pub fn expand_inputs(
             .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("csv"));
         if is_csv {
             out.extend(
-                manifest_logs(p)?
+                crate::sweep::manifest::ok_logs(p)?
                     .into_iter()
                     .map(|(l, case)| (l, by_case.then_some(case))),
             );
@@ -328,43 +286,4 @@ fn analyse_group(
 
 fn fmt_opt(x: Option<f64>) -> String {
     x.map(|v| format!("{v:.6}")).unwrap_or_else(|| "n/a".into())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn manifest_rows_ok_only_relative_to_cwd_or_manifest() {
-        let dir = tempfile::tempdir().unwrap();
-        let sub = dir.path().join("sweep");
-        std::fs::create_dir(&sub).unwrap();
-        std::fs::write(sub.join("a.mcap"), b"x").unwrap();
-        std::fs::write(sub.join("b,1.mcap"), b"x").unwrap();
-        let m = sub.join("manifest.csv");
-        std::fs::write(
-            &m,
-            "task,case,seed,log,status,wall_s\n\
-             0,base,1,elsewhere/a.mcap,error: boom,0.1\n\
-             1,base,1,a.mcap,ok,0.1\n\
-             2,base,2,\"b,1.mcap\",ok,0.1\n\
-             3,base,3,gone.mcap,interrupted,0.1\n",
-        )
-        .unwrap();
-        let logs = manifest_logs(&m).unwrap();
-        let base = String::from("base");
-        assert_eq!(
-            logs,
-            [
-                (sub.join("a.mcap"), base.clone()),
-                (sub.join("b,1.mcap"), base)
-            ]
-        );
-        std::fs::write(&m, "task,case,seed,log,status\n0,base,1,nope.mcap,ok\n").unwrap();
-        let e = format!("{:#}", manifest_logs(&m).unwrap_err());
-        assert!(e.contains("nope.mcap") && e.contains("row 1"), "{e}");
-        std::fs::write(&m, "task,case,seed,path\n").unwrap();
-        let e = format!("{:#}", manifest_logs(&m).unwrap_err());
-        assert!(e.contains("no `log` column"), "{e}");
-    }
 }

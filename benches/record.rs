@@ -32,8 +32,8 @@ use bedload::record::record;
 fn simulate(cfg: &Config) -> u64 {
     let (p, flow) = (cfg.params(), cfg.flow());
     let mut rng = Pcg64::seed_from_u64(cfg.seed);
-    let mut spt = spt_system(&p, cfg.spt_length());
-    let n_spt = steps_in(cfg.spt.duration, p.dt);
+    let mut spt = spt_system(&p, cfg.spt_length(), cfg.time.dt);
+    let n_spt = steps_in(cfg.spt.duration, cfg.time.dt);
     let r = run_spt(&mut spt, &p, &flow, &mut rng, &mut (), n_spt, &mut ()).unwrap();
     let z = size_control_volume(
         cfg.formula(),
@@ -48,11 +48,11 @@ fn simulate(cfg: &Config) -> u64 {
     let grains = place_grains(z.n_particles, z.length, p.diameter, &r.pool, &mut rng).unwrap();
     let mut sys = System {
         step: 0,
-        dt: p.dt,
+        dt: cfg.time.dt,
         length: z.length,
         grains,
     };
-    let n_mpt = steps_in(cfg.mpt.duration, p.dt);
+    let n_mpt = steps_in(cfg.mpt.duration, cfg.time.dt);
     run_stage(&mut sys, &p, &flow, &mut rng, &mut (), n_mpt, &mut ()).unwrap();
     n_spt + n_mpt
 }

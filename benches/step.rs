@@ -19,14 +19,14 @@ fn spun_up(n: u32) -> (System, Pcg64) {
     let cfg = Config::paper();
     let (p, flow) = (cfg.params(), cfg.flow());
     let mut rng = Pcg64::seed_from_u64(1);
-    let mut spt = spt_system(&p, cfg.spt_length());
+    let mut spt = spt_system(&p, cfg.spt_length(), cfg.time.dt);
     let pool = run_spt(
         &mut spt,
         &p,
         &flow,
         &mut rng,
         &mut (),
-        steps_in(20.0, p.dt),
+        steps_in(20.0, cfg.time.dt),
         &mut (),
     )
     .unwrap()
@@ -37,7 +37,7 @@ fn spun_up(n: u32) -> (System, Pcg64) {
     let grains = place_grains(n, length, p.diameter, &pool, &mut rng).unwrap();
     let mut sys = System {
         step: 0,
-        dt: p.dt,
+        dt: cfg.time.dt,
         length,
         grains,
     };

@@ -394,7 +394,6 @@ impl Config {
         p.particle_normal = self.collision.restitution_normal;
         p.pickup_u = self.pickup.u * self.flow.shear_velocity;
         p.pickup_v = self.pickup.v * self.flow.shear_velocity;
-        p.dt = self.time.dt;
         p.max_events_per_grain = self.collision.max_events_per_grain;
         p.broad_phase = match self.collision.broad_phase {
             PairSearch::Cells => BroadPhase::Cells,

@@ -409,7 +409,7 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     )?;
 
     // SPT stage (§8.1)
-    let mut sys = spt_system(&p, cfg.spt_length());
+    let mut sys = spt_system(&p, cfg.spt_length(), cfg.time.dt);
     let spt_steps = steps_in(cfg.spt.duration, cfg.time.dt);
     let mut rec = open_stage(log, cfg, Stage::Spt, &sys, cfg.spt.duration, spt_steps)?;
     hooks.stage_started(Stage::Spt, spt_steps);

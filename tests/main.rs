@@ -2,3 +2,6 @@
 //! Tolerances are stated where they are used.
 
 mod suite;
+
+#[path = "support/logbuilder.rs"]
+mod logbuilder;

@@ -58,8 +58,6 @@ pub struct Params {
     pub pickup_u: f64,
     /// Pick-up velocity, m/s (MODEL.md §7).
     pub pickup_v: f64,
-    /// Time step `Δt`, s.
-    pub dt: f64,
     /// Cap on the events one grain takes part in within one step.
     pub max_events_per_grain: u32,
     /// Pair search.
@@ -98,7 +96,6 @@ impl Params {
             particle_normal: 0.8,
             pickup_u: 0.0,
             pickup_v: 0.0,
-            dt: 0.002,
             max_events_per_grain: 100,
             broad_phase: BroadPhase::Cells,
         }

@@ -143,11 +143,11 @@ impl<O: Observer> Observer for PoolKeeper<'_, O> {
 }
 
 /// The SPT system: one grain picked up at `x = 0` (a crest), at `y = d`
-/// with the pick-up velocity, in a periodic length `length`.
-pub fn spt_system(p: &Params, length: f64) -> System {
+/// with the pick-up velocity, in a periodic length `length`, stepped by `dt`.
+pub fn spt_system(p: &Params, length: f64, dt: f64) -> System {
     System {
         step: 0,
-        dt: p.dt,
+        dt,
         length,
         grains: vec![Grain {
             id: 0,
@@ -374,4 +374,164 @@ pub fn place_grains<R: Rng + ?Sized>(
         });
     }
     Ok(grains)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    const D: f64 = 0.004;
+
+    fn params() -> Params {
+        let mut p = Params::new(D, 2.60, 0.5, 0.4, 1e-6, 9.81, 0.0);
+        p.pickup_u = 0.0;
+        p.pickup_v = 0.1;
+        p
+    }
+
+    #[test]
+    fn step_counts_and_rounding_are_half_up() {
+        assert_eq!(steps_in(100.0, 0.002), 50_000);
+        assert_eq!(steps_in(0.003, 0.002), 2); // 1.5 rounds up
+        assert_eq!(steps_in(0.0029, 0.002), 1);
+        assert_eq!((round_half_up(2.5), round_half_up(2.49)), (3.0, 2.0));
+    }
+
+    #[test]
+    fn the_spt_grain_starts_on_a_crest_with_the_pickup_velocity() {
+        let p = params();
+        let s = spt_system(&p, 50.0 * D, 0.002);
+        assert_eq!(
+            (s.step, s.dt, s.length, s.grains.len()),
+            (0, 0.002, 50.0 * D, 1)
+        );
+        let g = s.grains[0];
+        assert_eq!(
+            (g.id, g.kin.x, g.kin.y, g.kin.u, g.kin.v),
+            (0, 0.0, D, 0.0, 0.1)
+        );
+    }
+
+    #[test]
+    fn sizing_reproduces_the_hand_worked_mpm_example() {
+        // MODEL.md §8.2 with the paper's d = 4 mm, s = 2.60, g = 9.81,
+        // τ* = 0.16, L0 = 0.2 m, ū_p = 0.9848 m/s (vectors/equations.json)
+        let p = params();
+        let s = size_control_volume(
+            TransportFormula::MeyerPeterMuller,
+            0.16,
+            &p,
+            0.9848,
+            0.2,
+            None,
+            None,
+        )
+        .unwrap();
+        let rel = |a: f64, b: f64| ((a - b) / b).abs();
+        assert!(rel(s.q_star, 0.30388387255660676) < 1e-12, "{}", s.q_star);
+        assert!(rel(s.q_b, 0.00030457351417014584) < 1e-12, "{}", s.q_b);
+        assert!(rel(s.n_float, 7.383384491528453) < 1e-12, "{}", s.n_float);
+        assert_eq!((s.n_particles, s.n_bed), (7, 47));
+        assert!(rel(s.length, 0.188) < 1e-12 && rel(s.implied_q_b, 0.0003071898314437815) < 1e-12);
+        // below the threshold there is nothing to size with, unless both are given
+        assert!(matches!(
+            size_control_volume(
+                TransportFormula::MeyerPeterMuller,
+                0.04,
+                &p,
+                0.9,
+                0.2,
+                None,
+                None
+            ),
+            Err(SizingError::NoTransport(_))
+        ));
+        let both = size_control_volume(
+            TransportFormula::MeyerPeterMuller,
+            0.04,
+            &p,
+            0.9,
+            0.2,
+            Some(3),
+            Some(40.0 * D),
+        );
+        assert_eq!(both.map(|s| (s.n_particles, s.n_bed)), Ok((3, 40)));
+    }
+
+    #[test]
+    fn placed_grains_neither_overlap_nor_sink_into_the_bed() {
+        let pool: Vec<[f64; 3]> = (0..50)
+            .map(|k| [D * (0.9 + 0.05 * f64::from(k)), 0.5, 0.0])
+            .collect();
+        let length = 60.0 * D;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let g = place_grains(40, length, D, &pool, &mut rng).unwrap();
+        assert_eq!(g.len(), 40);
+        for (k, a) in g.iter().enumerate() {
+            assert_eq!(a.id as usize, k);
+            assert!((0.0..length).contains(&a.kin.x));
+            assert!(
+                a.kin.y >= contact_envelope(a.kin.x, D),
+                "grain {k} below the envelope"
+            );
+            for b in &g[k + 1..] {
+                let dx = crate::physics::boundary::minimum_image(a.kin.x - b.kin.x, length);
+                let dy = a.kin.y - b.kin.y;
+                assert!(
+                    dx * dx + dy * dy >= D * D,
+                    "grains {} and {} overlap",
+                    a.id,
+                    b.id
+                );
+            }
+        }
+        // the same seed places the same grains; an impossible count is an error
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        assert_eq!(place_grains(40, length, D, &pool, &mut rng).unwrap(), g);
+        let e = place_grains(500, 10.0 * D, D, &pool, &mut rng).unwrap_err();
+        assert!(matches!(e, PlacementError::Crowded { n: 500, .. }), "{e}");
+        assert_eq!(
+            place_grains(1, length, D, &[], &mut rng),
+            Err(PlacementError::EmptyPool)
+        );
+    }
+
+    #[test]
+    fn a_stage_reports_step_zero_and_stops_when_its_control_says_so() {
+        struct StopAt(u64);
+        impl StageControl for StopAt {
+            fn keep_going(&mut self, sys: &System) -> bool {
+                sys.step < self.0
+            }
+        }
+        struct Count(u64);
+        impl Observer for Count {
+            type Error = std::convert::Infallible;
+            fn bed_contact(&mut self, _: &BedContact) -> Result<(), Self::Error> {
+                Ok(())
+            }
+            fn particle_collision(&mut self, _: &ParticleContact) -> Result<(), Self::Error> {
+                Ok(())
+            }
+            fn pickup(&mut self, _: &PickupEvent) -> Result<(), Self::Error> {
+                Ok(())
+            }
+            fn state(&mut self, _: &System, _: u32) -> Result<(), Self::Error> {
+                self.0 += 1;
+                Ok(())
+            }
+        }
+        let p = params();
+        let flow = crate::physics::flow::LogLaw::new(0.09, 0.4, 8.5, D, D, 0.25, 0.05);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
+        let (mut sys, mut obs) = (spt_system(&p, 50.0 * D, 0.002), Count(0));
+        let out = run_stage(&mut sys, &p, &flow, &mut rng, &mut obs, 100, &mut StopAt(7)).unwrap();
+        assert_eq!(
+            (out.completed, out.totals.steps, sys.step, obs.0),
+            (false, 7, 7, 8)
+        );
+        let out = run_stage(&mut sys, &p, &flow, &mut rng, &mut obs, 5, &mut ()).unwrap();
+        assert_eq!((out.completed, out.totals.steps, sys.step), (true, 5, 12));
+    }
 }

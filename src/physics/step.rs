@@ -91,24 +91,43 @@ impl Segment {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-enum Kind {
-    Bed,
-    Pair,
+/// What a candidate event is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Event {
+    /// Grain `i` touches the bed sphere centred at `bed_x` (§4).
+    Bed { bed_x: f64 },
+    /// Grains `i` and `j` collide (§5).
+    Collision,
+    /// Grains `i` and `j` are in contact but already separating: their
+    /// segments are corrected, no collision (see [`PairContact`]).
+    SegmentOverlap,
+}
+
+impl Event {
+    /// Order among events at the same instant: bed contacts first.
+    fn rank(self) -> u8 {
+        match self {
+            Event::Bed { .. } => 0,
+            Event::Collision | Event::SegmentOverlap => 1,
+        }
+    }
+    fn is_pair(self) -> bool {
+        self.rank() == 1
+    }
 }
 
 /// A candidate event, valid while both grains' segments are the ones it was
 /// computed on (checked by version numbers).
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
+    /// Step fraction of the contact.
     r: f64,
-    kind: Kind,
+    event: Event,
     i: u32,
+    /// The other grain (`i` itself for a bed contact).
     j: u32,
     version_i: u32,
     version_j: u32,
-    /// Bed: centre `x` of the bed sphere touched. Pair: 1.0 for a segment overlap.
-    aux: f64,
 }
 
 impl PartialEq for Candidate {
@@ -128,7 +147,7 @@ impl Ord for Candidate {
         other
             .r
             .total_cmp(&self.r)
-            .then(other.kind.cmp(&self.kind))
+            .then(other.event.rank().cmp(&self.event.rank()))
             .then(other.i.cmp(&self.i))
             .then(other.j.cmp(&self.j))
     }
@@ -146,6 +165,8 @@ pub struct Stepper {
     queue: BinaryHeap<Candidate>,
     cells: CellList,
     neighbours: Vec<u32>,
+    /// The step of the system being stepped (`System::dt`), s.
+    dt: f64,
 }
 
 /// Broad phase: grains binned by their streamwise position at the start of
@@ -244,7 +265,7 @@ impl Stepper {
         Self::default()
     }
 
-    /// Advance `sys` by one step `Δt` (stages 1–4 of the module doc),
+    /// Advance `sys` by one step `sys.dt` (stages 1–4 of the module doc),
     /// reporting every event and the end state to `obs`.
     pub fn step<F: Flow, R: Rng + ?Sized, O: Observer>(
         &mut self,
@@ -254,28 +275,42 @@ impl Stepper {
         rng: &mut R,
         obs: &mut O,
     ) -> Result<StepReport, StepError<O::Error>> {
-        let n = sys.grains.len();
-        let mut report = StepReport::default();
+        self.free_flight(sys, p, flow);
+        self.search_events(sys, p);
+        let mut report = self.resolve_events(sys, p, flow, rng, obs)?;
+        report.multi = self.event_counts.iter().filter(|&&k| k > 1).count() as u32;
+        self.wrap_and_check(sys, p)?;
+        obs.state(sys, report.multi).map_err(StepError::Observer)?;
+        Ok(report)
+    }
 
-        // 1. free flight: tentative segments
+    /// 1. Free flight (§3): every grain's tentative segment, its RK4 end
+    ///    state over the step; per-grain counters reset.
+    fn free_flight<F: Flow>(&mut self, sys: &System, p: &Params, flow: &F) {
+        let n = sys.grains.len();
         self.segments.clear();
         self.step_start_x.clear();
         for g in &sys.grains {
             self.segments.push(Segment {
                 a: 0.0,
                 start: g.kin,
-                end: rk4_step(p, flow, &g.kin, p.dt),
+                end: rk4_step(p, flow, &g.kin, sys.dt),
             });
             self.step_start_x.push(g.kin.x);
         }
+        self.dt = sys.dt;
         self.versions.clear();
         self.versions.resize(n, 0);
         self.event_counts.clear();
         self.event_counts.resize(n, 0);
         self.resolved_counts.clear();
         self.resolved_counts.resize(n, 0);
+    }
 
-        // 2. event search from the start of the step
+    /// 2. Event search (§4, §5) from the start of the step: every grain's
+    ///    first bed contact and every neighbouring pair's first contact.
+    fn search_events(&mut self, sys: &System, p: &Params) {
+        let n = sys.grains.len();
         self.queue.clear();
         for i in 0..n {
             self.push_bed_candidate(p, i, 0.0);
@@ -292,57 +327,64 @@ impl Stepper {
             }
         }
         self.neighbours = nbr;
+    }
 
-        // 3. resolution in time order
+    /// 3. Resolution in time order (§4, §5, §7): the earliest valid event is
+    ///    resolved, the grains it changed are searched again from its
+    ///    instant, until the queue is empty; a grain at the per-grain event
+    ///    cap has its further events of the step dropped.
+    fn resolve_events<F: Flow, R: Rng + ?Sized, O: Observer>(
+        &mut self,
+        sys: &System,
+        p: &Params,
+        flow: &F,
+        rng: &mut R,
+        obs: &mut O,
+    ) -> Result<StepReport, StepError<O::Error>> {
+        let mut report = StepReport::default();
         while let Some(c) = self.queue.pop() {
             let (i, j) = (c.i as usize, c.j as usize);
-            let stale = self.versions[i] != c.version_i
-                || (c.kind == Kind::Pair && self.versions[j] != c.version_j);
-            if stale {
-                continue;
+            let pair = c.event.is_pair();
+            if self.versions[i] != c.version_i || (pair && self.versions[j] != c.version_j) {
+                continue; // computed on a segment that has changed since
             }
             let cap = p.max_events_per_grain;
-            if self.resolved_counts[i] >= cap
-                || (c.kind == Kind::Pair && self.resolved_counts[j] >= cap)
-            {
+            if self.resolved_counts[i] >= cap || (pair && self.resolved_counts[j] >= cap) {
                 // a grain caught in a runaway loop: its further events in
                 // this step are dropped (and the step reported)
                 report.cap_hit = true;
                 continue;
             }
-            self.resolved_counts[i] += 1;
-            if c.kind == Kind::Pair {
-                self.resolved_counts[j] += 1;
+            let other = pair.then_some(j);
+            for g in std::iter::once(i).chain(other) {
+                self.resolved_counts[g] += 1;
+                self.versions[g] += 1;
             }
-            match c.kind {
-                Kind::Bed => {
-                    self.resolve_bed_contact(sys, p, flow, rng, obs, i, c.r, c.aux)?;
+            match c.event {
+                Event::Bed { bed_x } => {
+                    self.resolve_bed_contact(sys, p, flow, rng, obs, i, c.r, bed_x)?;
                     report.bed_contacts += 1;
                     self.event_counts[i] += 1;
-                    self.versions[i] += 1;
-                    self.search_after_event(p, sys.length, i, None, c.r);
                 }
-                Kind::Pair if c.aux == 0.0 => {
+                Event::Collision => {
                     self.resolve_collision(sys, p, flow, obs, i, j, c.r)?;
                     report.collisions += 1;
                     self.event_counts[i] += 1;
                     self.event_counts[j] += 1;
-                    self.versions[i] += 1;
-                    self.versions[j] += 1;
-                    self.search_after_event(p, sys.length, i, Some(j), c.r);
                 }
-                Kind::Pair => {
+                Event::SegmentOverlap => {
                     self.correct_segment_overlap(sys.length, i, j, c.r);
                     report.segment_corrections += 1;
-                    self.versions[i] += 1;
-                    self.versions[j] += 1;
-                    self.search_after_event(p, sys.length, i, Some(j), c.r);
                 }
             }
+            self.search_after_event(p, sys.length, i, other, c.r);
         }
-        report.multi = self.event_counts.iter().filter(|&&k| k > 1).count() as u32;
+        Ok(report)
+    }
 
-        // 4. end states, periodic wrap, invariants
+    /// 4. Periodic wrap (§6) of the end states, the step counted, and the
+    ///    invariant checks (finite state, centre above the crests).
+    fn wrap_and_check(&mut self, sys: &mut System, p: &Params) -> Result<(), InvariantViolation> {
         sys.step += 1;
         let t = sys.time();
         for (k, g) in sys.grains.iter_mut().enumerate() {
@@ -354,8 +396,7 @@ impl Stepper {
             };
             check_invariants(g, p, sys.step, t)?;
         }
-        obs.state(sys, report.multi).map_err(StepError::Observer)?;
-        Ok(report)
+        Ok(())
     }
 
     /// Push the first bed contact of grain `i` after step fraction `r0`.
@@ -365,12 +406,11 @@ impl Stepper {
         if let Some((s, xk)) = bed_contact_on_segment(p.rebound, p.diameter, &a, &seg.end) {
             self.queue.push(Candidate {
                 r: r0 + s * (1.0 - r0),
-                kind: Kind::Bed,
+                event: Event::Bed { bed_x: xk },
                 i: i as u32,
                 j: i as u32,
                 version_i: self.versions[i],
                 version_j: self.versions[i],
-                aux: xk,
             });
         }
     }
@@ -390,15 +430,14 @@ impl Stepper {
         {
             self.queue.push(Candidate {
                 r: r0 + s * (1.0 - r0),
-                kind: Kind::Pair,
+                event: match kind {
+                    PairContact::Collision => Event::Collision,
+                    PairContact::SegmentOverlap => Event::SegmentOverlap,
+                },
                 i: i as u32,
                 j: j as u32,
                 version_i: self.versions[i],
                 version_j: self.versions[j],
-                aux: match kind {
-                    PairContact::Collision => 0.0,
-                    PairContact::SegmentOverlap => 1.0,
-                },
             });
         }
     }
@@ -434,7 +473,7 @@ impl Stepper {
         self.segments[i] = Segment {
             a: r,
             start: k,
-            end: rk4_step(p, flow, &k, (1.0 - r) * p.dt),
+            end: rk4_step(p, flow, &k, (1.0 - r) * self.dt),
         };
     }
 
@@ -458,7 +497,7 @@ impl Stepper {
             }
             ReboundModel::Geometric => (geometric_rebound(p, &k, bed_x), None),
         };
-        let t = (sys.step as f64 + r) * p.dt;
+        let t = (sys.step as f64 + r) * sys.dt;
         let step = sys.step + 1;
         let g = &sys.grains[i];
         let xu = g.xu + (k.x - self.step_start_x[i]);
@@ -570,7 +609,7 @@ impl Stepper {
             Vector2::new(kj.u, kj.v),
         );
         obs.particle_collision(&ParticleContact {
-            t: (sys.step as f64 + r) * p.dt,
+            t: (sys.step as f64 + r) * sys.dt,
             step: sys.step + 1,
             r_c: r,
             phi,
@@ -663,4 +702,238 @@ fn check_invariants(
         )));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    //! Deterministic event-loop cases, with drag and gravity switched off so
+    //! that every segment is a straight line and the answers are closed
+    //! forms. Tolerances: 1e-12 relative to the quantities' scale (a few
+    //! root-finding and lerp round-offs).
+    use super::*;
+    use crate::physics::system::Grain;
+
+    const D: f64 = 0.005;
+    const DT: f64 = 0.002;
+    const V0: f64 = 1.0;
+    const TOL: f64 = 1e-12;
+
+    /// Still fluid.
+    struct Still;
+    impl Flow for Still {
+        fn velocity(&self, _: f64) -> f64 {
+            0.0
+        }
+    }
+
+    /// Every event and end state the stepper reports.
+    #[derive(Default)]
+    struct Log {
+        bed: Vec<BedContact>,
+        pairs: Vec<ParticleContact>,
+        pickups: Vec<PickupEvent>,
+        states: u32,
+    }
+    impl Observer for Log {
+        type Error = std::convert::Infallible;
+        fn bed_contact(&mut self, e: &BedContact) -> Result<(), Self::Error> {
+            self.bed.push(*e);
+            Ok(())
+        }
+        fn particle_collision(&mut self, e: &ParticleContact) -> Result<(), Self::Error> {
+            self.pairs.push(*e);
+            Ok(())
+        }
+        fn pickup(&mut self, e: &PickupEvent) -> Result<(), Self::Error> {
+            self.pickups.push(*e);
+            Ok(())
+        }
+        fn state(&mut self, _: &System, _: u32) -> Result<(), Self::Error> {
+            self.states += 1;
+            Ok(())
+        }
+    }
+
+    /// Ballistic grains (no drag, no gravity), every coefficient set here.
+    fn params(rebound: ReboundModel) -> Params {
+        let mut p = Params::new(D, 2.65, 0.5, 0.4, 1e-6, 9.81, 0.0);
+        p.drag_factor = 0.0;
+        p.gravity_x = 0.0;
+        p.gravity_y = 0.0;
+        p.rebound = rebound;
+        p.bed_tangential = 0.75;
+        p.bed_normal = 0.75;
+        p.protrusion = 0.1 * D;
+        p.particle_tangential = 0.8;
+        p.particle_normal = 0.8;
+        p.pickup_u = 0.0;
+        p.pickup_v = 0.1;
+        p.max_events_per_grain = 100;
+        p.broad_phase = BroadPhase::AllPairs;
+        p
+    }
+
+    fn grain(id: u32, x: f64, y: f64, u: f64, v: f64) -> Grain {
+        Grain {
+            id,
+            kin: Kinematics { x, y, u, v },
+            xu: x,
+        }
+    }
+
+    fn system(length: f64, grains: Vec<Grain>) -> System {
+        System {
+            step: 0,
+            dt: DT,
+            length,
+            grains,
+        }
+    }
+
+    fn step(sys: &mut System, p: &Params) -> (StepReport, Log) {
+        let mut log = Log::default();
+        let mut rng = rand_pcg::Pcg64::new(1, 1);
+        let r = Stepper::new()
+            .step(sys, p, &Still, &mut rng, &mut log)
+            .unwrap();
+        (r, log)
+    }
+
+    fn close(a: f64, b: f64, scale: f64) -> bool {
+        (a - b).abs() <= TOL * scale
+    }
+
+    #[test]
+    fn a_grain_dropped_onto_a_crest_rebounds_as_eq_4_says() {
+        // centre above the crest of the bed sphere at x = 0, falling at V0:
+        // it reaches y = d at r = 0.4, leaves with v = f·V0 (α = 0)
+        let p = params(ReboundModel::Geometric);
+        let mut sys = system(20.0 * D, vec![grain(0, 0.0, D + 0.4 * V0 * DT, 0.0, -V0)]);
+        let (r, log) = step(&mut sys, &p);
+        assert_eq!((r.bed_contacts, r.collisions, r.multi), (1, 0, 0));
+        let e = &log.bed[0];
+        assert!(close(e.t, 0.4 * DT, DT), "t = {}", e.t);
+        assert_eq!((e.step, e.id, e.stopped), (1, 0, false));
+        assert!(close(e.y, D, D) && close(e.x, 0.0, D));
+        assert_eq!((e.u_in, e.alpha), (0.0, 0.0));
+        assert!(close(e.v_in, -V0, V0));
+        assert!(close(e.theta_in, std::f64::consts::FRAC_PI_2, 1.0));
+        assert!(close(e.u_out, 0.0, V0) && close(e.v_out, 0.75 * V0, V0));
+        let k = sys.grains[0].kin;
+        assert!(close(k.y, D + 0.75 * V0 * 0.6 * DT, D), "y = {}", k.y);
+        assert!(close(k.v, 0.75 * V0, V0) && close(k.x, 0.0, D));
+        assert_eq!((log.states, sys.step), (1, 1));
+    }
+
+    #[test]
+    fn a_grain_too_slow_after_the_bed_stops_and_is_picked_up() {
+        // v_out = 0.75·0.01 m/s fails Eq. 6: deposition, then pick-up at y = d
+        let p = params(ReboundModel::Geometric);
+        let v = 0.01;
+        let mut sys = system(20.0 * D, vec![grain(0, 0.0, D + 0.5 * v * DT, 0.0, -v)]);
+        let (_, log) = step(&mut sys, &p);
+        assert!(log.bed[0].stopped);
+        let pk = &log.pickups[0];
+        assert!(close(pk.t, log.bed[0].t, DT));
+        assert_eq!((pk.y, pk.u, pk.v), (D, p.pickup_u, p.pickup_v));
+        let k = sys.grains[0].kin;
+        assert!(close(k.y, D + p.pickup_v * 0.5 * DT, D), "y = {}", k.y);
+    }
+
+    #[test]
+    fn a_head_on_pair_exchanges_momentum_by_eq_12() {
+        // surface gap 0.8·V0·Δt closing at 2·V0: contact at r = 0.4
+        let p = params(ReboundModel::Stochastic);
+        let (x1, y) = (20.0 * D, 5.0 * D);
+        let x2 = x1 + D + 0.8 * V0 * DT;
+        let mut sys = system(
+            100.0 * D,
+            vec![grain(0, x1, y, V0, 0.0), grain(1, x2, y, -V0, 0.0)],
+        );
+        let (r, log) = step(&mut sys, &p);
+        assert_eq!((r.bed_contacts, r.collisions), (0, 1));
+        let c = &log.pairs[0];
+        assert_eq!((c.i, c.j, c.step), (0, 1, 1));
+        assert!(close(c.r_c, 0.4, 1.0) && close(c.t, 0.4 * DT, DT));
+        assert!(close(c.pos_j[0] - c.pos_i[0], D, D));
+        // the normal (x) components reverse with f_p, nothing else changes
+        assert!(close(c.vel_i_out[0], -0.8 * V0, V0), "{:?}", c.vel_i_out);
+        assert!(close(c.vel_j_out[0], 0.8 * V0, V0), "{:?}", c.vel_j_out);
+        assert!(close(c.vel_i_out[1], 0.0, V0) && close(c.vel_j_out[1], 0.0, V0));
+        let (a, b) = (sys.grains[0].kin, sys.grains[1].kin);
+        assert!(close(a.u + b.u, 0.0, V0), "momentum");
+        assert!(close(a.x, x1 + V0 * 0.4 * DT - 0.8 * V0 * 0.6 * DT, D));
+        assert!(close(b.x, x2 - V0 * 0.4 * DT + 0.8 * V0 * 0.6 * DT, D));
+    }
+
+    /// Grain 0 runs into grain 1 at r = 0.2, which then runs into grain 2 at
+    /// r = 0.5 (at 0.9·V0, the speed the first collision gives it).
+    fn chain() -> (System, [f64; 3]) {
+        let y = 5.0 * D;
+        let x0 = 20.0 * D;
+        let x1 = x0 + D + 0.2 * V0 * DT;
+        let x2 = x1 + D + 0.9 * V0 * 0.3 * DT;
+        let g = vec![
+            grain(0, x0, y, V0, 0.0),
+            grain(1, x1, y, 0.0, 0.0),
+            grain(2, x2, y, 0.0, 0.0),
+        ];
+        (system(100.0 * D, g), [x0, x1, x2])
+    }
+
+    #[test]
+    fn a_three_body_chain_resolves_in_time_order_within_one_step() {
+        let p = params(ReboundModel::Stochastic);
+        let (mut sys, _) = chain();
+        let (r, log) = step(&mut sys, &p);
+        assert_eq!((r.collisions, r.multi, r.cap_hit), (2, 1, false));
+        let (c1, c2) = (&log.pairs[0], &log.pairs[1]);
+        assert_eq!(((c1.i, c1.j), (c2.i, c2.j)), ((0, 1), (1, 2)));
+        assert!(
+            close(c1.r_c, 0.2, 1.0) && close(c2.r_c, 0.5, 1.0),
+            "{} {}",
+            c1.r_c,
+            c2.r_c
+        );
+        // head-on with f_p = 0.8: (1 ∓ f)/2 of the incoming speed
+        let u: Vec<f64> = sys.grains.iter().map(|g| g.kin.u).collect();
+        for (got, want) in u.iter().zip([0.1, 0.09, 0.81]) {
+            assert!(close(*got, want * V0, V0), "{u:?}");
+        }
+        assert!(close(u.iter().sum::<f64>(), V0, V0), "momentum");
+    }
+
+    #[test]
+    fn the_per_grain_event_cap_drops_the_rest_of_the_step() {
+        let mut p = params(ReboundModel::Stochastic);
+        p.max_events_per_grain = 1;
+        let (mut sys, [_, _, x2]) = chain();
+        let (r, log) = step(&mut sys, &p);
+        assert_eq!((r.collisions, r.cap_hit), (1, true));
+        assert_eq!((log.pairs[0].i, log.pairs[0].j), (0, 1));
+        // grain 2 was never hit
+        assert_eq!(sys.grains[2].kin.u, 0.0);
+        assert_eq!(sys.grains[2].kin.x, x2);
+    }
+
+    #[test]
+    fn a_pair_meets_across_the_periodic_boundary() {
+        let p = params(ReboundModel::Stochastic);
+        let l = 10.0 * D;
+        let y = 5.0 * D;
+        let xa = l - 0.5 * D - 0.4 * V0 * DT;
+        let xb = 0.5 * D + 0.4 * V0 * DT;
+        let mut sys = system(l, vec![grain(0, xa, y, V0, 0.0), grain(1, xb, y, -V0, 0.0)]);
+        let (r, log) = step(&mut sys, &p);
+        assert_eq!(r.collisions, 1);
+        let c = &log.pairs[0];
+        assert!(close(c.r_c, 0.4, 1.0), "r_c = {}", c.r_c);
+        // logged positions are wrapped into [0, L): a at the end, b at the start
+        assert!(close(c.pos_i[0], l - 0.5 * D, D), "{:?}", c.pos_i);
+        assert!(close(c.pos_j[0], 0.5 * D, D), "{:?}", c.pos_j);
+        assert!(close(c.vel_i_out[0], -0.8 * V0, V0) && close(c.vel_j_out[0], 0.8 * V0, V0));
+        for g in &sys.grains {
+            assert!((0.0..l).contains(&g.kin.x), "x = {} not wrapped", g.kin.x);
+        }
+    }
 }

@@ -1,3 +1,4 @@
+mod analysis;
 mod broad_phase;
 mod cli;
 mod common;

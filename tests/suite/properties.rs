@@ -137,7 +137,7 @@ proptest! {
         let grain = |id, x, y, u, v| Grain { id, kin: Kinematics { x, y, u, v }, xu: x };
         let mut sys = System {
             step: 0,
-            dt: p.dt,
+            dt: cfg.time.dt,
             length: 700_000.0 * D,
             grains: vec![
                 grain(0, x0, y0, u, v),

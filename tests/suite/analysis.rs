@@ -1,17 +1,14 @@
 //! Integration tests of the analyser on hand-made logs written with
-//! `mcap::Writer` following LOG-FORMAT.md (see `support/logbuilder.rs`).
-
-#[path = "support/logbuilder.rs"]
-mod logbuilder;
+//! `mcap::Writer` following LOG-FORMAT.md (see `tests/support/logbuilder.rs`).
 
 use std::path::{Path, PathBuf};
 
+use crate::logbuilder::{bed, state, LogBuilder};
 use bedload::analysis::{analyse_log, pool, summary, AnalysisError, Options, A3};
 use bedload::log::messages::{ParticleCollision, Pickup, State};
 use bedload::log::reader::{LogReader, ReadError, RecordError};
 use bedload::log::run::RunError;
 use bedload::log::topics::Stage;
-use logbuilder::{bed, state, LogBuilder};
 
 const D: f64 = 0.004;
 const DT: f64 = 0.002;
@@ -692,7 +689,7 @@ mod damaged {
             "not a bedload log: no `bedload.run` metadata record"
         );
         let mut b = LogBuilder::new(&p, None);
-        b.run("2", &logbuilder::config_json(D, DT, 0.25, 0.116));
+        b.run("2", &crate::logbuilder::config_json(D, DT, 0.25, 0.116));
         b.finish();
         let e = analyse_log(&p, 0, &opts(), false).unwrap_err();
         assert_eq!(

@@ -24,10 +24,68 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use crate::analysis::accumulate::l1_distance;
+use crate::analysis::accumulate::{l1_distance, mean};
 use crate::analysis::pool::{mean_sd, Pooled};
 use crate::analysis::replay::StageResult;
 use crate::analysis::{AnalysisError, LogResult, Options};
+
+/// The type of a column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    F64,
+    U64,
+    Str,
+    Bool,
+}
+
+/// One cell of a row being pushed.
+#[derive(Debug, Clone, Copy)]
+enum Cell<'a> {
+    F(f64),
+    U(u64),
+    S(&'a str),
+    B(bool),
+}
+
+impl From<f64> for Cell<'_> {
+    fn from(x: f64) -> Self {
+        Cell::F(x)
+    }
+}
+impl From<u64> for Cell<'_> {
+    fn from(x: u64) -> Self {
+        Cell::U(x)
+    }
+}
+impl<'a> From<&'a str> for Cell<'a> {
+    fn from(x: &'a str) -> Self {
+        Cell::S(x)
+    }
+}
+impl From<bool> for Cell<'_> {
+    fn from(x: bool) -> Self {
+        Cell::B(x)
+    }
+}
+
+impl Cell<'_> {
+    fn kind(&self) -> Kind {
+        match self {
+            Cell::F(_) => Kind::F64,
+            Cell::U(_) => Kind::U64,
+            Cell::S(_) => Kind::Str,
+            Cell::B(_) => Kind::Bool,
+        }
+    }
+}
+
+/// A row by column names: `row![stage = s, count = n, ...]`, in the
+/// table's column order; [`Table::push`] checks names and types.
+macro_rules! row {
+    ($($name:ident = $v:expr),* $(,)?) => {
+        &[$((stringify!($name), Cell::from($v))),*]
+    };
+}
 
 enum Col {
     F(Vec<Option<f64>>),
@@ -38,73 +96,92 @@ enum Col {
     B(Vec<bool>),
 }
 
-/// A table being built column by column.
+impl Col {
+    fn empty(k: Kind) -> Col {
+        match k {
+            Kind::F64 => Col::F(Vec::new()),
+            Kind::U64 => Col::U(Vec::new()),
+            Kind::Str => Col::S(Vec::new()),
+            Kind::Bool => Col::B(Vec::new()),
+        }
+    }
+    fn kind(&self) -> Kind {
+        match self {
+            Col::F(_) => Kind::F64,
+            Col::U(_) => Kind::U64,
+            Col::S(_) => Kind::Str,
+            Col::B(_) => Kind::Bool,
+        }
+    }
+    fn push(&mut self, c: Cell<'_>) {
+        match (self, c) {
+            (Col::F(v), Cell::F(x)) => v.push(x.is_finite().then_some(x)),
+            (Col::U(v), Cell::U(x)) => v.push(x),
+            (Col::S(v), Cell::S(x)) => match v.last_mut() {
+                Some((last, n)) if last == x => *n += 1,
+                _ => v.push((x.to_string(), 1)),
+            },
+            (Col::B(v), Cell::B(x)) => v.push(x),
+            _ => unreachable!("cell kinds are checked by Table::push"),
+        }
+    }
+    fn len(&self) -> usize {
+        match self {
+            Col::F(v) => v.len(),
+            Col::U(v) => v.len(),
+            Col::S(v) => v.iter().map(|r| r.1).sum(),
+            Col::B(v) => v.len(),
+        }
+    }
+}
+
+/// A table being built row by row, with named, typed columns.
 struct Table {
     name: &'static str,
     cols: Vec<(&'static str, Col)>,
 }
 
-fn fin(x: f64) -> Option<f64> {
-    x.is_finite().then_some(x)
-}
-
 impl Table {
-    fn new(name: &'static str, spec: &[(&'static str, char)]) -> Table {
+    fn new(name: &'static str, spec: &[(&'static str, Kind)]) -> Table {
         Table {
             name,
-            cols: spec
-                .iter()
-                .map(|&(n, k)| {
-                    (
-                        n,
-                        match k {
-                            'f' => Col::F(Vec::new()),
-                            'u' => Col::U(Vec::new()),
-                            's' => Col::S(Vec::new()),
-                            _ => Col::B(Vec::new()),
-                        },
-                    )
-                })
-                .collect(),
+            cols: spec.iter().map(|&(n, k)| (n, Col::empty(k))).collect(),
         }
     }
-    fn f(&mut self, c: usize, x: f64) {
-        match &mut self.cols[c].1 {
-            Col::F(v) => v.push(fin(x)),
-            _ => unreachable!("column {c} of {} is not f64", self.name),
+
+    /// Appends one row, its cells named in column order (see [`row!`]). A
+    /// missing, extra, misnamed or mistyped cell is an error naming the
+    /// table and the column, and nothing of the row is kept.
+    fn push(&mut self, row: &[(&str, Cell<'_>)]) -> Result<(), AnalysisError> {
+        let bad = |what: String| AnalysisError::Output {
+            path: format!("{}.csv", self.name),
+            what: format!("internal table error: {what}"),
+        };
+        if row.len() != self.cols.len() {
+            return Err(bad(format!(
+                "a row of {} cells for {} columns",
+                row.len(),
+                self.cols.len()
+            )));
         }
-    }
-    fn u(&mut self, c: usize, x: u64) {
-        match &mut self.cols[c].1 {
-            Col::U(v) => v.push(x),
-            _ => unreachable!("column {c} of {} is not u64", self.name),
+        for ((name, cell), (col, c)) in row.iter().zip(&self.cols) {
+            if name != col || cell.kind() != c.kind() {
+                return Err(bad(format!(
+                    "cell `{name}` ({:?}) where column `{col}` ({:?}) is",
+                    cell.kind(),
+                    c.kind()
+                )));
+            }
         }
-    }
-    fn s(&mut self, c: usize, x: &str) {
-        match &mut self.cols[c].1 {
-            Col::S(v) => match v.last_mut() {
-                Some((last, n)) if last == x => *n += 1,
-                _ => v.push((x.to_string(), 1)),
-            },
-            _ => unreachable!("column {c} of {} is not str", self.name),
+        for ((_, cell), (_, c)) in row.iter().zip(&mut self.cols) {
+            c.push(*cell);
         }
-    }
-    fn b(&mut self, c: usize, x: bool) {
-        match &mut self.cols[c].1 {
-            Col::B(v) => v.push(x),
-            _ => unreachable!("column {c} of {} is not bool", self.name),
-        }
+        Ok(())
     }
 
     /// Rows so far.
     fn rows(&self) -> usize {
-        match self.cols.first().map(|c| &c.1) {
-            Some(Col::F(v)) => v.len(),
-            Some(Col::U(v)) => v.len(),
-            Some(Col::S(v)) => v.iter().map(|r| r.1).sum(),
-            Some(Col::B(v)) => v.len(),
-            None => 0,
-        }
+        self.cols.first().map_or(0, |c| c.1.len())
     }
 
     /// The rows so far as a table of their own; `self` is left empty.
@@ -113,12 +190,7 @@ impl Table {
             .cols
             .iter_mut()
             .map(|(n, c)| {
-                let empty = match c {
-                    Col::F(_) => Col::F(Vec::new()),
-                    Col::U(_) => Col::U(Vec::new()),
-                    Col::S(_) => Col::S(Vec::new()),
-                    Col::B(_) => Col::B(Vec::new()),
-                };
+                let empty = Col::empty(c.kind());
                 (*n, std::mem::replace(c, empty))
             })
             .collect();
@@ -286,6 +358,8 @@ type Row<'a> = (
     Option<Vec<(f64, f64, f64)>>,
 );
 
+use Kind::{Bool, Str, F64, U64};
+
 /// Writes all tables into `dir`; returns the frames of the small tables
 /// (`profile`, `bed_impacts`, `collisions`). The ones that grow with the
 /// log (`saltations`, `windows`, `window_profiles`) are streamed in batches
@@ -313,206 +387,236 @@ pub fn write_all(
             ));
         }
     }
-    let mut out = Vec::new();
+    let out = vec![
+        ("profile", write(dir, profile_table(&rows, o)?)?),
+        ("bed_impacts", write(dir, bed_impacts_table(&rows)?)?),
+        ("collisions", write(dir, collisions_table(&rows)?)?),
+    ];
+    write_saltations(dir, logs)?;
+    write_windows(dir, logs)?;
+    Ok(out)
+}
 
-    // profile
+/// `profile`: one row per stage, log and height bin.
+fn profile_table(rows: &[Row<'_>], o: &Options) -> Result<Table, AnalysisError> {
     let mut t = Table::new(
         "profile",
         &[
-            ("stage", 's'),
-            ("log", 's'),
-            ("bin_lo_d", 'f'),
-            ("bin_hi_d", 'f'),
-            ("bin_centre_d", 'f'),
-            ("count", 'u'),
-            ("p_per_d", 'f'),
-            ("mean_u_m_s", 'f'),
-            ("std_u_m_s", 'f'),
-            ("mean_v_m_s", 'f'),
-            ("std_v_m_s", 'f'),
-            ("u_over_u_ref", 'f'),
-            ("p_sd_between_logs", 'f'),
-            ("mean_u_sd_between_logs", 'f'),
-            ("u_over_u_ref_sd_between_logs", 'f'),
+            ("stage", Str),
+            ("log", Str),
+            ("bin_lo_d", F64),
+            ("bin_hi_d", F64),
+            ("bin_centre_d", F64),
+            ("count", U64),
+            ("p_per_d", F64),
+            ("mean_u_m_s", F64),
+            ("std_u_m_s", F64),
+            ("mean_v_m_s", F64),
+            ("std_v_m_s", F64),
+            ("u_over_u_ref", F64),
+            ("p_sd_between_logs", F64),
+            ("mean_u_sd_between_logs", F64),
+            ("u_over_u_ref_sd_between_logs", F64),
         ],
     );
-    for (stage, label, r, spread) in &rows {
+    for (stage, label, r, spread) in rows {
         let p = &r.profile;
         let norm = normalised(r, o.ref_height);
         for i in 0..p.bins.n {
-            t.s(0, stage);
-            t.s(1, label);
-            t.f(2, p.bins.edge(i));
-            t.f(3, p.bins.edge(i + 1));
-            t.f(4, p.bins.centre(i));
-            t.u(5, p.count[i]);
-            t.f(6, p.p(i));
-            t.f(7, p.mean_u(i));
-            t.f(8, p.std_u(i));
-            t.f(9, p.mean_v(i));
-            t.f(10, p.std_v(i));
-            t.f(11, norm[i]);
-            let s = spread
-                .as_ref()
-                .map(|s| s[i])
-                .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
-            t.f(12, s.0);
-            t.f(13, s.1);
-            t.f(14, s.2);
+            let (p_sd, u_sd, norm_sd) =
+                spread
+                    .as_ref()
+                    .map(|s| s[i])
+                    .unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+            t.push(row![
+                stage = *stage,
+                log = *label,
+                bin_lo_d = p.bins.edge(i),
+                bin_hi_d = p.bins.edge(i + 1),
+                bin_centre_d = p.bins.centre(i),
+                count = p.count[i],
+                p_per_d = p.p(i),
+                mean_u_m_s = p.mean_u(i),
+                std_u_m_s = p.std_u(i),
+                mean_v_m_s = p.mean_v(i),
+                std_v_m_s = p.std_v(i),
+                u_over_u_ref = norm[i],
+                p_sd_between_logs = p_sd,
+                mean_u_sd_between_logs = u_sd,
+                u_over_u_ref_sd_between_logs = norm_sd,
+            ])?;
         }
     }
-    out.push(("profile", write(dir, t)?));
+    Ok(t)
+}
 
-    // bed impacts
+/// `bed_impacts`: histograms of θ_in, α and v_out/u* per stage and log.
+fn bed_impacts_table(rows: &[Row<'_>]) -> Result<Table, AnalysisError> {
     let mut t = Table::new(
         "bed_impacts",
         &[
-            ("stage", 's'),
-            ("log", 's'),
-            ("quantity", 's'),
-            ("bin_lo", 'f'),
-            ("bin_hi", 'f'),
-            ("count", 'u'),
-            ("density", 'f'),
+            ("stage", Str),
+            ("log", Str),
+            ("quantity", Str),
+            ("bin_lo", F64),
+            ("bin_hi", F64),
+            ("count", U64),
+            ("density", F64),
         ],
     );
-    for (stage, label, r, _) in &rows {
+    for (stage, label, r, _) in rows {
         for (q, h) in [
             ("theta_in_deg", &r.bed.theta_in_deg),
             ("alpha_deg", &r.bed.alpha_deg),
             ("v_out_over_u_star", &r.bed.v_out_ustar),
         ] {
             for i in 0..h.bins.n {
-                t.s(0, stage);
-                t.s(1, label);
-                t.s(2, q);
-                t.f(3, h.bins.edge(i));
-                t.f(4, h.bins.edge(i + 1));
-                t.u(5, h.count[i]);
-                t.f(6, h.density(i));
+                t.push(row![
+                    stage = *stage,
+                    log = *label,
+                    quantity = q,
+                    bin_lo = h.bins.edge(i),
+                    bin_hi = h.bins.edge(i + 1),
+                    count = h.count[i],
+                    density = h.density(i),
+                ])?;
             }
         }
     }
-    out.push(("bed_impacts", write(dir, t)?));
+    Ok(t)
+}
 
-    // collisions
+/// `collisions`: particle collisions by contact height (MPT only).
+fn collisions_table(rows: &[Row<'_>]) -> Result<Table, AnalysisError> {
     let mut t = Table::new(
         "collisions",
         &[
-            ("stage", 's'),
-            ("log", 's'),
-            ("bin_lo_d", 'f'),
-            ("bin_hi_d", 'f'),
-            ("bin_centre_d", 'f'),
-            ("count", 'u'),
-            ("density_per_d", 'f'),
-            ("dv_up_sum_m_s", 'f'),
-            ("dv_up_mean_m_s", 'f'),
-            ("dv_up_flux_m_s2", 'f'),
+            ("stage", Str),
+            ("log", Str),
+            ("bin_lo_d", F64),
+            ("bin_hi_d", F64),
+            ("bin_centre_d", F64),
+            ("count", U64),
+            ("density_per_d", F64),
+            ("dv_up_sum_m_s", F64),
+            ("dv_up_mean_m_s", F64),
+            ("dv_up_flux_m_s2", F64),
         ],
     );
-    for (stage, label, r, _) in &rows {
+    for (stage, label, r, _) in rows {
         if r.stage != crate::log::topics::Stage::Mpt {
             continue;
         }
         let c = &r.coll;
         for i in 0..c.height.bins.n {
-            t.s(0, stage);
-            t.s(1, label);
-            t.f(2, c.height.bins.edge(i));
-            t.f(3, c.height.bins.edge(i + 1));
-            t.f(4, c.height.bins.centre(i));
-            t.u(5, c.height.count[i]);
-            t.f(6, c.height.density(i));
-            t.f(7, c.dv_up[i]);
-            t.f(
-                8,
-                crate::analysis::accumulate::mean(c.dv_up[i], c.height.count[i]),
-            );
-            t.f(9, c.dv_up[i] / r.particle_seconds);
+            t.push(row![
+                stage = *stage,
+                log = *label,
+                bin_lo_d = c.height.bins.edge(i),
+                bin_hi_d = c.height.bins.edge(i + 1),
+                bin_centre_d = c.height.bins.centre(i),
+                count = c.height.count[i],
+                density_per_d = c.height.density(i),
+                dv_up_sum_m_s = c.dv_up[i],
+                dv_up_mean_m_s = mean(c.dv_up[i], c.height.count[i]),
+                dv_up_flux_m_s2 = c.dv_up[i] / r.particle_seconds,
+            ])?;
         }
     }
-    out.push(("collisions", write(dir, t)?));
+    Ok(t)
+}
 
-    // saltations (per log only; the pooled rows would repeat them)
+/// The error of a store walk: the callback's own error if it failed, else
+/// the store's (reading its spill file), naming `file`.
+fn walk_error(dir: &Path, file: &str, own: Option<AnalysisError>, what: String) -> AnalysisError {
+    own.unwrap_or_else(|| AnalysisError::Output {
+        path: dir.join(file).display().to_string(),
+        what,
+    })
+}
+
+/// `saltations`: one row per saltation, per log only (the pooled rows would
+/// repeat them), streamed.
+fn write_saltations(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
     let t = Table::new(
         "saltations",
         &[
-            ("stage", 's'),
-            ("log", 's'),
-            ("particle", 'u'),
-            ("t_start_s", 'f'),
-            ("t_end_s", 'f'),
-            ("duration_s", 'f'),
-            ("length_d", 'f'),
-            ("height_d", 'f'),
-            ("ended_in_stop", 'b'),
-            ("started_after_stop", 'b'),
-            ("collisions", 'u'),
+            ("stage", Str),
+            ("log", Str),
+            ("particle", U64),
+            ("t_start_s", F64),
+            ("t_end_s", F64),
+            ("duration_s", F64),
+            ("length_d", F64),
+            ("height_d", F64),
+            ("ended_in_stop", Bool),
+            ("started_after_stop", Bool),
+            ("collisions", U64),
         ],
     );
     let mut st = Streamed::new(dir, t);
     for l in logs {
         for r in &l.stages {
-            let mut err = None;
+            let mut own = None;
             r.saltations
                 .try_for_each(|s| {
-                    let t = &mut st.table;
-                    t.s(0, r.stage.name());
-                    t.s(1, &l.label);
-                    t.u(2, s.particle as u64);
-                    t.f(3, s.t_start);
-                    t.f(4, s.t_end);
-                    t.f(5, s.duration());
-                    t.f(6, s.length);
-                    t.f(7, s.height);
-                    t.b(8, s.ended_in_stop);
-                    t.b(9, s.started_after_stop);
-                    t.u(10, s.collisions as u64);
-                    st.maybe_flush().map_err(|e| {
-                        let m = e.to_string();
-                        err = Some(e);
-                        m
-                    })
+                    st.table
+                        .push(row![
+                            stage = r.stage.name(),
+                            log = l.label.as_str(),
+                            particle = u64::from(s.particle),
+                            t_start_s = s.t_start,
+                            t_end_s = s.t_end,
+                            duration_s = s.duration(),
+                            length_d = s.length,
+                            height_d = s.height,
+                            ended_in_stop = s.ended_in_stop,
+                            started_after_stop = s.started_after_stop,
+                            collisions = u64::from(s.collisions),
+                        ])
+                        .and_then(|_| st.maybe_flush())
+                        .map_err(|e| {
+                            let m = e.to_string();
+                            own = Some(e);
+                            m
+                        })
                 })
-                .map_err(|what| {
-                    err.take().unwrap_or_else(|| AnalysisError::Output {
-                        path: dir.join("saltations.csv").display().to_string(),
-                        what,
-                    })
-                })?;
+                .map_err(|what| walk_error(dir, "saltations.csv", own.take(), what))?;
         }
     }
-    st.finish()?;
+    st.finish()
+}
 
-    // windows
+/// `windows` (one row per averaging window: samples, mean u, q, L1
+/// distances) and `window_profiles` (window × height bin), streamed.
+fn write_windows(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
     let t = Table::new(
         "windows",
         &[
-            ("stage", 's'),
-            ("log", 's'),
-            ("window", 'u'),
-            ("t_start_s", 'f'),
-            ("t_end_s", 'f'),
-            ("steps", 'u'),
-            ("complete", 'b'),
-            ("samples", 'u'),
-            ("mean_u_m_s", 'f'),
-            ("q_m2_s", 'f'),
-            ("l1_to_previous", 'f'),
-            ("l1_cumulative_to_final", 'f'),
+            ("stage", Str),
+            ("log", Str),
+            ("window", U64),
+            ("t_start_s", F64),
+            ("t_end_s", F64),
+            ("steps", U64),
+            ("complete", Bool),
+            ("samples", U64),
+            ("mean_u_m_s", F64),
+            ("q_m2_s", F64),
+            ("l1_to_previous", F64),
+            ("l1_cumulative_to_final", F64),
         ],
     );
     let tw = Table::new(
         "window_profiles",
         &[
-            ("stage", 's'),
-            ("log", 's'),
-            ("window", 'u'),
-            ("bin_centre_d", 'f'),
-            ("count", 'u'),
-            ("p_per_d", 'f'),
-            ("mean_u_m_s", 'f'),
+            ("stage", Str),
+            ("log", Str),
+            ("window", U64),
+            ("bin_centre_d", F64),
+            ("count", U64),
+            ("p_per_d", F64),
+            ("mean_u_m_s", F64),
         ],
     );
     let mut t = Streamed::new(dir, t);
@@ -523,67 +627,106 @@ pub fn write_all(
             let spw = w.steps_per_window;
             let mut cum = vec![0u64; w.bins.n];
             let mut cum_t = 0u64;
-            let mut err = None;
+            let mut own = None;
+            let (stage, log) = (r.stage.name(), l.label.as_str());
             let res = w.for_each_bins(|x, count, su| {
                 for (c, n) in cum.iter_mut().zip(count) {
                     *c += n;
                 }
                 cum_t += x.total;
-                let complete = x.steps == spw;
-                let tt = &mut t.table;
                 let t0 = ((r.k0 - 1) + x.index * spw) as f64 * r.dt;
-                tt.s(0, r.stage.name());
-                tt.s(1, &l.label);
-                tt.u(2, x.index);
-                tt.f(3, t0);
-                tt.f(4, t0 + x.steps as f64 * r.dt);
-                tt.u(5, x.steps);
-                tt.b(6, complete);
-                tt.u(7, x.total);
-                let mu = crate::analysis::accumulate::mean(x.sum_u, x.total);
-                tt.f(8, mu);
+                let mu = mean(x.sum_u, x.total);
                 let q = match &r.length {
                     Some((len, _)) => {
                         (x.total as f64 / x.steps as f64) * super::A3 * r.d * r.d * mu / len
                     }
                     None => f64::NAN,
                 };
-                tt.f(9, q);
-                tt.f(10, x.l1_to_previous.unwrap_or(f64::NAN));
-                tt.f(
-                    11,
-                    l1_distance(&cum, cum_t, &r.profile.count, r.profile.total),
-                );
-                for (i, (&c, &s)) in count.iter().zip(su).enumerate() {
-                    let p = if x.total == 0 {
-                        f64::NAN
-                    } else {
-                        c as f64 / x.total as f64 / w.bins.width
-                    };
-                    let tw = &mut tw.table;
-                    tw.s(0, r.stage.name());
-                    tw.s(1, &l.label);
-                    tw.u(2, x.index);
-                    tw.f(3, w.bins.centre(i));
-                    tw.u(4, c);
-                    tw.f(5, p);
-                    tw.f(6, crate::analysis::accumulate::mean(s, c));
-                }
-                t.maybe_flush().and_then(|_| tw.maybe_flush()).map_err(|e| {
-                    let m = e.to_string();
-                    err = Some(e);
-                    m
-                })
+                let window = t.table.push(row![
+                    stage = stage,
+                    log = log,
+                    window = x.index,
+                    t_start_s = t0,
+                    t_end_s = t0 + x.steps as f64 * r.dt,
+                    steps = x.steps,
+                    complete = x.steps == spw,
+                    samples = x.total,
+                    mean_u_m_s = mu,
+                    q_m2_s = q,
+                    l1_to_previous = x.l1_to_previous.unwrap_or(f64::NAN),
+                    l1_cumulative_to_final =
+                        l1_distance(&cum, cum_t, &r.profile.count, r.profile.total),
+                ]);
+                let bins = count
+                    .iter()
+                    .zip(su)
+                    .enumerate()
+                    .try_for_each(|(i, (&c, &s))| {
+                        let p = if x.total == 0 {
+                            f64::NAN
+                        } else {
+                            c as f64 / x.total as f64 / w.bins.width
+                        };
+                        tw.table.push(row![
+                            stage = stage,
+                            log = log,
+                            window = x.index,
+                            bin_centre_d = w.bins.centre(i),
+                            count = c,
+                            p_per_d = p,
+                            mean_u_m_s = mean(s, c),
+                        ])
+                    });
+                window
+                    .and(bins)
+                    .and_then(|_| t.maybe_flush())
+                    .and_then(|_| tw.maybe_flush())
+                    .map_err(|e| {
+                        let m = e.to_string();
+                        own = Some(e);
+                        m
+                    })
             });
-            res.map_err(|what| {
-                err.take().unwrap_or_else(|| AnalysisError::Output {
-                    path: dir.join("window_profiles.csv").display().to_string(),
-                    what,
-                })
-            })?;
+            res.map_err(|what| walk_error(dir, "window_profiles.csv", own.take(), what))?;
         }
     }
     t.finish()?;
-    tw.finish()?;
-    Ok(out)
+    tw.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_are_checked_by_name_and_type_and_kept_whole() {
+        let mut t = Table::new("t", &[("a", F64), ("n", U64), ("s", Str), ("ok", Bool)]);
+        t.push(row![a = 1.5, n = 2u64, s = "x", ok = true]).unwrap();
+        t.push(row![a = f64::NAN, n = 3u64, s = "x", ok = false])
+            .unwrap();
+        // a misnamed, mistyped, missing or extra cell is refused whole
+        let e = t
+            .push(row![b = 1.0, n = 2u64, s = "x", ok = true])
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("cell `b`") && e.to_string().contains("t.csv"),
+            "{e}"
+        );
+        let e = t
+            .push(row![a = 1.0, n = 2.0, s = "x", ok = true])
+            .unwrap_err();
+        assert!(e.to_string().contains("column `n` (U64)"), "{e}");
+        assert!(t.push(row![a = 1.0, n = 2u64, s = "x"]).is_err());
+        assert!(t
+            .push(row![a = 1.0, n = 2u64, s = "x", ok = true, z = 1.0])
+            .is_err());
+        assert_eq!(t.rows(), 2);
+        let df = t.frame().unwrap();
+        assert_eq!(df.shape(), (2, 4));
+        let a = df.column("a").unwrap().f64().unwrap();
+        // non-finite values are nulls
+        assert_eq!((a.get(0), a.get(1)), (Some(1.5), None));
+        let s = df.column("s").unwrap().str().unwrap();
+        assert_eq!((s.get(0), s.get(1)), (Some("x"), Some("x")));
+    }
 }

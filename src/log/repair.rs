@@ -274,75 +274,29 @@ struct Out {
 }
 
 impl Out {
+    /// Copies one record of the input (with its ids) into the output.
     fn record(&mut self, rec: Record<'_>, rep: &mut RepairReport) -> Result<(), mcap::McapError> {
         match rec {
-            Record::Schema { header, data } => {
-                if header.id == 0 {
-                    rep.warnings
-                        .push("a schema record with the invalid id 0 was skipped".into());
-                    return Ok(());
-                }
-                match self
-                    .w
-                    .add_schema_with_id(header.id, &header.name, &header.encoding, &data)
-                {
-                    Ok(_) => {
-                        if self.schemas.insert(header.id) {
-                            rep.schemas += 1;
-                        }
+            Record::Schema { header, data } => self.schema(&header, &data, rep),
+            Record::Channel(c) => self.channel(&c, rep),
+            Record::Message { header, data } => {
+                match self.channels.get(&header.channel_id) {
+                    Some(&(stage, kind)) => {
+                        self.w.write_to_known_channel(&header, &data)?;
+                        rep.messages += 1;
+                        self.times.observe(stage, kind, header.log_time);
                     }
-                    Err(mcap::McapError::ConflictingSchemas(n)) => rep.warnings.push(format!(
-                        "schema {} ({n}) is defined twice with different content; the first is kept",
-                        header.id
-                    )),
-                    Err(e) => return Err(e),
+                    None => rep.orphan_messages += 1,
                 }
+                Ok(())
             }
-            Record::Channel(c) => {
-                let mut schema_id = c.schema_id;
-                if schema_id != 0 && !self.schemas.contains(&schema_id) {
-                    rep.warnings.push(format!(
-                        "channel {} ({}) refers to schema {schema_id}, which was lost; written without a schema",
-                        c.id, c.topic
-                    ));
-                    schema_id = 0;
-                }
-                match self.w.add_channel_with_id(
-                    c.id,
-                    schema_id,
-                    &c.topic,
-                    &c.message_encoding,
-                    &c.metadata,
-                ) {
-                    Ok(_) => {
-                        if let std::collections::btree_map::Entry::Vacant(e) =
-                            self.channels.entry(c.id)
-                        {
-                            e.insert(classify(&c.topic));
-                            rep.channels += 1;
-                        }
-                    }
-                    Err(mcap::McapError::ConflictingChannels(t)) => rep.warnings.push(format!(
-                        "channel {} ({t}) is defined twice with different content; the first is kept",
-                        c.id
-                    )),
-                    Err(e) => return Err(e),
-                }
-            }
-            Record::Message { header, data } => match self.channels.get(&header.channel_id) {
-                Some(&(stage, kind)) => {
-                    self.w.write_to_known_channel(&header, &data)?;
-                    rep.messages += 1;
-                    self.times.observe(stage, kind, header.log_time);
-                }
-                None => rep.orphan_messages += 1,
-            },
             Record::Metadata(m) => {
                 if m.name == META_END {
                     self.end_seen = true;
                 }
                 self.w.write_metadata(&m)?;
                 rep.metadata += 1;
+                Ok(())
             }
             Record::Attachment { header, data, .. } => {
                 self.w.attach(&mcap::Attachment {
@@ -353,8 +307,73 @@ impl Out {
                     data,
                 })?;
                 rep.attachments += 1;
+                Ok(())
             }
-            _ => {}
+            _ => Ok(()),
+        }
+    }
+
+    /// A schema with its input id; a conflicting second definition is a
+    /// warning and the first is kept.
+    fn schema(
+        &mut self,
+        header: &records::SchemaHeader,
+        data: &[u8],
+        rep: &mut RepairReport,
+    ) -> Result<(), mcap::McapError> {
+        if header.id == 0 {
+            rep.warnings
+                .push("a schema record with the invalid id 0 was skipped".into());
+            return Ok(());
+        }
+        match self
+            .w
+            .add_schema_with_id(header.id, &header.name, &header.encoding, data)
+        {
+            Ok(_) => {
+                if self.schemas.insert(header.id) {
+                    rep.schemas += 1;
+                }
+            }
+            Err(mcap::McapError::ConflictingSchemas(n)) => rep.warnings.push(format!(
+                "schema {} ({n}) is defined twice with different content; the first is kept",
+                header.id
+            )),
+            Err(e) => return Err(e),
+        }
+        Ok(())
+    }
+
+    /// A channel with its input id, without its schema if that was lost; a
+    /// conflicting second definition is a warning and the first is kept.
+    fn channel(
+        &mut self,
+        c: &records::Channel,
+        rep: &mut RepairReport,
+    ) -> Result<(), mcap::McapError> {
+        let mut schema_id = c.schema_id;
+        if schema_id != 0 && !self.schemas.contains(&schema_id) {
+            rep.warnings.push(format!(
+                "channel {} ({}) refers to schema {schema_id}, which was lost; written without a schema",
+                c.id, c.topic
+            ));
+            schema_id = 0;
+        }
+        let added =
+            self.w
+                .add_channel_with_id(c.id, schema_id, &c.topic, &c.message_encoding, &c.metadata);
+        match added {
+            Ok(_) => {
+                if let std::collections::btree_map::Entry::Vacant(e) = self.channels.entry(c.id) {
+                    e.insert(classify(&c.topic));
+                    rep.channels += 1;
+                }
+            }
+            Err(mcap::McapError::ConflictingChannels(t)) => rep.warnings.push(format!(
+                "channel {} ({t}) is defined twice with different content; the first is kept",
+                c.id
+            )),
+            Err(e) => return Err(e),
         }
         Ok(())
     }
@@ -368,10 +387,56 @@ pub fn repair(
     output: &Path,
     opts: &RepairOptions,
 ) -> Result<RepairReport, RepairError> {
-    let in_err = |source| RepairError::Input {
-        path: input.display().to_string(),
+    let (mut inp, header) = open_input(input, output, opts)?;
+    let dir = output
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."));
+    let tmp = tempfile_in(&dir, output).map_err(|e| output_error(output, e.into()))?;
+    let result = write_repaired(&mut inp, &header, &tmp, output);
+    match result {
+        Ok(rep) => {
+            if output.exists() && !opts.force {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(RepairError::OutputExists(output.display().to_string()));
+            }
+            std::fs::rename(&tmp, output).map_err(|e| {
+                let _ = std::fs::remove_file(&tmp);
+                output_error(output, e.into())
+            })?;
+            Ok(rep)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+fn input_error(input: &str, source: std::io::Error) -> RepairError {
+    RepairError::Input {
+        path: input.to_string(),
         source,
-    };
+    }
+}
+
+fn output_error(output: &Path, source: anyhow::Error) -> RepairError {
+    RepairError::Output {
+        path: output.display().to_string(),
+        source,
+    }
+}
+
+/// Opens the input, refuses an output that is the input or exists without
+/// `force`, and checks the magic and the header record.
+fn open_input(
+    input: &Path,
+    output: &Path,
+    opts: &RepairOptions,
+) -> Result<(Input, records::Header), RepairError> {
+    let name = input.display().to_string();
+    let in_err = |e| input_error(&name, e);
     let file = File::open(input).map_err(in_err)?;
     let len = file.metadata().map_err(in_err)?.len();
     if let (Ok(a), Ok(b)) = (input.canonicalize(), output.canonicalize()) {
@@ -385,10 +450,10 @@ pub fn repair(
     let mut inp = Input {
         file: RecordFile::new(file, len, 0),
         len,
-        path: input.display().to_string(),
+        path: name.clone(),
     };
     let not_mcap = |why: String| RepairError::NotMcap {
-        path: input.display().to_string(),
+        path: name.clone(),
         why,
     };
     if len < 8 {
@@ -419,88 +484,69 @@ pub fn repair(
             return Err(not_mcap(format!("the header at byte 8 is incomplete: {w}")))
         }
     };
+    Ok((inp, header))
+}
 
-    let dir = output
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("."));
-    let out_err = |source: anyhow::Error| RepairError::Output {
-        path: output.display().to_string(),
-        source,
+/// Walks the input into a complete log at `tmp` (the `mcap` crate's
+/// writer), adds `bedload.end` if the input had none, and syncs the file.
+fn write_repaired(
+    inp: &mut Input,
+    header: &records::Header,
+    tmp: &Path,
+    output: &Path,
+) -> Result<RepairReport, RepairError> {
+    let out_err = |e: anyhow::Error| output_error(output, e);
+    let f = File::create(tmp).map_err(|e| out_err(e.into()))?;
+    let w = WriteOptions::new()
+        .compression(Some(Compression::Zstd))
+        .compression_level(1)
+        .compression_threads(0)
+        .chunk_size(Some(1 << 20))
+        .library(header.library.clone())
+        .profile(header.profile.clone())
+        .create(BufWriter::with_capacity(1 << 20, f))
+        .map_err(|e| out_err(e.into()))?;
+    let mut out = Out {
+        w,
+        schemas: BTreeSet::new(),
+        channels: BTreeMap::new(),
+        times: StageTimes::default(),
+        end_seen: false,
     };
-    let tmp = tempfile_in(&dir, output).map_err(|e| out_err(e.into()))?;
-    let result = (|| -> Result<RepairReport, RepairError> {
-        let f = File::create(&tmp).map_err(|e| out_err(e.into()))?;
-        let w = WriteOptions::new()
-            .compression(Some(Compression::Zstd))
-            .compression_level(1)
-            .compression_threads(0)
-            .chunk_size(Some(1 << 20))
-            .library(header.library.clone())
-            .profile(header.profile.clone())
-            .create(BufWriter::with_capacity(1 << 20, f))
-            .map_err(|e| out_err(e.into()))?;
-        let mut out = Out {
-            w,
-            schemas: BTreeSet::new(),
-            channels: BTreeMap::new(),
-            times: StageTimes::default(),
-            end_seen: false,
+    let mut rep = RepairReport {
+        input_len: inp.len,
+        ..Default::default()
+    };
+    walk(inp, &mut out, &mut rep).map_err(|e| match e {
+        WalkError::Input(e) => input_error(&inp.path, e),
+        WalkError::Output(e) => out_err(e.into()),
+    })?;
+    rep.last_log_time = out.times.by_name();
+    if !out.end_seen {
+        let mut m = BTreeMap::from([
+            ("completed".to_string(), "false".to_string()),
+            ("repaired_from".to_string(), inp.path.clone()),
+            ("input_end".to_string(), rep.input_end.clone()),
+        ]);
+        for (s, ns) in &rep.last_log_time {
+            m.insert(format!("{s}.t_end"), (*ns as f64 * 1e-9).to_string());
+        }
+        let end = records::Metadata {
+            name: META_END.into(),
+            metadata: m,
         };
-        let mut rep = RepairReport {
-            input_len: len,
-            ..Default::default()
-        };
-        walk(&mut inp, &mut out, &mut rep).map_err(|e| match e {
-            WalkError::Input(e) => in_err(e),
-            WalkError::Output(e) => out_err(e.into()),
-        })?;
-        rep.last_log_time = out.times.by_name();
-        if !out.end_seen {
-            let mut m = BTreeMap::from([
-                ("completed".to_string(), "false".to_string()),
-                ("repaired_from".to_string(), inp.path.clone()),
-                ("input_end".to_string(), rep.input_end.clone()),
-            ]);
-            for (s, ns) in &rep.last_log_time {
-                m.insert(format!("{s}.t_end"), (*ns as f64 * 1e-9).to_string());
-            }
-            out.w
-                .write_metadata(&records::Metadata {
-                    name: META_END.into(),
-                    metadata: m,
-                })
-                .map_err(|e| out_err(e.into()))?;
-            rep.added_end = true;
-        }
-        out.w.finish().map_err(|e| out_err(e.into()))?;
-        let mut bw = out.w.into_inner();
-        bw.flush().map_err(|e| out_err(e.into()))?;
-        let f = bw
-            .into_inner()
-            .map_err(|e| out_err(e.into_error().into()))?;
-        f.sync_all().map_err(|e| out_err(e.into()))?;
-        rep.output_len = f.metadata().map_err(|e| out_err(e.into()))?.len();
-        Ok(rep)
-    })();
-    match result {
-        Ok(rep) => {
-            if output.exists() && !opts.force {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(RepairError::OutputExists(output.display().to_string()));
-            }
-            std::fs::rename(&tmp, output).map_err(|e| {
-                let _ = std::fs::remove_file(&tmp);
-                out_err(e.into())
-            })?;
-            Ok(rep)
-        }
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
+        out.w.write_metadata(&end).map_err(|e| out_err(e.into()))?;
+        rep.added_end = true;
     }
+    out.w.finish().map_err(|e| out_err(e.into()))?;
+    let mut bw = out.w.into_inner();
+    bw.flush().map_err(|e| out_err(e.into()))?;
+    let f = bw
+        .into_inner()
+        .map_err(|e| out_err(e.into_error().into()))?;
+    f.sync_all().map_err(|e| out_err(e.into()))?;
+    rep.output_len = f.metadata().map_err(|e| out_err(e.into()))?.len();
+    Ok(rep)
 }
 
 /// A fresh path in `dir` for the temporary output.
@@ -566,6 +612,16 @@ fn copy_chunk(
     Ok(None)
 }
 
+/// Where the walk goes after a record.
+enum Next {
+    /// On to the record at this offset.
+    At(u64),
+    /// The walk is over (`rep.input_end` says why).
+    Done,
+    /// The record is damaged, for this reason: look for the next good one.
+    Damaged(String),
+}
+
 /// Walks the data section after the header.
 fn walk(inp: &mut Input, out: &mut Out, rep: &mut RepairReport) -> Result<(), WalkError> {
     let mut off = match frame(inp, 8)? {
@@ -574,133 +630,148 @@ fn walk(inp: &mut Input, out: &mut Out, rep: &mut RepairReport) -> Result<(), Wa
     };
     rep.recovered_bytes = off;
     loop {
-        // Why the record at `off` is unusable, if it is.
-        let damage = match frame(inp, off)? {
-            Framed::Record { op, body } => {
-                let size = 9 + body.len() as u64;
-                match op {
-                    op::DATA_END | op::FOOTER => {
-                        rep.data_end_seen = op == op::DATA_END;
-                        rep.recovered_bytes += size;
-                        rep.input_end = format!(
-                            "complete data section: {} record at byte {off} of {}",
-                            if op == op::DATA_END {
-                                "data-end"
-                            } else {
-                                "footer"
-                            },
-                            inp.len
-                        );
-                        return Ok(());
-                    }
-                    op::CHUNK => match chunk_records(&body, off) {
-                        Ok(recs) => {
-                            let failed = copy_chunk(&recs, off, out, rep)?;
-                            if let Some(e) = failed {
-                                rep.warnings.push(format!(
-                                    "chunk at byte {off}: {e}; its records up to there were kept"
-                                ));
-                            }
-                            rep.chunks += 1;
-                            rep.recovered_bytes += size;
-                            off += size;
-                            continue;
-                        }
-                        Err(e) => {
-                            // The chunk's length field held (the record fits):
-                            // lose just this record if a valid one follows.
-                            let next = off + size;
-                            if record_starts(inp, next)? {
-                                rep.lost.push(Lost {
-                                    offset: off,
-                                    len: size,
-                                    why: format!("chunk at byte {off}: {e}"),
-                                });
-                                off = next;
-                                continue;
-                            }
-                            format!("chunk at byte {off}: {e}")
-                        }
-                    },
-                    _ => match parse_record(op, &body, Loc::File(off)) {
-                        Ok(None) => {
-                            off += size;
-                            continue;
-                        }
-                        Ok(Some(r)) => {
-                            let copied = matches!(
-                                r,
-                                Record::Schema { .. }
-                                    | Record::Channel(_)
-                                    | Record::Message { .. }
-                                    | Record::Metadata(_)
-                                    | Record::Attachment { .. }
-                            );
-                            out.record(r, rep)?;
-                            if copied {
-                                rep.recovered_bytes += size;
-                            }
-                            off += size;
-                            continue;
-                        }
-                        Err(e) => format!("record 0x{op:02X} at byte {off} is malformed: {e}"),
-                    },
-                }
-            }
-            Framed::Bad(w) => format!("at byte {off}: {w}"),
-            Framed::Cut(w) => {
-                // A cut: the rest cannot hold a complete record of its own,
-                // unless the length field was damaged; look once.
-                match resync(inp, off + 1)? {
-                    Some(next) => {
-                        rep.lost.push(Lost {
-                            offset: off,
-                            len: next - off,
-                            why: format!("damaged record at byte {off}: {w}"),
-                        });
-                        off = next;
-                        continue;
-                    }
-                    None => {
-                        if off < inp.len {
-                            rep.lost.push(Lost {
-                                offset: off,
-                                len: inp.len - off,
-                                why: format!("incomplete at the end of the file: {w}"),
-                            });
-                        }
-                        rep.input_end = format!(
-                            "cut at byte {off} of {} ({w}); complete data up to {}",
-                            inp.len,
-                            out.times.describe()
-                        );
-                        return Ok(());
-                    }
-                }
-            }
+        let next = match frame(inp, off)? {
+            Framed::Record { op, body } => take_record(inp, out, rep, off, op, &body)?,
+            Framed::Bad(w) => Next::Damaged(format!("at byte {off}: {w}")),
+            Framed::Cut(w) => at_cut(inp, out, rep, off, &w)?,
         };
-        match resync(inp, off + 1)? {
-            Some(next) => {
-                rep.lost.push(Lost {
-                    offset: off,
-                    len: next - off,
-                    why: damage,
-                });
-                off = next;
-            }
-            None => {
-                rep.lost.push(Lost {
-                    offset: off,
-                    len: inp.len - off,
-                    why: damage.clone(),
-                });
-                rep.input_end = format!(
-                    "damaged at byte {off} of {} ({damage}), nothing readable after it; complete data up to {}",
-                    inp.len,
-                    out.times.describe()
-                );
-                return Ok(());
-            }
-        }
+        off = match next {
+            Next::At(o) => o,
+            Next::Done => return Ok(()),
+            Next::Damaged(why) => match resync(inp, off + 1)? {
+                Some(next) => {
+                    rep.lost.push(Lost {
+                        offset: off,
+                        len: next - off,
+                        why,
+                    });
+                    next
+                }
+                None => {
+                    rep.input_end = format!(
+                        "damaged at byte {off} of {} ({why}), nothing readable after it; complete data up to {}",
+                        inp.len,
+                        out.times.describe()
+                    );
+                    rep.lost.push(Lost {
+                        offset: off,
+                        len: inp.len - off,
+                        why,
+                    });
+                    return Ok(());
+                }
+            },
+        };
     }
+}
+
+/// A whole record of opcode `op` at `off`: copied (a chunk's records, a
+/// schema, channel, message, metadata or attachment), skipped (other
+/// records), the end of the data section, or damaged.
+fn take_record(
+    inp: &mut Input,
+    out: &mut Out,
+    rep: &mut RepairReport,
+    off: u64,
+    op: u8,
+    body: &[u8],
+) -> Result<Next, WalkError> {
+    let size = 9 + body.len() as u64;
+    match op {
+        op::DATA_END | op::FOOTER => {
+            rep.data_end_seen = op == op::DATA_END;
+            rep.recovered_bytes += size;
+            let what = if op == op::DATA_END {
+                "data-end"
+            } else {
+                "footer"
+            };
+            rep.input_end = format!(
+                "complete data section: {what} record at byte {off} of {}",
+                inp.len
+            );
+            Ok(Next::Done)
+        }
+        op::CHUNK => match chunk_records(body, off) {
+            Ok(recs) => {
+                if let Some(e) = copy_chunk(&recs, off, out, rep)? {
+                    rep.warnings.push(format!(
+                        "chunk at byte {off}: {e}; its records up to there were kept"
+                    ));
+                }
+                rep.chunks += 1;
+                rep.recovered_bytes += size;
+                Ok(Next::At(off + size))
+            }
+            Err(e) => {
+                // The chunk's length field held (the record fits): lose
+                // just this record if a valid one follows.
+                let next = off + size;
+                let why = format!("chunk at byte {off}: {e}");
+                if record_starts(inp, next)? {
+                    rep.lost.push(Lost {
+                        offset: off,
+                        len: size,
+                        why,
+                    });
+                    return Ok(Next::At(next));
+                }
+                Ok(Next::Damaged(why))
+            }
+        },
+        _ => match parse_record(op, body, Loc::File(off)) {
+            Ok(None) => Ok(Next::At(off + size)),
+            Ok(Some(r)) => {
+                let copied = matches!(
+                    r,
+                    Record::Schema { .. }
+                        | Record::Channel(_)
+                        | Record::Message { .. }
+                        | Record::Metadata(_)
+                        | Record::Attachment { .. }
+                );
+                out.record(r, rep)?;
+                if copied {
+                    rep.recovered_bytes += size;
+                }
+                Ok(Next::At(off + size))
+            }
+            Err(e) => Ok(Next::Damaged(format!(
+                "record 0x{op:02X} at byte {off} is malformed: {e}"
+            ))),
+        },
+    }
+}
+
+/// The file ends inside the record at `off` (`what`): the rest cannot hold
+/// a complete record of its own, unless the length field was damaged, so
+/// look once for a good record after it.
+fn at_cut(
+    inp: &mut Input,
+    out: &mut Out,
+    rep: &mut RepairReport,
+    off: u64,
+    what: &str,
+) -> Result<Next, WalkError> {
+    if let Some(next) = resync(inp, off + 1)? {
+        rep.lost.push(Lost {
+            offset: off,
+            len: next - off,
+            why: format!("damaged record at byte {off}: {what}"),
+        });
+        return Ok(Next::At(next));
+    }
+    if off < inp.len {
+        rep.lost.push(Lost {
+            offset: off,
+            len: inp.len - off,
+            why: format!("incomplete at the end of the file: {what}"),
+        });
+    }
+    rep.input_end = format!(
+        "cut at byte {off} of {} ({what}); complete data up to {}",
+        inp.len,
+        out.times.describe()
+    );
+    Ok(Next::Done)
 }

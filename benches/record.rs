@@ -21,20 +21,23 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64;
 
 use bedload::config::Config;
+use bedload::log::topics::Stage;
 use bedload::log::writer::LogWriter;
 use bedload::physics::stages::{
     place_grains, run_spt, run_stage, size_control_volume, spt_system, steps_in,
 };
 use bedload::physics::system::System;
-use bedload::record::record;
+use bedload::record::{record, restart_turbulence, stage_fluid, start_turbulence};
 
-/// SPT, sizing and MPT with no observer: the simulation alone.
-fn simulate(cfg: &Config) -> u64 {
-    let (p, flow) = (cfg.params(), cfg.flow());
+/// SPT, sizing and MPT with no observer: the simulation alone (with the
+/// config's coupling and turbulence, MODEL §12–§13).
+pub fn simulate(cfg: &Config) -> u64 {
+    let p = cfg.params();
     let mut rng = Pcg64::seed_from_u64(cfg.seed);
     let mut spt = spt_system(&p, cfg.spt_length());
     let n_spt = steps_in(cfg.spt.duration, p.dt);
-    let r = run_spt(&mut spt, &p, &flow, &mut rng, &mut (), n_spt, &mut ()).unwrap();
+    let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &spt));
+    let r = run_spt(&mut spt, &p, &mut fluid, &mut rng, &mut (), n_spt, &mut ()).unwrap();
     let z = size_control_volume(
         cfg.formula(),
         cfg.sizing.tau_star,
@@ -53,7 +56,9 @@ fn simulate(cfg: &Config) -> u64 {
         grains,
     };
     let n_mpt = steps_in(cfg.mpt.duration, p.dt);
-    run_stage(&mut sys, &p, &flow, &mut rng, &mut (), n_mpt, &mut ()).unwrap();
+    let turbulence = restart_turbulence(fluid.turbulence.take(), &sys);
+    let mut fluid = stage_fluid(cfg, Stage::Mpt, turbulence);
+    run_stage(&mut sys, &p, &mut fluid, &mut rng, &mut (), n_mpt, &mut ()).unwrap();
     n_spt + n_mpt
 }
 

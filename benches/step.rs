@@ -10,7 +10,7 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64;
 
 use bedload::config::Config;
-use bedload::physics::stages::{place_grains, run_spt, spt_system, steps_in};
+use bedload::physics::stages::{place_grains, run_spt, spt_system, steps_in, Fluid};
 use bedload::physics::step::Stepper;
 use bedload::physics::system::System;
 
@@ -23,7 +23,7 @@ fn spun_up(n: u32) -> (System, Pcg64) {
     let pool = run_spt(
         &mut spt,
         &p,
-        &flow,
+        &mut Fluid::clear(flow),
         &mut rng,
         &mut (),
         steps_in(20.0, p.dt),

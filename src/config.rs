@@ -6,9 +6,11 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
+use crate::physics::column::ColumnGrid;
 use crate::physics::flow::LogLaw;
 use crate::physics::params::{BroadPhase, Params, ReboundModel};
 use crate::physics::stages::TransportFormula;
+use crate::physics::turbulence::TurbulenceModel;
 
 /// Every parameter of MODEL.md. Each field's doc gives unit, paper value and
 /// the MODEL.md section; [`FIELD_DOCS`] carries the same text into
@@ -66,6 +68,28 @@ pub struct FluidConfig {
     pub kinematic_viscosity: f64,
     /// Gravitational acceleration `g`, m/s² (9.81).
     pub gravity: f64,
+    /// Density `ρ`, kg/m³ (1000): turns the column's stresses into Pa (§12).
+    pub density: f64,
+}
+
+/// Interphase momentum transfer (MODEL.md §12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Coupling {
+    /// Clear water: the grains do not act on the flow (the paper).
+    None,
+    /// The grains' drag is the momentum sink of a 1-D fluid column (MPT).
+    TwoWay,
+}
+
+/// Turbulent fluctuations seen by the grains (MODEL.md §13).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Turbulence {
+    /// No fluctuations (the paper).
+    None,
+    /// A Langevin process per grain with Nezu & Nakagawa's intensities.
+    Langevin,
 }
 
 /// Flow profile (§2).
@@ -98,6 +122,14 @@ pub struct FlowConfig {
     pub energy_slope: f64,
     /// Bulk mean velocity `U_m`, m/s (Table 1: 1.364), for the consistency checks.
     pub bulk_velocity: f64,
+    /// "none" (paper) or "two-way" (§12).
+    pub coupling: Coupling,
+    /// Column cells per grain diameter `c` (20; §12).
+    pub cells_per_d: f64,
+    /// Steps between column updates (5; §12).
+    pub fluid_every: u32,
+    /// "none" (paper) or "langevin" (§13).
+    pub turbulence: Turbulence,
 }
 
 /// Bed rebound model (§4).
@@ -226,6 +258,8 @@ pub struct LogConfig {
     pub chunk_interval: f64,
     /// zstd compression level, -7 to -1 (fast) or 1 to 19 (-3).
     pub compression_level: i32,
+    /// One `/mpt/flow` message every this many steps, coupled runs (50).
+    pub flow_every: u32,
 }
 
 impl LogConfig {
@@ -250,6 +284,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("particle.slope", "sin θ of the bed slope in Eqs. 1-2 (paper 0: no slope term; may be set to I_e). Must be in (-1, 1)."),
     ("fluid.kinematic_viscosity", "Kinematic viscosity ν, m²/s. Paper: 1.0e-6."),
     ("fluid.gravity", "Gravitational acceleration g, m/s². 9.81."),
+    ("fluid.density", "Fluid density ρ, kg/m³, turning the coupled column's stresses into Pa (MODEL §12). 1000."),
     ("flow.profile", "Flow profile: \"log\" (clear-water log law, MODEL §2) is the only one now."),
     ("flow.shear_velocity", "Shear velocity u*, m/s. Table 1: 0.116."),
     ("flow.depth", "Flow depth h above the log-law zero level, m. Table 1: 0.0605."),
@@ -259,6 +294,10 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("flow.zero_level", "Depth of the log-law zero level y0 below the crests, in units of d (MODEL §2; the paper does not state it). 0.25."),
     ("flow.energy_slope", "Energy slope I_e. Table 1: 0.02. Used for the consistency checks (and for particle.slope if you set it)."),
     ("flow.bulk_velocity", "Bulk mean velocity U_m, m/s. Table 1: 1.364. Used for the consistency checks."),
+    ("flow.coupling", "Interphase momentum transfer in the MPT stage: \"none\" (clear water, the paper) or \"two-way\" (the grains' drag slows a 1-D mixing-length fluid column, MODEL §12; costs ≈ 1.1× the physics). SPT and the sizing stay in clear water."),
+    ("flow.cells_per_d", "Cells of the coupled column per grain diameter d (dimensionless, ≥ 2, at most 100,000 cells in the column). MODEL §12. 20."),
+    ("flow.fluid_every", "Steps between updates of the coupled column (Δt_f = fluid_every·Δt), a whole number ≥ 1. MODEL §12. 5."),
+    ("flow.turbulence", "Turbulent fluctuations seen by the grains, both stages: \"none\" (the paper; draws nothing) or \"langevin\" (Nezu & Nakagawa intensities, Reynolds-stress correlation, Lagrangian time scale; MODEL §13). Changes ū_p and so the sizing."),
     ("bed.rebound", "Bed rebound: \"stochastic\" (random hypothetical plane, Eq. 5, the paper) or \"geometric\" (true tangent plane, for comparison). MODEL §4."),
     ("bed.restitution_tangential", "Tangential restitution e of Eq. 4, in [0, 1]. Paper: 0.75."),
     ("bed.restitution_normal", "Normal restitution f of Eq. 4, in [0, 1]. Paper: 0.75."),
@@ -282,6 +321,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("log.scene_labels", "Draw each grain's id as a text label above it in the viewer frames. false: the id is always the entity id (`grain/ID`) and its metadata, shown by the viewer for a selected grain; labels add 75 % to the frames' uncompressed bytes and about 10 % to the recording time of the paper run."),
     ("log.chunk_size", "MCAP chunk size before compression, bytes. 1048576."),
     ("log.chunk_interval", "Longest wall-clock time a chunk stays open, s, so a killed run loses at most this much. 1.0."),
+    ("log.flow_every", "One /mpt/flow message (the coupled column) every this many steps, a multiple of flow.fluid_every (LOG-FORMAT.md). 50."),
     ("log.compression_level", "zstd compression level: -7 to -1 (zstd's fast levels) or 1 to 19. -3: the state data is nearly incompressible and the viewer frames compress 20× at any level; level 1 makes the paper log 7 % smaller but records it 1.2× slower."),
 ];
 
@@ -294,6 +334,18 @@ pub const PRESETS: &[(&str, &str)] = &[
     (
         "short",
         "The paper's physics with SPT 20 s and MPT 10 s: a quick look.",
+    ),
+    (
+        "coupled",
+        "The paper's case with the two-way coupled flow column in MPT (MODEL §12).",
+    ),
+    (
+        "turbulent",
+        "The paper's case with Langevin turbulent fluctuations (MODEL §13).",
+    ),
+    (
+        "combined",
+        "The paper's case with both: coupled column and turbulence (MODEL §12–§13).",
     ),
 ];
 
@@ -312,6 +364,7 @@ impl Config {
             fluid: FluidConfig {
                 kinematic_viscosity: 1.0e-6,
                 gravity: 9.81,
+                density: 1000.0,
             },
             flow: FlowConfig {
                 profile: FlowProfile::Log,
@@ -323,6 +376,10 @@ impl Config {
                 zero_level: 0.25,
                 energy_slope: 0.02,
                 bulk_velocity: 1.364,
+                coupling: Coupling::None,
+                cells_per_d: 20.0,
+                fluid_every: 5,
+                turbulence: Turbulence::None,
             },
             bed: BedConfig {
                 rebound: Rebound::Stochastic,
@@ -354,6 +411,7 @@ impl Config {
                 chunk_size: 1 << 20,
                 chunk_interval: 1.0,
                 compression_level: -3,
+                flow_every: 50,
             },
         }
     }
@@ -366,6 +424,16 @@ impl Config {
                 let mut c = Config::paper();
                 c.spt.duration = 20.0;
                 c.mpt.duration = 10.0;
+                Ok(c)
+            }
+            "coupled" | "turbulent" | "combined" => {
+                let mut c = Config::paper();
+                if name != "turbulent" {
+                    c.flow.coupling = Coupling::TwoWay;
+                }
+                if name != "coupled" {
+                    c.flow.turbulence = Turbulence::Langevin;
+                }
                 Ok(c)
             }
             _ => Err(ConfigError::UnknownPreset(name.to_string())),
@@ -415,6 +483,29 @@ impl Config {
                 self.flow.zero_level,
                 self.flow.depth,
             ),
+        }
+    }
+
+    /// The coupled column's grid (MODEL.md §12).
+    pub fn column_grid(&self) -> ColumnGrid {
+        ColumnGrid::new(
+            self.flow.shear_velocity,
+            self.flow.depth,
+            self.flow.kappa,
+            self.flow.log_law_constant,
+            self.flow.roughness_height,
+            self.particle.diameter,
+            self.flow.cells_per_d,
+        )
+    }
+
+    /// The constants of the turbulent fluctuations (MODEL.md §13).
+    pub fn turbulence_model(&self) -> TurbulenceModel {
+        TurbulenceModel {
+            shear_velocity: self.flow.shear_velocity,
+            depth: self.flow.depth,
+            zero_level: self.flow().zero_level,
+            kappa: self.flow.kappa,
         }
     }
 
@@ -559,6 +650,7 @@ impl Config {
                 }
             }
         }
+        self.validate_flow_options()?;
         if self.log.scene_every == 0 {
             return Err(out_of_range("log.scene_every", 0.0, "a whole number ≥ 1"));
         }
@@ -576,6 +668,61 @@ impl Config {
                 f64::from(self.log.compression_level),
                 "a whole number from -7 to -1 (zstd's fast levels) or 1 to 19",
             ));
+        }
+        Ok(())
+    }
+
+    /// The options of MODEL.md §12–§13 and `log.flow_every`.
+    fn validate_flow_options(&self) -> Result<(), ConfigError> {
+        positive("fluid.density", self.fluid.density)?;
+        if self.flow.cells_per_d < 2.0 {
+            return Err(out_of_range(
+                "flow.cells_per_d",
+                self.flow.cells_per_d,
+                "a number ≥ 2 (cells per grain diameter)",
+            ));
+        }
+        if self.flow.fluid_every == 0 {
+            return Err(out_of_range("flow.fluid_every", 0.0, "a whole number ≥ 1"));
+        }
+        if self.log.flow_every == 0 || self.log.flow_every % self.flow.fluid_every != 0 {
+            return Err(out_of_range(
+                "log.flow_every",
+                f64::from(self.log.flow_every),
+                &format!(
+                    "a whole multiple of flow.fluid_every = {}",
+                    self.flow.fluid_every
+                ),
+            ));
+        }
+        if self.flow.coupling == Coupling::TwoWay {
+            let d = self.particle.diameter;
+            let grid = self.column_grid();
+            if grid.height <= 0.0 {
+                return Err(out_of_range(
+                    "flow.depth",
+                    self.flow.depth,
+                    &format!("a depth above the column's wall z0 = {} m", grid.z0),
+                ));
+            }
+            let cells = grid.height / (d / self.flow.cells_per_d);
+            if cells > 100_000.0 {
+                return Err(out_of_range(
+                    "flow.cells_per_d",
+                    self.flow.cells_per_d,
+                    &format!("at most {:.0} (the column would have {cells:.0} cells; the limit is 100,000)", 100_000.0 * d / grid.height),
+                ));
+            }
+            if self.flow.zero_level * d <= grid.z0 {
+                return Err(out_of_range(
+                    "flow.zero_level",
+                    self.flow.zero_level,
+                    &format!(
+                        "with flow.coupling = \"two-way\", a zero level deeper than the wall height z0 = k_s·exp(−κ·A_r) = {} d below the crests (the column's wall must lie below the crests)",
+                        grid.z0 / d
+                    ),
+                ));
+            }
         }
         Ok(())
     }
@@ -686,7 +833,7 @@ pub struct ConsistencyCheck {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// Unknown preset.
-    #[error("unknown preset `{0}`: expected one of paper, short")]
+    #[error("unknown preset `{0}`: expected one of paper, short, coupled, turbulent, combined")]
     UnknownPreset(String),
     /// Not TOML.
     #[error("config file {path} is not valid TOML: {message}")]

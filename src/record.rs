@@ -8,21 +8,23 @@ use std::io::{Seek, Write};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 
-use crate::config::Config;
-use crate::log::messages::{BedCollision, ParticleCollision, Pickup, State};
+use crate::config::{Config, Coupling as CouplingMode, Turbulence as TurbulenceMode};
+use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
 use crate::log::scene::{bed_scene, GrainFrames, Time};
 use crate::log::topics::{
     time_to_nanos, Stage, FORMAT_VERSION, META_RUN, META_SIZING, SCHEMA_BED, SCHEMA_COLLISION,
-    SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE,
+    SCHEMA_FLOW, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE, TOPIC_MPT_FLOW,
 };
 use crate::log::writer::{Channel, LogError, LogWriter};
+use crate::physics::coupling::{Coupling, FlowUpdate};
 use crate::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use crate::physics::stages::{
-    place_grains, run_spt, run_stage, size_control_volume, spt_system, steps_in, PlacementError,
-    Sizing, SizingError, StageControl, StageTotals,
+    place_grains, run_spt, run_stage, size_control_volume, spt_system, steps_in, Fluid,
+    PlacementError, Sizing, SizingError, StageControl, StageTotals,
 };
 use crate::physics::step::StepError;
 use crate::physics::system::System;
+use crate::physics::turbulence::Langevin;
 
 /// The software name and version written into the header and metadata.
 pub fn software() -> String {
@@ -74,6 +76,49 @@ pub struct StageCounts {
     pub t_end: f64,
     /// All steps were traced.
     pub completed: bool,
+    /// The coupled column's stress partition (MPT of a coupled run).
+    pub flow: Option<FlowStats>,
+    /// The turbulent fluctuations seen (with turbulence on).
+    pub fluctuations: Option<FluctuationStats>,
+}
+
+/// Time-mean stress partition of a coupled stage (MODEL.md §12), over the
+/// column updates after the spin-up: the first 20 s, or the first half of a
+/// shorter stage.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FlowStats {
+    /// Updates averaged.
+    pub updates: u64,
+    /// Averaging starts at this time, s.
+    pub from_t: f64,
+    /// Mean `τ_w`, Pa.
+    pub tau_wall: f64,
+    /// Mean grain-borne stress `ρ·Σ F·Δy`, Pa.
+    pub drag: f64,
+    /// `ρ·u*²`, Pa.
+    pub bed_stress: f64,
+}
+
+impl FlowStats {
+    /// Fluid-borne share `τ_w/(ρu*²)`.
+    pub fn fluid_share(&self) -> f64 {
+        self.tau_wall / self.bed_stress
+    }
+    /// Grain-borne share `drag/(ρu*²)`.
+    pub fn grain_share(&self) -> f64 {
+        self.drag / self.bed_stress
+    }
+}
+
+/// Rms of the fluctuations the grains saw over a stage (MODEL.md §13).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FluctuationStats {
+    /// Grain-steps counted.
+    pub samples: u64,
+    /// rms `u'`, m/s.
+    pub rms_u: f64,
+    /// rms `v'`, m/s.
+    pub rms_v: f64,
 }
 
 /// What a recording produced.
@@ -126,6 +171,7 @@ impl<H: RecordHooks + ?Sized> StageControl for HookControl<'_, H> {
 /// The channels of one stage.
 struct StageChannels {
     state: Channel,
+    flow: Option<Channel>,
     bed: Channel,
     pickup: Channel,
     collision: Option<Channel>,
@@ -141,6 +187,18 @@ struct StageRecorder<'a, W: Write + Seek + Send + 'static> {
     state: State,
     stops: u64,
     pickups: u64,
+    flow_every: u64,
+    flow_sums: FlowSums,
+    fluct_sums: [f64; 3],
+}
+
+/// Running sums of the column's stresses after the spin-up.
+#[derive(Debug, Clone, Copy, Default)]
+struct FlowSums {
+    from_t: f64,
+    updates: u64,
+    tau_wall: f64,
+    drag: f64,
 }
 
 impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
@@ -209,6 +267,44 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
         self.log.write_msgpack(self.ch.pickup, e.t, &msg)
     }
 
+    fn fluctuations(&mut self, seen: &[[f64; 2]]) -> Result<(), LogError> {
+        let s = &mut self.state;
+        s.uf.clear();
+        s.vf.clear();
+        for &[du, dv] in seen {
+            s.uf.push(du);
+            s.vf.push(dv);
+            self.fluct_sums[0] += 1.0;
+            self.fluct_sums[1] += du * du;
+            self.fluct_sums[2] += dv * dv;
+        }
+        Ok(())
+    }
+
+    fn flow_update(&mut self, f: &FlowUpdate) -> Result<(), LogError> {
+        if f.step > 0 && f.t > self.flow_sums.from_t {
+            self.flow_sums.updates += 1;
+            self.flow_sums.tau_wall += f.tau_wall;
+            self.flow_sums.drag += f.drag;
+        }
+        let Some(ch) = self.ch.flow else {
+            return Ok(());
+        };
+        if f.step % self.flow_every != 0 {
+            return Ok(());
+        }
+        let msg = FlowProfile {
+            t: f.t,
+            step: f.step,
+            y: f.y.to_vec(),
+            u: f.u.to_vec(),
+            f: f.f.to_vec(),
+            tau_wall: f.tau_wall,
+            drag: f.drag,
+        };
+        self.log.write_msgpack(ch, f.t, &msg)
+    }
+
     fn state(&mut self, sys: &System, multi: u32) -> Result<(), LogError> {
         let t = sys.time();
         let s = &mut self.state;
@@ -245,8 +341,37 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
     }
 }
 
-fn stage_metadata(sys: &System, d: f64, duration: f64, steps: u64) -> BTreeMap<String, String> {
+fn stage_metadata(
+    sys: &System,
+    cfg: &Config,
+    fluid: &Fluid,
+    duration: f64,
+    steps: u64,
+) -> BTreeMap<String, String> {
+    let d = cfg.particle.diameter;
+    let coupled = fluid.coupling.as_ref();
     BTreeMap::from([
+        (
+            "coupling".to_string(),
+            if coupled.is_some() { "two-way" } else { "none" }.to_string(),
+        ),
+        (
+            "fluid_every".to_string(),
+            coupled.map_or(0, |c| c.fluid_every).to_string(),
+        ),
+        (
+            "cells".to_string(),
+            coupled.map_or(0, |c| c.column.grid.n).to_string(),
+        ),
+        (
+            "turbulence".to_string(),
+            if fluid.turbulence.is_some() {
+                "langevin"
+            } else {
+                "none"
+            }
+            .to_string(),
+        ),
         ("n_particles".to_string(), sys.grains.len().to_string()),
         ("length".to_string(), sys.length.to_string()),
         (
@@ -266,15 +391,20 @@ fn open_stage<'a, W: Write + Seek + Send + 'static>(
     cfg: &Config,
     stage: Stage,
     sys: &System,
+    fluid: &Fluid,
     duration: f64,
     steps: u64,
 ) -> Result<StageRecorder<'a, W>, LogError> {
     log.write_metadata(
         &stage.metadata_name(),
-        stage_metadata(sys, cfg.particle.diameter, duration, steps),
+        stage_metadata(sys, cfg, fluid, duration, steps),
     )?;
     let ch = StageChannels {
         state: log.add_channel(&stage.state_topic(), SCHEMA_STATE)?,
+        flow: match fluid.coupling {
+            Some(_) => Some(log.add_channel(TOPIC_MPT_FLOW, SCHEMA_FLOW)?),
+            None => None,
+        },
         bed: log.add_channel(&stage.bed_topic(), SCHEMA_BED)?,
         pickup: log.add_channel(&stage.pickup_topic(), SCHEMA_PICKUP)?,
         collision: match stage {
@@ -305,6 +435,85 @@ fn open_stage<'a, W: Write + Seek + Send + 'static>(
         state: State::default(),
         stops: 0,
         pickups: 0,
+        flow_every: u64::from(cfg.log.flow_every),
+        flow_sums: FlowSums {
+            // MODEL §12: skip the spin-up (20 s, or half a shorter stage)
+            from_t: 20.0_f64.min(0.5 * duration),
+            ..FlowSums::default()
+        },
+        fluct_sums: [0.0; 3],
+    })
+}
+
+impl<W: Write + Seek + Send + 'static> StageRecorder<'_, W> {
+    /// The stage's counts, with the flow and fluctuation statistics.
+    fn counts(
+        &self,
+        cfg: &Config,
+        totals: StageTotals,
+        t_end: f64,
+        completed: bool,
+    ) -> StageCounts {
+        let f = self.flow_sums;
+        let n = self.fluct_sums[0];
+        StageCounts {
+            totals,
+            stops: self.stops,
+            pickups: self.pickups,
+            t_end,
+            completed,
+            flow: self.ch.flow.map(|_| {
+                let k = f.updates.max(1) as f64;
+                let u_star = cfg.flow.shear_velocity;
+                FlowStats {
+                    updates: f.updates,
+                    from_t: f.from_t,
+                    tau_wall: f.tau_wall / k,
+                    drag: f.drag / k,
+                    bed_stress: cfg.fluid.density * u_star * u_star,
+                }
+            }),
+            fluctuations: (n > 0.0).then(|| FluctuationStats {
+                samples: n as u64,
+                rms_u: (self.fluct_sums[1] / n).sqrt(),
+                rms_v: (self.fluct_sums[2] / n).sqrt(),
+            }),
+        }
+    }
+}
+
+/// The fluid of a stage: the log law, the coupled column (MPT only) and the
+/// turbulence (both stages), as the config asks.
+pub fn stage_fluid(cfg: &Config, stage: Stage, turbulence: Option<Langevin>) -> Fluid {
+    let mut fluid = Fluid::clear(cfg.flow());
+    if stage == Stage::Mpt && cfg.flow.coupling == CouplingMode::TwoWay {
+        fluid.coupling = Some(Coupling::new(
+            cfg.column_grid(),
+            cfg.flow(),
+            u64::from(cfg.flow.fluid_every),
+            cfg.fluid.density,
+        ));
+    }
+    fluid.turbulence = turbulence;
+    fluid
+}
+
+/// The turbulence of a run (MODEL §13), its grains started at the heights
+/// of `sys` (the SPT grain), or `None` without turbulence.
+pub fn start_turbulence(cfg: &Config, sys: &System) -> Option<Langevin> {
+    (cfg.flow.turbulence == TurbulenceMode::Langevin).then(|| {
+        let mut t = Langevin::new(cfg.turbulence_model(), cfg.seed);
+        t.start_grains(sys.grains.iter().map(|g| g.kin.y));
+        t
+    })
+}
+
+/// The same process carried on to the grains of `sys` (each MPT grain,
+/// after all are placed, in id order: MODEL §13).
+pub fn restart_turbulence(t: Option<Langevin>, sys: &System) -> Option<Langevin> {
+    t.map(|mut t| {
+        t.start_grains(sys.grains.iter().map(|g| g.kin.y));
+        t
     })
 }
 
@@ -395,7 +604,6 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     summary: &mut RunSummary,
 ) -> Result<(), RecordError> {
     let p = cfg.params();
-    let flow = cfg.flow();
     let d = cfg.particle.diameter;
     let mut rng = Pcg64::seed_from_u64(cfg.seed);
 
@@ -414,7 +622,17 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     // SPT stage (§8.1)
     let mut sys = spt_system(&p, cfg.spt_length());
     let spt_steps = steps_in(cfg.spt.duration, cfg.time.dt);
-    let mut rec = open_stage(log, cfg, Stage::Spt, &sys, cfg.spt.duration, spt_steps)?;
+    // MODEL §13: one generator of its own, SPT then MPT; "none" draws nothing
+    let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &sys));
+    let mut rec = open_stage(
+        log,
+        cfg,
+        Stage::Spt,
+        &sys,
+        &fluid,
+        cfg.spt.duration,
+        spt_steps,
+    )?;
     hooks.stage_started(Stage::Spt, spt_steps);
     let mut control = HookControl {
         hooks,
@@ -423,20 +641,14 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     let spt = run_spt(
         &mut sys,
         &p,
-        &flow,
+        &mut fluid,
         &mut rng,
         &mut rec,
         spt_steps,
         &mut control,
     )
     .map_err(|e| stage_error(Stage::Spt, e))?;
-    summary.spt = StageCounts {
-        totals: spt.outcome.totals,
-        stops: rec.stops,
-        pickups: rec.pickups,
-        t_end: sys.time(),
-        completed: spt.outcome.completed,
-    };
+    summary.spt = rec.counts(cfg, spt.outcome.totals, sys.time(), spt.outcome.completed);
     hooks.stage_finished(Stage::Spt, &summary.spt);
     if !spt.outcome.completed {
         return Ok(());
@@ -464,7 +676,17 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
         grains,
     };
     let mpt_steps = steps_in(cfg.mpt.duration, cfg.time.dt);
-    let mut rec = open_stage(log, cfg, Stage::Mpt, &sys, cfg.mpt.duration, mpt_steps)?;
+    let turbulence = restart_turbulence(fluid.turbulence.take(), &sys);
+    let mut fluid = stage_fluid(cfg, Stage::Mpt, turbulence);
+    let mut rec = open_stage(
+        log,
+        cfg,
+        Stage::Mpt,
+        &sys,
+        &fluid,
+        cfg.mpt.duration,
+        mpt_steps,
+    )?;
     hooks.stage_started(Stage::Mpt, mpt_steps);
     let mut control = HookControl {
         hooks,
@@ -473,20 +695,14 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     let outcome = run_stage(
         &mut sys,
         &p,
-        &flow,
+        &mut fluid,
         &mut rng,
         &mut rec,
         mpt_steps,
         &mut control,
     )
     .map_err(|e| stage_error(Stage::Mpt, e))?;
-    let mpt_counts = StageCounts {
-        totals: outcome.totals,
-        stops: rec.stops,
-        pickups: rec.pickups,
-        t_end: sys.time(),
-        completed: outcome.completed,
-    };
+    let mpt_counts = rec.counts(cfg, outcome.totals, sys.time(), outcome.completed);
     hooks.stage_finished(Stage::Mpt, &mpt_counts);
     summary.mpt = Some(mpt_counts);
     Ok(())

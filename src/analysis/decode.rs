@@ -563,6 +563,7 @@ mod tests {
                         u: f[3 * n..4 * n].to_vec(),
                         v: f[4 * n..5 * n].to_vec(),
                         multi,
+                        ..State::default()
                     })
             },
         )

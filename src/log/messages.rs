@@ -29,6 +29,33 @@ pub struct State {
     pub v: Vec<f64>,
     /// Particles that took part in more than one event in this step.
     pub multi: u32,
+    /// Turbulent fluctuation `u'` of the step, m/s (MODEL.md §13; only
+    /// with `flow.turbulence = "langevin"`, else absent).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub uf: Vec<f64>,
+    /// Turbulent fluctuation `v'` of the step, m/s (as `uf`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vf: Vec<f64>,
+}
+
+/// `bedload.FlowProfile`: the coupled fluid column (MODEL.md §12), every
+/// `log.flow_every` steps on `/mpt/flow`, plus one at step 0.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FlowProfile {
+    /// Time, s.
+    pub t: f64,
+    /// Step index of the update.
+    pub step: u64,
+    /// Cell-centre heights above the bed-sphere centres, m.
+    pub y: Vec<f64>,
+    /// `U_seen` at the centres, m/s.
+    pub u: Vec<f64>,
+    /// The grains' drag per unit volume of the last update, `ρ·F_j`, N/m³.
+    pub f: Vec<f64>,
+    /// Fluid stress on the bed `τ_w`, Pa.
+    pub tau_wall: f64,
+    /// Grain-borne stress `ρ·Σ F_j·Δy`, Pa.
+    pub drag: f64,
 }
 
 /// `bedload.BedCollision`: one contact with the bed.
@@ -132,8 +159,10 @@ impl State {
         let n = self.id.len();
         // keys, t, step, multi and array headers: under 100 bytes
         out.reserve(100 + n * (5 + 5 * 9));
-        // fixmap of 9; fixstr "t"; float 64
-        out.extend_from_slice(&[0x89, 0xa1, b't']);
+        // fixmap of 9 (11 with the fluctuations); fixstr "t"; float 64
+        let turbulent = !self.uf.is_empty() || !self.vf.is_empty();
+        let fields = 9 + u8::from(!self.uf.is_empty()) + u8::from(!self.vf.is_empty());
+        out.extend_from_slice(&[0x80 | fields, 0xa1, b't']);
         mp_f64(out, self.t);
         out.extend_from_slice(b"\xa4step");
         mp_uint(out, self.step);
@@ -154,6 +183,22 @@ impl State {
         mp_f64s(out, &self.v);
         out.extend_from_slice(b"\xa5multi");
         mp_uint(out, u64::from(self.multi));
+        if turbulent {
+            self.write_fluctuations(out);
+        }
+    }
+
+    /// The `uf`, `vf` arrays (MODEL.md §13), each only when not empty.
+    #[cold]
+    fn write_fluctuations(&self, out: &mut Vec<u8>) {
+        if !self.uf.is_empty() {
+            out.extend_from_slice(b"\xa2uf");
+            mp_f64s(out, &self.uf);
+        }
+        if !self.vf.is_empty() {
+            out.extend_from_slice(b"\xa2vf");
+            mp_f64s(out, &self.vf);
+        }
     }
 }
 
@@ -217,6 +262,7 @@ mod tests {
             t in proptest::num::f64::ANY,
             step in proptest::num::u64::ANY,
             multi in proptest::num::u32::ANY,
+            turbulent in proptest::bool::ANY,
             grains in proptest::collection::vec(
                 (proptest::num::u32::ANY, proptest::num::f64::ANY, -1e4..1e4f64, 0.0..1.0f64, -3.0..3.0f64, -3.0..3.0f64),
                 0..40,
@@ -232,6 +278,8 @@ mod tests {
                 u: grains.iter().map(|g| g.4).collect(),
                 v: grains.iter().map(|g| g.5).collect(),
                 multi,
+                uf: if turbulent { grains.iter().map(|g| g.4 * 0.1).collect() } else { Vec::new() },
+                vf: if turbulent { grains.iter().map(|g| g.5 * 0.1).collect() } else { Vec::new() },
             };
             let mut fast = Vec::new();
             s.write_msgpack(&mut fast);
@@ -254,6 +302,8 @@ mod tests {
                 u: vec![1.0; n],
                 v: vec![-0.1; n],
                 multi: 3,
+                uf: vec![0.01; n],
+                vf: vec![-0.02; n],
             };
             let mut fast = vec![7u8]; // appends after what is there
             s.write_msgpack(&mut fast);

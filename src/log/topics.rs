@@ -16,6 +16,10 @@ pub const SCHEMA_BED: &str = "bedload.BedCollision";
 pub const SCHEMA_PICKUP: &str = "bedload.Pickup";
 pub const SCHEMA_COLLISION: &str = "bedload.ParticleCollision";
 pub const SCHEMA_SCENE: &str = "foxglove.SceneUpdate";
+/// The coupled column (MODEL.md §12).
+pub const SCHEMA_FLOW: &str = "bedload.FlowProfile";
+/// Topic of the coupled column (MPT only).
+pub const TOPIC_MPT_FLOW: &str = "/mpt/flow";
 
 /// Metadata record names.
 pub const META_RUN: &str = "bedload.run";

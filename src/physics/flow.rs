@@ -1,12 +1,99 @@
-//! The flow the grains move in (MODEL.md §2).
+//! The flow the grains move in (MODEL.md §2), behind one interface.
+//!
+//! The physics asks one question: "what fluid velocity does grain `i` see in
+//! this step?" ([`FluidSeen::seen_by`], answered by a [`Flow`] that is a
+//! function of height for the rest of the step). The clear-water log law
+//! ([`LogLaw`]), the two-way coupled profile (`coupling::CoupledProfile`,
+//! MODEL.md §12) and either of them plus a grain's turbulent fluctuation
+//! ([`WithFluctuations`], §13) answer it.
 
-/// A steady, uniform flow: streamwise fluid velocity as a function of height.
+/// The fluid a grain sees during a step: velocity as a function of height.
 ///
-/// The vertical fluid velocity is zero (`V = 0`). Heights are centre heights
-/// above the bed-sphere centres, m; velocities m/s.
+/// Heights are centre heights above the bed-sphere centres, m; velocities m/s.
 pub trait Flow {
     /// Streamwise fluid velocity `U(y)`, m/s.
     fn velocity(&self, y: f64) -> f64;
+    /// Vertical fluid velocity `V(y)`, m/s (zero in the mean flow, §2).
+    #[inline]
+    fn vertical_velocity(&self, _y: f64) -> f64 {
+        0.0
+    }
+}
+
+impl<T: Flow + ?Sized> Flow for &T {
+    #[inline]
+    fn velocity(&self, y: f64) -> f64 {
+        (**self).velocity(y)
+    }
+    #[inline]
+    fn vertical_velocity(&self, y: f64) -> f64 {
+        (**self).vertical_velocity(y)
+    }
+}
+
+/// The flow each grain sees in the current step (MODEL.md §2, §12, §13).
+pub trait FluidSeen {
+    /// The flow grain `i` (its index in the system, id order) sees.
+    type Seen<'a>: Flow
+    where
+        Self: 'a;
+    /// What grain `i` sees for the whole of this step.
+    fn seen_by(&self, i: usize) -> Self::Seen<'_>;
+}
+
+impl FluidSeen for LogLaw {
+    type Seen<'a> = &'a LogLaw;
+    #[inline]
+    fn seen_by(&self, _: usize) -> &LogLaw {
+        self
+    }
+}
+
+/// A mean profile plus each grain's fluctuation `(u', v')` of this step
+/// (MODEL.md §13): grain `i` sees `(U(y) + u'_i, v'_i)`.
+#[derive(Debug, Clone, Copy)]
+pub struct WithFluctuations<'a, P> {
+    /// The mean profile.
+    pub profile: &'a P,
+    /// `(u', v')` per grain, m/s, in id order.
+    pub fluctuations: &'a [[f64; 2]],
+}
+
+/// What one grain sees: the mean profile shifted by its fluctuation.
+#[derive(Debug, Clone, Copy)]
+pub struct Fluctuated<'a, P> {
+    profile: &'a P,
+    du: f64,
+    dv: f64,
+}
+
+impl<P: Flow> Flow for Fluctuated<'_, P> {
+    #[inline]
+    fn velocity(&self, y: f64) -> f64 {
+        // MODEL §13: U_f = U_seen(y) + u'
+        self.profile.velocity(y) + self.du
+    }
+    #[inline]
+    fn vertical_velocity(&self, _y: f64) -> f64 {
+        // MODEL §13: V_f = v'
+        self.dv
+    }
+}
+
+impl<P: Flow> FluidSeen for WithFluctuations<'_, P> {
+    type Seen<'b>
+        = Fluctuated<'b, P>
+    where
+        Self: 'b;
+    #[inline]
+    fn seen_by(&self, i: usize) -> Fluctuated<'_, P> {
+        let [du, dv] = self.fluctuations[i];
+        Fluctuated {
+            profile: self.profile,
+            du,
+            dv,
+        }
+    }
 }
 
 /// Clear-water log law (MODEL.md §2):

@@ -59,7 +59,7 @@ pub fn drag_coefficient_times_speed(p: &Params, speed: f64) -> f64 {
 #[inline]
 pub fn acceleration<F: Flow>(p: &Params, flow: &F, k: &Kinematics) -> (f64, f64) {
     let wu = flow.velocity(k.y) - k.u;
-    let wv = -k.v; // V = 0
+    let wv = flow.vertical_velocity(k.y) - k.v; // V = 0 in the mean flow (§2)
     let speed = (wu * wu + wv * wv).sqrt();
     let c = p.drag_factor * drag_coefficient_times_speed(p, speed);
     // Eqs. 1–2

@@ -4,6 +4,8 @@
 pub mod bed;
 pub mod boundary;
 pub mod collision;
+pub mod column;
+pub mod coupling;
 pub mod flow;
 pub mod free_flight;
 pub mod observer;
@@ -11,3 +13,4 @@ pub mod params;
 pub mod stages;
 pub mod step;
 pub mod system;
+pub mod turbulence;

@@ -3,6 +3,7 @@
 //! The recorder implements [`Observer`] and is the only bridge from the
 //! physics to the log; the physics itself knows nothing of files or formats.
 
+use super::coupling::FlowUpdate;
 use super::system::System;
 
 /// A contact with the bed (MODEL.md §4).
@@ -101,6 +102,17 @@ pub trait Observer {
     /// The state at the end of a step (and the initial state, step 0), with
     /// the count of grains that took part in more than one event in the step.
     fn state(&mut self, sys: &System, multi: u32) -> Result<(), Self::Error>;
+    /// The turbulent fluctuations `(u', v')` (m/s, id order) of the step
+    /// whose state comes next (MODEL.md §13; only with turbulence on).
+    fn fluctuations(&mut self, _seen: &[[f64; 2]]) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    /// A column update of the coupled flow (MODEL.md §12; only when
+    /// coupled), after the state of its step; and the clear-water column
+    /// after the initial state.
+    fn flow_update(&mut self, _f: &FlowUpdate) -> Result<(), Self::Error> {
+        Ok(())
+    }
 }
 
 /// An observer that ignores everything (benchmarks, sizing runs).

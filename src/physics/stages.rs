@@ -8,12 +8,14 @@ use rand::{Rng, RngExt};
 
 use super::bed::contact_envelope;
 use super::boundary::minimum_image;
-use super::flow::Flow;
+use super::coupling::{Coupling, FlowUpdate};
+use super::flow::{LogLaw, WithFluctuations};
 use super::free_flight::Kinematics;
 use super::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use super::params::Params;
 use super::step::{StepError, Stepper};
 use super::system::{Grain, System};
+use super::turbulence::Langevin;
 
 /// `A3 = π/6`, the volume coefficient of a sphere.
 pub const A3: f64 = PI / 6.0;
@@ -57,12 +59,108 @@ pub struct StageOutcome {
     pub completed: bool,
 }
 
-/// Trace `sys` for `n_steps` steps, reporting the initial state (step 0) and
-/// every step to `obs`.
-pub fn run_stage<F: Flow, R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
+/// The fluid of a stage behind the flow interface: the clear-water log law
+/// (MODEL.md §2), optionally the coupled column (§12) and the turbulent
+/// fluctuations (§13).
+#[derive(Debug, Clone)]
+pub struct Fluid {
+    /// The clear-water log law.
+    pub log_law: LogLaw,
+    /// The two-way coupled column (MPT only).
+    pub coupling: Option<Coupling>,
+    /// The Langevin fluctuations.
+    pub turbulence: Option<Langevin>,
+}
+
+impl Fluid {
+    /// Clear water, no turbulence: the paper's flow.
+    pub fn clear(log_law: LogLaw) -> Fluid {
+        Fluid {
+            log_law,
+            coupling: None,
+            turbulence: None,
+        }
+    }
+
+    /// Step 1 (MODEL §13): the fluctuations of the coming step, from the
+    /// start-of-step heights; given to the observer.
+    fn before_step<O: Observer>(&mut self, sys: &System, obs: &mut O) -> Result<(), O::Error> {
+        if let Some(t) = &mut self.turbulence {
+            t.advance(sys.dt, sys.grains.iter().map(|g| g.kin.y));
+            obs.fluctuations(t.seen())?;
+        }
+        Ok(())
+    }
+
+    /// The step itself, with the flow each grain sees (§2, §12, §13).
+    fn step<R: Rng + ?Sized, O: Observer>(
+        &self,
+        stepper: &mut Stepper,
+        sys: &mut System,
+        p: &Params,
+        rng: &mut R,
+        obs: &mut O,
+    ) -> Result<super::step::StepReport, StepError<O::Error>> {
+        let fluct = self.turbulence.as_ref().map(|t| t.seen());
+        match (&self.coupling, fluct) {
+            (None, None) => stepper.step(sys, p, &self.log_law, rng, obs),
+            (Some(c), None) => stepper.step(sys, p, &c.profile, rng, obs),
+            (None, Some(f)) => {
+                let flow = WithFluctuations {
+                    profile: &self.log_law,
+                    fluctuations: f,
+                };
+                stepper.step(sys, p, &flow, rng, obs)
+            }
+            (Some(c), Some(f)) => {
+                let flow = WithFluctuations {
+                    profile: &c.profile,
+                    fluctuations: f,
+                };
+                stepper.step(sys, p, &flow, rng, obs)
+            }
+        }
+    }
+
+    /// After the step (MODEL §12): the source of its end states, and the
+    /// column update every `fluid_every` steps, reported to the observer.
+    fn after_step<O: Observer>(
+        &mut self,
+        sys: &System,
+        p: &Params,
+        obs: &mut O,
+    ) -> Result<(), O::Error> {
+        if let Some(c) = &mut self.coupling {
+            c.add_step_source(sys, p, self.turbulence.as_ref().map(|t| t.seen()));
+            if let Some(u) = c.after_step(sys.step, sys.dt) {
+                obs.flow_update(&u)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The initial state's fluctuations and column, to the observer.
+    fn report_start<O: Observer>(&mut self, sys: &System, obs: &mut O) -> Result<(), O::Error> {
+        if let Some(t) = &self.turbulence {
+            obs.fluctuations(t.seen())?;
+        }
+        obs.state(sys, 0)?;
+        if let Some(c) = &mut self.coupling {
+            let u: FlowUpdate = c.report(sys.step, sys.time());
+            obs.flow_update(&u)?;
+        }
+        Ok(())
+    }
+}
+
+/// Trace `sys` for `n_steps` steps in `fluid`, reporting the initial state
+/// (step 0) and every step to `obs`. Each step: the fluctuations (§13), the
+/// step of §§3–7 in the flow each grain sees, the coupling source and
+/// column update (§12).
+pub fn run_stage<R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
     sys: &mut System,
     p: &Params,
-    flow: &F,
+    fluid: &mut Fluid,
     rng: &mut R,
     obs: &mut O,
     n_steps: u64,
@@ -70,9 +168,11 @@ pub fn run_stage<F: Flow, R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized
 ) -> Result<StageOutcome, StepError<O::Error>> {
     let mut stepper = Stepper::new();
     let mut totals = StageTotals::default();
-    obs.state(sys, 0).map_err(StepError::Observer)?;
+    fluid.report_start(sys, obs).map_err(StepError::Observer)?;
     while totals.steps < n_steps {
-        let r = stepper.step(sys, p, flow, rng, obs)?;
+        fluid.before_step(sys, obs).map_err(StepError::Observer)?;
+        let r = fluid.step(&mut stepper, sys, p, rng, obs)?;
+        fluid.after_step(sys, p, obs).map_err(StepError::Observer)?;
         totals.steps += 1;
         totals.bed_contacts += u64::from(r.bed_contacts);
         totals.collisions += u64::from(r.collisions);
@@ -132,6 +232,12 @@ impl<O: Observer> Observer for PoolKeeper<'_, O> {
     fn pickup(&mut self, e: &PickupEvent) -> Result<(), O::Error> {
         self.inner.pickup(e)
     }
+    fn fluctuations(&mut self, seen: &[[f64; 2]]) -> Result<(), O::Error> {
+        self.inner.fluctuations(seen)
+    }
+    fn flow_update(&mut self, f: &FlowUpdate) -> Result<(), O::Error> {
+        self.inner.flow_update(f)
+    }
     fn state(&mut self, sys: &System, multi: u32) -> Result<(), O::Error> {
         if sys.step > 0 {
             let k = sys.grains[0].kin;
@@ -164,10 +270,10 @@ pub fn spt_system(p: &Params, length: f64) -> System {
 
 /// SPT stage (MODEL.md §8.1): trace one grain from its pick-up for
 /// `n_steps`, reporting the start as a pick-up at `t = 0`, step 0.
-pub fn run_spt<F: Flow, R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
+pub fn run_spt<R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
     sys: &mut System,
     p: &Params,
-    flow: &F,
+    fluid: &mut Fluid,
     rng: &mut R,
     obs: &mut O,
     n_steps: u64,
@@ -190,7 +296,7 @@ pub fn run_spt<F: Flow, R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
         pool: Vec::with_capacity(n_steps as usize),
         sum_u: 0.0,
     };
-    let outcome = run_stage(sys, p, flow, rng, &mut keeper, n_steps, control)?;
+    let outcome = run_stage(sys, p, fluid, rng, &mut keeper, n_steps, control)?;
     let n = keeper.pool.len().max(1) as f64;
     Ok(SptResult {
         mean_u: keeper.sum_u / n,

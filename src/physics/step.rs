@@ -24,7 +24,7 @@ use rand::{Rng, RngExt};
 use super::bed::{bed_contact_on_segment, geometric_rebound, stochastic_rebound, Rebound};
 use super::boundary::{minimum_image, wrap};
 use super::collision::{collision_response, pair_contact_on_segments, tangent_angle, PairContact};
-use super::flow::Flow;
+use super::flow::FluidSeen;
 use super::free_flight::{rk4_step, Kinematics};
 use super::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use super::params::{BroadPhase, Params, ReboundModel};
@@ -246,7 +246,7 @@ impl Stepper {
 
     /// Advance `sys` by one step `Δt` (stages 1–4 of the module doc),
     /// reporting every event and the end state to `obs`.
-    pub fn step<F: Flow, R: Rng + ?Sized, O: Observer>(
+    pub fn step<F: FluidSeen, R: Rng + ?Sized, O: Observer>(
         &mut self,
         sys: &mut System,
         p: &Params,
@@ -260,11 +260,11 @@ impl Stepper {
         // 1. free flight: tentative segments
         self.segments.clear();
         self.step_start_x.clear();
-        for g in &sys.grains {
+        for (i, g) in sys.grains.iter().enumerate() {
             self.segments.push(Segment {
                 a: 0.0,
                 start: g.kin,
-                end: rk4_step(p, flow, &g.kin, p.dt),
+                end: rk4_step(p, &flow.seen_by(i), &g.kin, p.dt),
             });
             self.step_start_x.push(g.kin.x);
         }
@@ -430,16 +430,23 @@ impl Stepper {
 
     /// Give grain `i` a new state at step fraction `r` and carry it through
     /// the rest of the step by RK4.
-    fn restart_segment<F: Flow>(&mut self, p: &Params, flow: &F, i: usize, r: f64, k: Kinematics) {
+    fn restart_segment<F: FluidSeen>(
+        &mut self,
+        p: &Params,
+        flow: &F,
+        i: usize,
+        r: f64,
+        k: Kinematics,
+    ) {
         self.segments[i] = Segment {
             a: r,
             start: k,
-            end: rk4_step(p, flow, &k, (1.0 - r) * p.dt),
+            end: rk4_step(p, &flow.seen_by(i), &k, (1.0 - r) * p.dt),
         };
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn resolve_bed_contact<F: Flow, R: Rng + ?Sized, O: Observer>(
+    fn resolve_bed_contact<F: FluidSeen, R: Rng + ?Sized, O: Observer>(
         &mut self,
         sys: &System,
         p: &Params,
@@ -549,7 +556,7 @@ impl Stepper {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn resolve_collision<F: Flow, O: Observer>(
+    fn resolve_collision<F: FluidSeen, O: Observer>(
         &mut self,
         sys: &System,
         p: &Params,

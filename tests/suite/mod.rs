@@ -1,5 +1,6 @@
 mod broad_phase;
 mod cli;
+mod combined;
 mod common;
 mod interop;
 mod pin;

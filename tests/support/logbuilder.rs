@@ -179,6 +179,7 @@ pub fn state(k: u64, dt: f64, y: &[f64], u: &[f64], v: &[f64]) -> State {
         u: u.to_vec(),
         v: v.to_vec(),
         multi: 0,
+        ..State::default()
     }
 }
 

@@ -1,0 +1,238 @@
+//! Two-way coupling (MODEL.md §12): the grains' drag as the momentum sink
+//! of the fluid column, and the profile the grains see,
+//! `U_seen(y) = U_log(y) + ΔU(y)`, `ΔU = U_h − U_h,clear`.
+
+use super::column::{Column, ColumnGrid, SumRule};
+use super::flow::{Flow, FluidSeen, LogLaw};
+use super::free_flight::drag_coefficient_times_speed;
+use super::params::Params;
+use super::stages::A3;
+use super::system::System;
+
+/// The profile the grains see in a coupled run (MODEL.md §12): the exact
+/// log law of §2 plus the column's deviation from its grain-free steady
+/// state, interpolated linearly between cell centres and held constant
+/// below the first and above the last.
+#[derive(Debug, Clone)]
+pub struct CoupledProfile {
+    log_law: LogLaw,
+    /// First centre `z_c0`, m above `y0`.
+    first_centre: f64,
+    dy: f64,
+    /// `ΔU_j` at the centres, m/s.
+    deviation: Vec<f64>,
+}
+
+impl CoupledProfile {
+    /// `ΔU` at `z = y − y0`.
+    #[inline]
+    fn deviation_at(&self, z: f64) -> f64 {
+        let last = self.deviation.len() - 1;
+        let s = (z - self.first_centre) / self.dy;
+        if s <= 0.0 {
+            return self.deviation[0];
+        }
+        if s >= last as f64 {
+            return self.deviation[last];
+        }
+        let j = s as usize;
+        let w = s - j as f64;
+        self.deviation[j] + w * (self.deviation[j + 1] - self.deviation[j])
+    }
+}
+
+impl Flow for CoupledProfile {
+    #[inline]
+    fn velocity(&self, y: f64) -> f64 {
+        // MODEL §12: U_seen(y) = U_log(y) + ΔU(y)
+        self.log_law.velocity(y) + self.deviation_at(y - self.log_law.zero_level)
+    }
+}
+
+impl FluidSeen for CoupledProfile {
+    type Seen<'a> = &'a CoupledProfile;
+    #[inline]
+    fn seen_by(&self, _: usize) -> &CoupledProfile {
+        self
+    }
+}
+
+/// What one column update reports (MODEL.md §12), for the log and tests.
+#[derive(Debug, Clone, Copy)]
+pub struct FlowUpdate<'a> {
+    /// Step after which it was made (0: the clear-water column).
+    pub step: u64,
+    /// Time, s.
+    pub t: f64,
+    /// Cell-centre heights above the bed-sphere centres, m.
+    pub y: &'a [f64],
+    /// `U_seen` at the centres, m/s.
+    pub u: &'a [f64],
+    /// The grains' drag per unit volume of the update, `ρ·F_j`, N/m³.
+    pub f: &'a [f64],
+    /// Fluid stress on the bed `τ_w`, Pa.
+    pub tau_wall: f64,
+    /// Grain-borne stress `ρ·Σ F_j·Δy`, Pa.
+    pub drag: f64,
+    /// Both sides of the sum rule, per density.
+    pub sum_rule: SumRule,
+}
+
+/// The coupled column of an MPT stage and the source it collects.
+#[derive(Debug, Clone)]
+pub struct Coupling {
+    /// The column.
+    pub column: Column,
+    /// `U_h,clear` at the centres, m/s.
+    clear: Vec<f64>,
+    /// What the grains see.
+    pub profile: CoupledProfile,
+    /// Steps between updates (`flow.fluid_every`).
+    pub fluid_every: u64,
+    /// `ρ`, kg/m³.
+    pub density: f64,
+    /// Multiplies the source: 1 in every run; tests set 0 to check that a
+    /// coupled run without drag is the clear-water run bit for bit.
+    pub source_factor: f64,
+    /// Sum over the steps of the current window of the per-step `F_j`.
+    window_source: Vec<f64>,
+    steps_in_window: u64,
+    /// Mean `F_j` of the last update, m/s².
+    source: Vec<f64>,
+    /// The column is exactly at `U_h,clear` (no update made a change yet).
+    at_clear: bool,
+    centres_y: Vec<f64>,
+    seen_at_centres: Vec<f64>,
+    force_cells: Vec<f64>,
+    last: SumRule,
+    /// Updates whose source was zero everywhere at the clear state, skipped.
+    pub skipped_updates: u64,
+}
+
+impl Coupling {
+    /// The column of `grid` for the flow `log_law`, marched to its
+    /// grain-free steady state, which the stage starts from.
+    pub fn new(grid: ColumnGrid, log_law: LogLaw, fluid_every: u64, density: f64) -> Coupling {
+        let n = grid.n;
+        let mut column = Column::new(grid);
+        let zeros = vec![0.0; n];
+        column.march_to_clear_water(&zeros);
+        let centres_y: Vec<f64> = (0..n)
+            .map(|j| log_law.zero_level + grid.centre(j))
+            .collect();
+        let seen_at_centres = centres_y.iter().map(|&y| log_law.velocity(y)).collect();
+        let last = SumRule {
+            wall_stress: column.wall_stress(),
+            ..SumRule::default()
+        };
+        Coupling {
+            clear: column.u.clone(),
+            column,
+            profile: CoupledProfile {
+                log_law,
+                first_centre: grid.centre(0),
+                dy: grid.dy,
+                deviation: zeros.clone(),
+            },
+            fluid_every,
+            density,
+            source_factor: 1.0,
+            window_source: zeros.clone(),
+            steps_in_window: 0,
+            source: zeros.clone(),
+            at_clear: true,
+            centres_y,
+            seen_at_centres,
+            force_cells: zeros,
+            last,
+            skipped_updates: 0,
+        }
+    }
+
+    /// Add the per-step source of the grains' end-of-step states (MODEL
+    /// §12): each grain's drag `f/ρ = s·A3·d³·K·C_D·|w|·(U_f − u)` seen with
+    /// the profile in force during the step and its fluctuation `(u', v')`,
+    /// spread over the cells by volume, `F_j = Σ f·fraction/(ρ·L·d·Δy)`.
+    pub fn add_step_source(&mut self, sys: &System, p: &Params, fluct: Option<&[[f64; 2]]>) {
+        let g = self.column.grid;
+        let d = p.diameter;
+        let r = 0.5 * d;
+        let per_cell = self.source_factor / (sys.length * d * g.dy);
+        for (i, grain) in sys.grains.iter().enumerate() {
+            let k = grain.kin;
+            let [du, dv] = fluct.map_or([0.0, 0.0], |f| f[i]);
+            let wu = self.profile.velocity(k.y) + du - k.u;
+            let wv = dv - k.v;
+            let speed = (wu * wu + wv * wv).sqrt();
+            // f/ρ = s·A3·d³·K·C_D·|w|·(U_f − u)  (the drag term of Eq. 1 times the grain's mass)
+            let f = p.density_ratio
+                * A3
+                * d
+                * d
+                * d
+                * p.drag_factor
+                * drag_coefficient_times_speed(p, speed)
+                * wu;
+            let zc = k.y - self.profile.log_law.zero_level;
+            g.spread_sphere(zc, r, f * per_cell, &mut self.window_source);
+        }
+        self.steps_in_window += 1;
+    }
+
+    /// After step `step`: if it is a multiple of `fluid_every`, update the
+    /// column with the window's mean source (MODEL §12) and return what the
+    /// update did.
+    pub fn after_step(&mut self, step: u64, dt: f64) -> Option<FlowUpdate<'_>> {
+        if step % self.fluid_every != 0 {
+            return None;
+        }
+        let steps = self.steps_in_window.max(1) as f64;
+        for (s, w) in self.source.iter_mut().zip(self.window_source.iter_mut()) {
+            // the F of an update is the plain mean of the per-step F
+            *s = *w / steps;
+            *w = 0.0;
+        }
+        self.steps_in_window = 0;
+        if self.at_clear && self.source.iter().all(|&f| f == 0.0) {
+            // a column exactly at U_h,clear with zero source is not updated
+            self.skipped_updates += 1;
+            self.last = SumRule {
+                wall_stress: self.column.wall_stress(),
+                ..SumRule::default()
+            };
+        } else {
+            self.at_clear = false;
+            self.last = self
+                .column
+                .update(&self.source, dt * self.fluid_every as f64);
+            for j in 0..self.clear.len() {
+                self.profile.deviation[j] = self.column.u[j] - self.clear[j];
+            }
+        }
+        Some(self.report(step, step as f64 * dt))
+    }
+
+    /// The column as it stands (after the last update; at step 0 the
+    /// clear-water column).
+    pub fn report(&mut self, step: u64, t: f64) -> FlowUpdate<'_> {
+        for j in 0..self.centres_y.len() {
+            self.seen_at_centres[j] = self.profile.velocity(self.centres_y[j]);
+            self.force_cells[j] = self.density * self.source[j];
+        }
+        FlowUpdate {
+            step,
+            t,
+            y: &self.centres_y,
+            u: &self.seen_at_centres,
+            f: &self.force_cells,
+            tau_wall: self.density * self.last.wall_stress,
+            drag: self.density * self.last.drag,
+            sum_rule: self.last,
+        }
+    }
+
+    /// `U_h,clear` at the centres, m/s.
+    pub fn clear_water(&self) -> &[f64] {
+        &self.clear
+    }
+}

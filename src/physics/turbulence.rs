@@ -1,0 +1,161 @@
+//! Turbulent fluctuations seen by the grains (MODEL.md §13): a Langevin
+//! (first-order autoregressive) process per grain with the open-channel
+//! intensities of Nezu & Nakagawa (1993) and the Reynolds-stress
+//! correlation, drawn from a generator of its own.
+
+use std::f64::consts::PI;
+
+use rand::{Rng, RngExt, SeedableRng};
+use rand_pcg::Pcg64;
+
+/// The statistics of the fluctuations at one height (MODEL.md §13).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intensities {
+    /// `σ_u`, m/s.
+    pub sigma_u: f64,
+    /// `σ_v`, m/s.
+    pub sigma_v: f64,
+    /// Correlation `R` of `u'` and `v'`.
+    pub correlation: f64,
+    /// Lagrangian time scale `T_L`, s.
+    pub time_scale: f64,
+}
+
+/// The constants of the process: the nominal flow (MODEL.md §13).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TurbulenceModel {
+    /// Nominal shear velocity `u*`, m/s.
+    pub shear_velocity: f64,
+    /// Depth `h` above `y0`, m.
+    pub depth: f64,
+    /// Log-law zero level `y0`, m above the bed-sphere centres.
+    pub zero_level: f64,
+    /// Von Kármán constant `κ`.
+    pub kappa: f64,
+}
+
+impl TurbulenceModel {
+    /// `σ_u`, `σ_v`, `R`, `T_L` at height `z = y − y0` (clamped to `[0, h]`).
+    pub fn at_z(&self, z: f64) -> Intensities {
+        let h = self.depth;
+        let u_star = self.shear_velocity;
+        let z = z.clamp(0.0, h);
+        let decay = (-z / h).exp();
+        // MODEL §13 (Nezu & Nakagawa): σ_u = 2.30·u*·e^{−z/h}, σ_v = 1.27·u*·e^{−z/h}
+        let sigma_u = 2.30 * u_star * decay;
+        let sigma_v = 1.27 * u_star * decay;
+        // −⟨u'v'⟩ = u*²·(1 − z/h)  ⇒  R = −(1 − z/h)·e^{2z/h}/(2.30·1.27)
+        let correlation = -(1.0 - z / h) * (2.0 * z / h).exp() / (2.30 * 1.27);
+        // T_L = ν_t/σ_v², ν_t = κ·u*·z·(1 − z/h)
+        let nu_t = self.kappa * u_star * z * (1.0 - z / h);
+        Intensities {
+            sigma_u,
+            sigma_v,
+            correlation,
+            time_scale: nu_t / (sigma_v * sigma_v),
+        }
+    }
+
+    /// The same at a centre height `y` above the bed-sphere centres.
+    pub fn at_y(&self, y: f64) -> Intensities {
+        self.at_z(y - self.zero_level)
+    }
+}
+
+/// Memory `a = exp(−Δt/T_L)` of one step, `0` where `T_L = 0` (MODEL §13).
+#[inline]
+pub fn memory(dt: f64, time_scale: f64) -> f64 {
+    if time_scale > 0.0 {
+        (-dt / time_scale).exp()
+    } else {
+        0.0
+    }
+}
+
+/// Every grain's normalised fluctuation `(r_u, r_v)` and its `(u', v')` of
+/// the current step, with the process's own generator.
+#[derive(Debug, Clone)]
+pub struct Langevin {
+    /// The constants.
+    pub model: TurbulenceModel,
+    rng: Pcg64,
+    /// `(r_u, r_v)` per grain, id order.
+    normalised: Vec<[f64; 2]>,
+    /// `(u', v')` per grain of the current step, m/s.
+    seen: Vec<[f64; 2]>,
+}
+
+/// Mixed into the run's seed for the turbulence generator, so that its
+/// stream is not the run's main one ("turbulen" in ASCII).
+pub const SEED_SALT: u64 = 0x7475_7262_756c_656e;
+
+impl Langevin {
+    /// A process with no grains, its generator seeded from the run's seed.
+    pub fn new(model: TurbulenceModel, run_seed: u64) -> Langevin {
+        Langevin {
+            model,
+            rng: Pcg64::seed_from_u64(run_seed ^ SEED_SALT),
+            normalised: Vec::new(),
+            seen: Vec::new(),
+        }
+    }
+
+    /// Two independent standard normals `(g1, g2)` (Box–Muller).
+    fn normals(&mut self) -> (f64, f64) {
+        normal_pair(&mut self.rng)
+    }
+
+    /// Replace the grains by new ones at heights `ys` (id order), each with
+    /// one stationary draw at its height (MODEL §13: `r_u = g1`,
+    /// `r_v = R·g1 + sqrt(1 − R²)·g2`).
+    pub fn start_grains(&mut self, ys: impl IntoIterator<Item = f64>) {
+        self.normalised.clear();
+        self.seen.clear();
+        for y in ys {
+            let s = self.model.at_y(y);
+            let (g1, g2) = self.normals();
+            let r_v = s.correlation * g1 + (1.0 - s.correlation * s.correlation).sqrt() * g2;
+            self.normalised.push([g1, r_v]);
+            self.seen.push([s.sigma_u * g1, s.sigma_v * r_v]);
+        }
+    }
+
+    /// Advance every grain's fluctuation by one step `dt` from its
+    /// start-of-step height `ys[i]` (MODEL §13), grains in id order.
+    pub fn advance(&mut self, dt: f64, ys: impl IntoIterator<Item = f64>) {
+        for (i, y) in ys.into_iter().enumerate() {
+            let s = self.model.at_y(y);
+            let a = memory(dt, s.time_scale);
+            let b = (1.0 - a * a).sqrt();
+            let (g1, g2) = self.normals();
+            let [r_u, r_v] = &mut self.normalised[i];
+            // r_u ← a·r_u + sqrt(1 − a²)·g1
+            *r_u = a * *r_u + b * g1;
+            // r_v ← a·r_v + sqrt(1 − a²)·(R·g1 + sqrt(1 − R²)·g2)
+            let rr = s.correlation;
+            *r_v = a * *r_v + b * (rr * g1 + (1.0 - rr * rr).sqrt() * g2);
+            // u' = σ_u·r_u, v' = σ_v·r_v
+            self.seen[i] = [s.sigma_u * *r_u, s.sigma_v * *r_v];
+        }
+    }
+
+    /// `(u', v')` per grain of the current step, m/s.
+    pub fn seen(&self) -> &[[f64; 2]] {
+        &self.seen
+    }
+
+    /// `(r_u, r_v)` per grain.
+    pub fn normalised(&self) -> &[[f64; 2]] {
+        &self.normalised
+    }
+}
+
+/// Two independent standard normal deviates from two uniforms (Box–Muller):
+/// `g1 = ρ·cos 2πu₂`, `g2 = ρ·sin 2πu₂`, `ρ = sqrt(−2 ln u₁)`, `u₁ ∈ (0, 1]`.
+pub fn normal_pair<R: Rng + ?Sized>(rng: &mut R) -> (f64, f64) {
+    let u1 = 1.0 - rng.random::<f64>();
+    let u2: f64 = rng.random();
+    let rho = (-2.0 * u1.ln()).sqrt();
+    let (s, c) = (2.0 * PI * u2).sin_cos();
+    (rho * c, rho * s)
+}

@@ -1,0 +1,409 @@
+//! The combined model of issue 13 (MODEL.md §12–§13): the reference values of
+//! `tests/data/combined.json` (a copy of `shared/vectors/combined.json`,
+//! computed by an independent implementation), the coupled column against
+//! clear water, the sum rule and the stress partition of real runs, the
+//! Langevin process's statistics, and determinism.
+
+use bedload::config::Config;
+use bedload::physics::column::{Column, ColumnGrid, SumRule};
+use bedload::physics::coupling::{Coupling, FlowUpdate};
+use bedload::physics::flow::Flow;
+use bedload::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
+use bedload::physics::stages::{place_grains, run_spt, run_stage, spt_system, steps_in, Fluid};
+use bedload::physics::system::{Grain, System};
+use bedload::physics::turbulence::{memory, Langevin};
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+use serde_json::Value;
+
+use super::common::{record_to_bytes, repo_file};
+
+fn vectors() -> Value {
+    let text = std::fs::read_to_string(repo_file("tests/data/combined.json")).expect("vectors");
+    serde_json::from_str(&text).expect("json")
+}
+
+fn f(v: &Value, k: &str) -> f64 {
+    v[k].as_f64()
+        .unwrap_or_else(|| panic!("no number {k} in {v}"))
+}
+
+fn list(v: &Value, k: &str) -> Vec<f64> {
+    v[k].as_array()
+        .unwrap_or_else(|| panic!("no list {k}"))
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn close(a: f64, b: f64, rel: f64, what: &str) {
+    let tol = rel * b.abs() + 1e-300;
+    assert!(
+        (a - b).abs() <= tol,
+        "{what}: got {a}, expected {b} (rel tol {rel})"
+    );
+}
+
+fn paper_grid() -> (Config, ColumnGrid) {
+    let cfg = Config::paper();
+    let g = cfg.column_grid();
+    (cfg, g)
+}
+
+fn clear_column() -> Column {
+    let (_, g) = paper_grid();
+    let mut c = Column::new(g);
+    c.march_to_clear_water(&vec![0.0; g.n]);
+    c
+}
+
+#[test]
+fn grid_matches_vectors() {
+    let (cfg, g) = paper_grid();
+    let v = &vectors()["grid"];
+    let y0 = cfg.flow().zero_level;
+    close(y0, f(v, "y0"), 1e-12, "y0");
+    close(g.z0, f(v, "z0"), 1e-12, "z0");
+    close(g.height, f(v, "H"), 1e-12, "H");
+    assert_eq!(g.n as f64, f(v, "n"), "n");
+    close(g.dy, f(v, "dy"), 1e-12, "dy");
+    close(g.driving, f(v, "G"), 1e-12, "G");
+    close(
+        y0 + g.centre(0),
+        f(v, "first_centre_y"),
+        1e-12,
+        "first centre",
+    );
+    close(
+        y0 + g.centre(g.n - 1),
+        f(v, "last_centre_y"),
+        1e-12,
+        "last centre",
+    );
+}
+
+#[test]
+fn mixing_length_matches_vectors() {
+    let (_, g) = paper_grid();
+    let v = &vectors()["mixing_length"];
+    for (z, l) in list(v, "z").into_iter().zip(list(v, "l_m")) {
+        let got = g.mixing_length(z);
+        assert!(
+            (got - l).abs() <= 1e-12 * l.abs() + 1e-18,
+            "l_m({z}) = {got}, expected {l}"
+        );
+    }
+}
+
+#[test]
+fn clear_water_profile_matches_vectors() {
+    let (_, g) = paper_grid();
+    let c = clear_column();
+    let v = &vectors()["clear_water"];
+    let cells = list(v, "cells");
+    for ((j, u), law) in cells.iter().zip(list(v, "U")).zip(list(v, "log_law")) {
+        let j = *j as usize;
+        close(c.u[j], u, 1e-9, &format!("U_clear[{j}]"));
+        close(g.log_law(g.centre(j)), law, 1e-12, &format!("log law[{j}]"));
+    }
+    close(c.wall_stress(), f(v, "tau_wall_over_rho"), 1e-9, "τ_w/ρ");
+    // largest deviation from the log law above 0.5 d
+    let d = 0.004;
+    let dev = (0..g.n)
+        .filter(|&j| g.centre(j) > 0.5 * d)
+        .map(|j| (1.0 - c.u[j] / g.log_law(g.centre(j))).abs())
+        .fold(0.0, f64::max);
+    close(
+        dev,
+        f(v, "max_rel_dev_from_log_law_above_half_d"),
+        1e-6,
+        "max deviation",
+    );
+}
+
+#[test]
+fn one_update_matches_vectors_and_the_sum_rule() {
+    let mut c = clear_column();
+    let v = &vectors()["one_update"];
+    let mut source = vec![0.0; c.grid.n];
+    for (k, s) in list(v, "F_cells_10_to_159").into_iter().enumerate() {
+        source[10 + k] = s;
+    }
+    let rule: SumRule = c.update(&source, 0.01);
+    for (j, u) in list(v, "cells").into_iter().zip(list(v, "U")) {
+        close(c.u[j as usize], u, 1e-9, &format!("U[{j}]"));
+    }
+    close(rule.wall_stress, f(v, "tau_wall_over_rho"), 1e-9, "τ_w/ρ");
+    close(
+        rule.momentum_change,
+        f(v, "sum_dU_dy_over_dt"),
+        1e-9,
+        "Σ ΔU·Δy/Δt_f",
+    );
+    close(
+        rule.forcing,
+        f(v, "G_H_minus_tau_minus_sum_F_dy"),
+        1e-9,
+        "G·H − τ_w/ρ − Σ F·Δy",
+    );
+    assert!(
+        (rule.momentum_change - rule.forcing).abs() < 1e-15,
+        "sum rule: {rule:?}"
+    );
+}
+
+#[test]
+fn sphere_fractions_match_vectors() {
+    let (cfg, g) = paper_grid();
+    let v = &vectors()["sphere_fractions"];
+    let mut out = vec![0.0; g.n];
+    let zc = f(v, "y_centre") - cfg.flow().zero_level;
+    let (lo, hi) = g.spread_sphere(zc, 0.002, 1.0, &mut out);
+    let cells = list(v, "cells");
+    assert_eq!(
+        (lo, hi),
+        (cells[0] as usize, *cells.last().unwrap() as usize)
+    );
+    for (j, frac) in cells.into_iter().zip(list(v, "fraction")) {
+        close(out[j as usize], frac, 1e-9, &format!("fraction[{j}]"));
+    }
+    let outside: f64 = out[..lo].iter().chain(&out[hi + 1..]).sum();
+    assert_eq!(outside, 0.0);
+}
+
+#[test]
+fn turbulence_parameters_match_vectors() {
+    let cfg = Config::paper();
+    let m = cfg.turbulence_model();
+    for row in vectors()["turbulence"].as_array().unwrap() {
+        let s = m.at_z(f(row, "z"));
+        close(s.sigma_u, f(row, "sigma_u"), 1e-12, "σ_u");
+        close(s.sigma_v, f(row, "sigma_v"), 1e-12, "σ_v");
+        close(s.correlation, f(row, "R"), 1e-12, "R");
+        close(s.time_scale, f(row, "T_L"), 1e-12, "T_L");
+        close(memory(0.002, s.time_scale), f(row, "a"), 1e-12, "a");
+    }
+}
+
+/// Collects every end-of-step state, every fluctuation and every column
+/// update of a stage.
+#[derive(Default)]
+struct Collect {
+    states: Vec<Vec<Grain>>,
+    fluct: Vec<Vec<[f64; 2]>>,
+    rules: Vec<(u64, SumRule)>,
+    profiles: Vec<Vec<f64>>,
+}
+
+impl Observer for Collect {
+    type Error = std::convert::Infallible;
+    fn bed_contact(&mut self, _: &BedContact) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    fn particle_collision(&mut self, _: &ParticleContact) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    fn pickup(&mut self, _: &PickupEvent) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    fn state(&mut self, sys: &System, _: u32) -> Result<(), Self::Error> {
+        self.states.push(sys.grains.clone());
+        Ok(())
+    }
+    fn fluctuations(&mut self, seen: &[[f64; 2]]) -> Result<(), Self::Error> {
+        self.fluct.push(seen.to_vec());
+        Ok(())
+    }
+    fn flow_update(&mut self, u: &FlowUpdate) -> Result<(), Self::Error> {
+        self.rules.push((u.step, u.sum_rule));
+        self.profiles.push(u.u.to_vec());
+        Ok(())
+    }
+}
+
+/// The paper's MPT system after a 20 s SPT stage (seed 3), and its rng.
+fn mpt_system(cfg: &Config) -> (System, Pcg64) {
+    let p = cfg.params();
+    let mut rng = Pcg64::seed_from_u64(3);
+    let mut spt = spt_system(&p, cfg.spt_length());
+    let pool = run_spt(
+        &mut spt,
+        &p,
+        &mut Fluid::clear(cfg.flow()),
+        &mut rng,
+        &mut (),
+        steps_in(20.0, p.dt),
+        &mut (),
+    )
+    .unwrap()
+    .pool;
+    let length = 47.0 * p.diameter;
+    let grains = place_grains(7, length, p.diameter, &pool, &mut rng).unwrap();
+    let sys = System {
+        step: 0,
+        dt: p.dt,
+        length,
+        grains,
+    };
+    (sys, rng)
+}
+
+fn coupled_fluid(cfg: &Config, source_factor: f64) -> Fluid {
+    let mut fluid = Fluid::clear(cfg.flow());
+    let mut c = Coupling::new(cfg.column_grid(), cfg.flow(), 5, 1000.0);
+    c.source_factor = source_factor;
+    fluid.coupling = Some(c);
+    fluid
+}
+
+fn run_mpt(cfg: &Config, fluid: &mut Fluid, seconds: f64) -> Collect {
+    let (mut sys, mut rng) = mpt_system(cfg);
+    let mut obs = Collect::default();
+    let p = cfg.params();
+    run_stage(
+        &mut sys,
+        &p,
+        fluid,
+        &mut rng,
+        &mut obs,
+        steps_in(seconds, p.dt),
+        &mut (),
+    )
+    .unwrap();
+    obs
+}
+
+#[test]
+fn coupling_without_drag_is_clear_water_bit_for_bit() {
+    let cfg = Config::paper();
+    let clear = run_mpt(&cfg, &mut Fluid::clear(cfg.flow()), 5.0);
+    let mut zero = coupled_fluid(&cfg, 0.0);
+    let no_drag = run_mpt(&cfg, &mut zero, 5.0);
+    assert_eq!(clear.states.len(), no_drag.states.len());
+    assert!(clear.states == no_drag.states, "trajectories differ");
+    assert!(zero.coupling.unwrap().skipped_updates > 0);
+    // the same run with the drag on does differ (so the comparison can fail)
+    let with_drag = run_mpt(&cfg, &mut coupled_fluid(&cfg, 1.0), 5.0);
+    assert!(clear.states != with_drag.states);
+}
+
+#[test]
+fn coupled_profile_is_the_log_law_at_the_clear_state() {
+    let cfg = Config::paper();
+    let c = Coupling::new(cfg.column_grid(), cfg.flow(), 5, 1000.0);
+    let law = cfg.flow();
+    for y in [0.0021, 0.004, 0.01, 0.03, 0.06, 0.1] {
+        assert_eq!(c.profile.velocity(y), law.velocity(y), "y = {y}");
+    }
+}
+
+#[test]
+fn sum_rule_holds_on_every_update_of_a_coupled_run() {
+    let cfg = Config::paper();
+    let obs = run_mpt(&cfg, &mut coupled_fluid(&cfg, 1.0), 20.0);
+    // step 0 plus one update every 5 steps
+    assert_eq!(obs.rules.len(), 1 + steps_in(20.0, 0.002) as usize / 5);
+    let u2 = cfg.flow.shear_velocity.powi(2);
+    for (step, r) in obs.rules.iter().skip(1) {
+        assert!(r.drag > 0.0, "no drag at step {step}");
+        assert!(
+            (r.momentum_change - r.forcing).abs() <= 1e-12 * u2,
+            "step {step}: {r:?}"
+        );
+    }
+    // the grains slow the flow near the bed
+    let first = &obs.profiles[0];
+    let last = obs.profiles.last().unwrap();
+    assert!(last[20] < first[20] * 0.97, "{} vs {}", last[20], first[20]);
+}
+
+#[test]
+fn stress_partition_of_a_coupled_paper_run_sums_to_one() {
+    let cfg = Config::preset("coupled").unwrap();
+    let (summary, _) = record_to_bytes(&cfg);
+    let mpt = summary.mpt.unwrap();
+    let flow = mpt.flow.expect("flow statistics");
+    assert_eq!(flow.from_t, 20.0);
+    assert!(flow.updates > 10_000, "{flow:?}");
+    let sum = flow.fluid_share() + flow.grain_share();
+    assert!((sum - 1.0).abs() < 0.03, "partition {flow:?}: sum {sum}");
+    assert!(flow.grain_share() > 0.05, "{flow:?}");
+}
+
+#[test]
+fn langevin_at_a_fixed_height_has_its_targets_and_memory() {
+    let cfg = Config::paper();
+    let m = cfg.turbulence_model();
+    let y = m.zero_level + 0.004;
+    let s = m.at_y(y);
+    let a = memory(0.002, s.time_scale);
+    let mut t = Langevin::new(m, 11);
+    t.start_grains([y]);
+    let n = 400_000usize;
+    let (mut su, mut sv, mut suu, mut svv, mut suv, mut lag) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut prev_rv = t.normalised()[0][1];
+    for _ in 0..n {
+        t.advance(0.002, [y]);
+        let [du, dv] = t.seen()[0];
+        let rv = t.normalised()[0][1];
+        su += du;
+        sv += dv;
+        suu += du * du;
+        svv += dv * dv;
+        suv += du * dv;
+        lag += rv * prev_rv;
+        prev_rv = rv;
+    }
+    let nf = n as f64;
+    let (mu, mv) = (su / nf, sv / nf);
+    let var_u = suu / nf - mu * mu;
+    let var_v = svv / nf - mv * mv;
+    let r = (suv / nf - mu * mv) / (var_u * var_v).sqrt();
+    // effective samples of an AR(1) series: n·(1 − a)/(1 + a) ≈ 44,000
+    let n_eff = nf * (1.0 - a) / (1.0 + a);
+    let tol_sigma = 4.0 / (2.0 * n_eff).sqrt(); // 4 standard errors of σ
+    close(var_u.sqrt(), s.sigma_u, tol_sigma, "σ_u");
+    close(var_v.sqrt(), s.sigma_v, tol_sigma, "σ_v");
+    let tol_r = 4.0 * (1.0 - s.correlation.powi(2)) / n_eff.sqrt();
+    assert!(
+        (r - s.correlation).abs() < tol_r,
+        "R = {r}, expected {}",
+        s.correlation
+    );
+    // lag-one autocorrelation of r_v (unit variance) is a
+    let rho1 = lag / nf;
+    let tol_a = 4.0 * ((1.0 - a * a) / nf).sqrt() * 2.0;
+    assert!((rho1 - a).abs() < tol_a, "lag-one {rho1}, a = {a}");
+}
+
+#[test]
+fn turbulence_none_draws_nothing_and_langevin_draws() {
+    // "none": the fluid has no process, no fluctuations reach the observer
+    let cfg = Config::paper();
+    let clear = run_mpt(&cfg, &mut Fluid::clear(cfg.flow()), 1.0);
+    assert!(clear.fluct.is_empty());
+    let mut fluid = Fluid::clear(cfg.flow());
+    let mut t = Langevin::new(cfg.turbulence_model(), 1);
+    let (sys, _) = mpt_system(&cfg);
+    t.start_grains(sys.grains.iter().map(|g| g.kin.y));
+    fluid.turbulence = Some(t);
+    let turbulent = run_mpt(&cfg, &mut fluid, 1.0);
+    // the initial state plus every step
+    assert_eq!(turbulent.fluct.len(), 1 + steps_in(1.0, 0.002) as usize);
+    assert!(turbulent.states != clear.states);
+}
+
+#[test]
+fn turbulent_and_coupled_logs_are_deterministic() {
+    for preset in ["combined"] {
+        let mut cfg = Config::preset(preset).unwrap();
+        cfg.spt.duration = 5.0;
+        cfg.mpt.duration = 3.0;
+        let (_, a) = record_to_bytes(&cfg);
+        let (_, b) = record_to_bytes(&cfg);
+        assert!(a == b, "{preset}: two recordings differ");
+        cfg.seed = 2;
+        let (_, c) = record_to_bytes(&cfg);
+        assert!(a != c, "{preset}: seed has no effect");
+    }
+}

@@ -84,6 +84,17 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
         cfg(c, "pickup", "u"),
         cfg(c, "pickup", "v"),
     );
+    if c.get("flow").and_then(|f| f.get("coupling")).is_some() {
+        // MODEL.md §12–§13 (logs of earlier versions have neither key)
+        println!(
+            "flow        coupling = {} (cells per d = {}, fluid every {} steps, /mpt/flow every {} steps), turbulence = {}",
+            cfg(c, "flow", "coupling"),
+            cfg(c, "flow", "cells_per_d"),
+            cfg(c, "flow", "fluid_every"),
+            cfg(c, "log", "flow_every"),
+            cfg(c, "flow", "turbulence"),
+        );
+    }
     println!(
         "durations   spt {} s, mpt {} s (configured)",
         cfg(c, "spt", "duration"),

@@ -205,6 +205,28 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
     if let Some(m) = &s.mpt {
         stage_line("MPT", m);
     }
+    for (name, c) in [("SPT", Some(&s.spt)), ("MPT", s.mpt.as_ref())] {
+        let Some(c) = c else { continue };
+        if let Some(f) = &c.flow {
+            // MODEL §12: fluid-borne + grain-borne shares of ρu*²
+            println!(
+                "flow:    {name} stress partition over {} column updates after t = {} s: fluid (τ_w) {:.3}, grains (drag) {:.3}, sum {:.3} of ρu*² = {:.3} Pa",
+                f.updates,
+                f.from_t,
+                f.fluid_share(),
+                f.grain_share(),
+                f.fluid_share() + f.grain_share(),
+                f.bed_stress
+            );
+        }
+        if let Some(t) = &c.fluctuations {
+            // MODEL §13
+            println!(
+                "turb.:   {name} rms of the fluctuations seen: u' {:.4} m/s, v' {:.4} m/s ({} grain-steps)",
+                t.rms_u, t.rms_v, t.samples
+            );
+        }
+    }
     for c in cfg.consistency_checks() {
         println!(
             "check:   {} = {} {} vs {} = {:.4} {}{}",

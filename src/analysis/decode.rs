@@ -32,6 +32,10 @@ pub struct StateBuf {
     pub v: Vec<f64>,
     /// Particles in more than one event this step.
     pub multi: u32,
+    /// Turbulent fluctuations `u'` (empty when the message has none), m/s.
+    pub uf: Vec<f64>,
+    /// Turbulent fluctuations `v'` (empty when the message has none), m/s.
+    pub vf: Vec<f64>,
 }
 
 /// A MessagePack decoding error, with the byte position inside the message.
@@ -301,6 +305,8 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
     let mut r = Rd { b: data, p: 0 };
     let n = r.map_len()?;
     let mut seen = 0u16;
+    out.uf.clear();
+    out.vf.clear();
     for _ in 0..n {
         let k = r.str()?;
         let bit = match k {
@@ -336,6 +342,14 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
                 r.f64_array(&mut out.v)?;
                 128
             }
+            b"uf" => {
+                r.f64_array(&mut out.uf)?;
+                0
+            }
+            b"vf" => {
+                r.f64_array(&mut out.vf)?;
+                0
+            }
             b"multi" => {
                 let m = r.uint()?;
                 if m > u32::MAX as u64 {
@@ -370,6 +384,11 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
         ("v", out.v.len()),
     ] {
         if l != len {
+            return r.err(format!("`{name}` has {l} entries, `id` has {len}"));
+        }
+    }
+    for (name, l) in [("uf", out.uf.len()), ("vf", out.vf.len())] {
+        if l != 0 && l != len {
             return r.err(format!("`{name}` has {l} entries, `id` has {len}"));
         }
     }

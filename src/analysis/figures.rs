@@ -877,6 +877,32 @@ pub fn write_all(
             }
         )?;
     }
+    let flow_rows = crate::analysis::flow::flow_rows(logs);
+    if !flow_rows.is_empty() {
+        render!(fmt, &out("fig13_flow_profile"), size, |root: &_| {
+            flow_figure(root, &flow_rows, &caption)
+        })?;
+    }
+    let turb: Vec<(String, crate::analysis::flow::TurbRow)> = logs
+        .iter()
+        .filter_map(|l| {
+            let r = l.stage(Stage::Mpt)?;
+            let t = r.turbulence.as_ref()?;
+            Some(
+                (0..t.bins.n)
+                    .map(|i| (l.label.clone(), t.row(i)))
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .flatten()
+        .filter(|(_, r)| r.count >= MIN_COUNT)
+        .collect();
+    if !turb.is_empty() {
+        let u_star = logs.iter().find_map(|l| l.flow_params.map(|p| p.u_star));
+        render!(fmt, &out("turbulence_profile"), size, |root: &_| {
+            turbulence_figure(root, &turb, u_star.unwrap_or(1.0), &caption)
+        })?;
+    }
     if logs
         .iter()
         .any(|l| l.stages.iter().any(|r| !window_l1(r).is_empty()))
@@ -886,4 +912,163 @@ pub fn write_all(
         })?;
     }
     Ok(written)
+}
+
+/// Fig. 13 analogue (MODEL.md §14): `U/u*` against `y/d`, the coupled
+/// column's time mean (per log, or pooled with ±1 sd between logs) beside
+/// the clear-water log law.
+fn flow_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[crate::analysis::flow::FlowRow],
+    caption: &str,
+) -> R {
+    let area = with_caption(
+        root,
+        &format!("{caption}\ncoupled column (MODEL §12), time mean of U_seen after --skip; heights above the bed-sphere centres"),
+    )?;
+    let pooled = rows.iter().any(|r| r.log == "pooled");
+    let shown: Vec<&crate::analysis::flow::FlowRow> = rows
+        .iter()
+        .filter(|r| !pooled || r.log == "pooled")
+        .filter(|r| r.y_over_d <= 12.0)
+        .collect();
+    let xmax = shown
+        .iter()
+        .map(|r| r.u_log_over_u_star.max(r.u_over_u_star))
+        .fold(1.0f64, f64::max)
+        * 1.05;
+    let mut chart = ChartBuilder::on(&area)
+        .caption(
+            "Fig. 13: fluid velocity, coupled vs clear water",
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..xmax, 0.0..12.0)
+        .s()?;
+    chart
+        .configure_mesh()
+        .x_desc("U / u* (dimensionless)")
+        .y_desc("y / d (centre height above bed-sphere centres)")
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .s()?;
+    let first = shown.first().map(|r| r.log.clone()).unwrap_or_default();
+    let law: Vec<(f64, f64)> = shown
+        .iter()
+        .filter(|r| r.log == first)
+        .map(|r| (r.u_log_over_u_star, r.y_over_d))
+        .collect();
+    chart
+        .draw_series(LineSeries::new(law, BLACK.stroke_width(2)))
+        .s()?
+        .label("clear-water log law (MODEL §2)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    let mut labels: Vec<&str> = shown.iter().map(|r| r.log.as_str()).collect();
+    labels.dedup();
+    for (k, label) in labels.iter().enumerate() {
+        let col = if pooled {
+            MPT_C
+        } else {
+            GRAIN_C[(k + 1) % GRAIN_C.len()]
+        };
+        let pts: Vec<&&crate::analysis::flow::FlowRow> =
+            shown.iter().filter(|r| r.log == *label).collect();
+        if pooled {
+            let band: Vec<(f64, f64)> = pts
+                .iter()
+                .map(|r| {
+                    (
+                        (r.u_mean_m_s - r.u_sd_m_s) / r.u_mean_m_s * r.u_over_u_star,
+                        r.y_over_d,
+                    )
+                })
+                .chain(pts.iter().rev().map(|r| {
+                    (
+                        (r.u_mean_m_s + r.u_sd_m_s) / r.u_mean_m_s * r.u_over_u_star,
+                        r.y_over_d,
+                    )
+                }))
+                .filter(|p| p.0.is_finite())
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(band, col.mix(0.2).filled())))
+                .s()?;
+        }
+        let line: Vec<(f64, f64)> = pts.iter().map(|r| (r.u_over_u_star, r.y_over_d)).collect();
+        let name = if pooled {
+            "coupled, pooled (±1 sd between logs)".to_string()
+        } else {
+            format!("coupled: {label}")
+        };
+        chart
+            .draw_series(LineSeries::new(line, col.stroke_width(2)))
+            .s()?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+    }
+    legend(&mut chart)
+}
+
+/// rms of the logged fluctuations by height against MODEL.md §13's targets.
+fn turbulence_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[(String, crate::analysis::flow::TurbRow)],
+    u_star: f64,
+    caption: &str,
+) -> R {
+    let area = with_caption(
+        root,
+        &format!("{caption}\nMPT, bins with ≥ {MIN_COUNT} samples; lines: logged rms, dashed: sqrt(mean σ²) of MODEL §13 (above ≈ 5 d the grains carry biased gusts)"),
+    )?;
+    let ymax = rows.iter().map(|(_, r)| r.bin_hi_d).fold(1.0f64, f64::max);
+    let ymin = rows.iter().map(|(_, r)| r.bin_lo_d).fold(ymax, f64::min);
+    let mut chart = ChartBuilder::on(&area)
+        .caption(
+            "Turbulent fluctuations seen by the grains",
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..3.0, ymin..ymax)
+        .s()?;
+    chart
+        .configure_mesh()
+        .x_desc("rms / u* (dimensionless)")
+        .y_desc("height (d)")
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .s()?;
+    let first = rows[0].0.clone();
+    let mine: Vec<&crate::analysis::flow::TurbRow> = rows
+        .iter()
+        .filter(|(l, _)| *l == first)
+        .map(|(_, r)| r)
+        .collect();
+    let mid = |r: &crate::analysis::flow::TurbRow| 0.5 * (r.bin_lo_d + r.bin_hi_d);
+    for (name, col, val, target) in [
+        (
+            "rms u'",
+            SPT_C,
+            (|r: &crate::analysis::flow::TurbRow| r.rms_uf)
+                as fn(&crate::analysis::flow::TurbRow) -> f64,
+            (|r: &crate::analysis::flow::TurbRow| r.target_sigma_u)
+                as fn(&crate::analysis::flow::TurbRow) -> f64,
+        ),
+        ("rms v'", MPT_C, |r| r.rms_vf, |r| r.target_sigma_v),
+    ] {
+        let pts: Vec<(f64, f64)> = mine.iter().map(|r| (val(r) / u_star, mid(r))).collect();
+        line_with_points(&mut chart, &pts, col, format!("{name} ({first})"))?;
+        let tgt: Vec<(f64, f64)> = mine.iter().map(|r| (target(r) / u_star, mid(r))).collect();
+        chart
+            .draw_series(DashedLineSeries::new(tgt, 6, 4, col.stroke_width(1)))
+            .s()?
+            .label(format!("target σ{}", &name[4..5]))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(1)));
+    }
+    legend(&mut chart)
 }

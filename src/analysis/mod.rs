@@ -19,6 +19,7 @@ pub mod accumulate;
 pub mod decode;
 pub mod events;
 pub mod figures;
+pub mod flow;
 pub mod pool;
 pub mod replay;
 pub mod saltation;
@@ -277,6 +278,8 @@ pub struct LogResult {
     pub run: RunInfo,
     /// The parameters read from the config.
     pub params: RunParams,
+    /// The parameters of MODEL.md §12–§14 (absent in older logs).
+    pub flow_params: Option<flow::FlowParams>,
     /// `bedload.sizing`, if present.
     pub sizing: Option<BTreeMap<String, String>>,
     /// `bedload.stage.*` records.

@@ -41,6 +41,8 @@ pub fn pool(logs: &[LogResult], stage: Stage) -> Option<Pooled<'_>> {
     m.windows =
         crate::analysis::accumulate::Windows::new(m.windows.bins, m.windows.steps_per_window);
     m.snapshots.clear();
+    // the column is pooled as the spread between the logs' means (flow.rs)
+    m.flow = None;
     m.trajectories.clear();
     for r in &parts[1..] {
         m.profile.merge(&r.profile);
@@ -52,6 +54,11 @@ pub fn pool(logs: &[LogResult], stage: Stage) -> Option<Pooled<'_>> {
         m.duration += r.duration;
         m.max_particles = m.max_particles.max(r.max_particles);
         m.step_gaps += r.step_gaps;
+        match (&mut m.turbulence, &r.turbulence) {
+            (Some(a), Some(b)) => a.merge(b),
+            (None, Some(b)) => m.turbulence = Some(b.clone()),
+            _ => {}
+        }
         m.t_first = m.t_first.min(r.t_first);
         m.t_last = m.t_last.max(r.t_last);
         if m.length.as_ref().map(|x| x.0) != r.length.as_ref().map(|x| x.0) {

@@ -14,9 +14,10 @@ use std::path::Path;
 use crate::analysis::accumulate::{Bins, Profile, Windows};
 use crate::analysis::decode::{decode_bed, decode_collision, decode_state, StateBuf};
 use crate::analysis::events::{BedStats, CollisionStats};
+use crate::analysis::flow::{FlowAcc, FlowParams, TurbAcc};
 use crate::analysis::saltation::{SaltationTracker, Saltations};
 use crate::analysis::{AnalysisError, LogResult, Options, RunParams};
-use crate::log::messages::{BedCollision, ParticleCollision, Pickup};
+use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup};
 use crate::log::reader::{check_run, Item, LogReader, TopicKind};
 use crate::log::topics::{self, Stage};
 
@@ -91,6 +92,12 @@ pub struct StageResult {
     pub d: f64,
     /// First analysed step, `k0 = ⌊skip/Δt⌋ + 1`.
     pub k0: u64,
+    /// The coupled column after `--skip` (MODEL.md §14; coupled runs).
+    pub flow: Option<FlowAcc>,
+    /// The fluctuations by height bin (MODEL.md §14; turbulent runs).
+    pub turbulence: Option<TurbAcc>,
+    /// The config values of §14 (absent in older logs).
+    pub flow_params: Option<FlowParams>,
 }
 
 impl StageResult {
@@ -127,6 +134,7 @@ struct StageAcc {
     traj_from: u64,
     traj_to: u64,
     want_traj: bool,
+    flow_params: Option<FlowParams>,
 }
 
 fn steps_of(t: f64, dt: f64) -> f64 {
@@ -140,6 +148,7 @@ impl StageAcc {
         bins: Bins,
         o: &Options,
         p: &RunParams,
+        flow_params: Option<FlowParams>,
         figures: bool,
     ) -> Result<Self, AnalysisError> {
         let spw = o.window / p.dt;
@@ -181,6 +190,9 @@ impl StageAcc {
                 dt: p.dt,
                 d: p.d,
                 k0,
+                flow: None,
+                turbulence: None,
+                flow_params,
             },
             k0,
             last_step: None,
@@ -192,6 +204,7 @@ impl StageAcc {
             traj_from: s0,
             traj_to,
             want_traj: mpt && o.trajectory_grains > 0,
+            flow_params,
         })
     }
 
@@ -241,9 +254,29 @@ impl StageAcc {
         }
         let win = self.r.windows.step(s.step - self.k0);
         let (inv_d, off) = (self.inv_d, self.offset);
-        for ((&y, &u), &v) in s.y.iter().zip(&s.u).zip(&s.v) {
-            let at = self.r.profile.add(y * inv_d - off, u, v);
-            win.add_at(at, u);
+        let turb = match (&self.flow_params, s.uf.is_empty() || s.vf.is_empty()) {
+            (Some(fp), false) => Some((
+                fp,
+                self.r
+                    .turbulence
+                    .get_or_insert_with(|| TurbAcc::new(self.r.profile.bins)),
+            )),
+            _ => None,
+        };
+        match turb {
+            None => {
+                for ((&y, &u), &v) in s.y.iter().zip(&s.u).zip(&s.v) {
+                    let at = self.r.profile.add(y * inv_d - off, u, v);
+                    win.add_at(at, u);
+                }
+            }
+            Some((fp, t)) => {
+                for i in 0..s.y.len() {
+                    let at = self.r.profile.add(s.y[i] * inv_d - off, s.u[i], s.v[i]);
+                    win.add_at(at, s.u[i]);
+                    t.add(fp, at, s.y[i], s.uf[i], s.vf[i]);
+                }
+            }
         }
         if self.tracker.any_open() {
             for i in 0..s.id.len() {
@@ -311,7 +344,19 @@ impl StageAcc {
         self.tracker.collision(c.j, c.yj);
     }
 
+    fn flow(&mut self, m: &FlowProfile) -> Result<(), String> {
+        let spw = self.r.windows.steps_per_window;
+        let k0 = self.k0;
+        self.r
+            .flow
+            .get_or_insert_with(|| FlowAcc::new(k0, spw))
+            .add(m)
+    }
+
     fn finish(mut self, log_index: usize) -> Result<StageResult, AnalysisError> {
+        if let Some(f) = &mut self.r.flow {
+            f.finish();
+        }
         let spill_err = |what: String| AnalysisError::Output {
             path: "the analysis's temporary store".into(),
             what,
@@ -360,6 +405,7 @@ pub fn analyse_log(
     reader.skip_scene_chunks(true);
     let mut run = None;
     let mut params = None;
+    let mut flow_params = None;
     let mut sizing = None;
     let mut stage_meta: BTreeMap<&'static str, BTreeMap<String, String>> = BTreeMap::new();
     let mut acc: [Option<StageAcc>; 2] = [None, None];
@@ -376,6 +422,7 @@ pub fn analyse_log(
                 if m.name == topics::META_RUN && run.is_none() {
                     let r = check_run(Some(&m))?;
                     params = Some(RunParams::from_config(&r.config)?);
+                    flow_params = FlowParams::from_config(&r.config);
                     run = Some(r);
                 } else if m.name == topics::META_SIZING {
                     sizing = Some(m.map);
@@ -410,7 +457,7 @@ pub fn analyse_log(
                 }
                 let slot = &mut acc[stage as usize];
                 if slot.is_none() {
-                    *slot = Some(StageAcc::new(stage, bins, o, &p, figures)?);
+                    *slot = Some(StageAcc::new(stage, bins, o, &p, flow_params, figures)?);
                 }
                 let a = slot.as_mut().expect("stage accumulator just created");
                 match kind {
@@ -435,6 +482,12 @@ pub fn analyse_log(
                         let c = decode_collision(msg.data)
                             .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
                         a.collision(&c);
+                    }
+                    TopicKind::Flow => {
+                        let m: FlowProfile = rmp_serde::from_slice(msg.data)
+                            .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
+                        a.flow(&m)
+                            .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
                     }
                     TopicKind::Scene | TopicKind::Other => {}
                 }
@@ -514,6 +567,7 @@ pub fn analyse_log(
         library: reader.library().map(str::to_string),
         run,
         params,
+        flow_params,
         sizing,
         stage_meta,
         truncation,

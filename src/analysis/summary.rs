@@ -132,6 +132,12 @@ pub struct StageSummary {
     pub window_l1_mean: Option<f64>,
     /// Steps missing between states.
     pub step_gaps: u64,
+    /// The coupled column (MODEL.md §14; coupled runs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flow: Option<crate::analysis::flow::FlowSummary>,
+    /// The fluctuations (MODEL.md §14; turbulent runs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub turbulence: Option<crate::analysis::flow::TurbulenceSummary>,
 }
 
 /// Consecutive-window L1 distances (complete windows only), in order.
@@ -211,6 +217,16 @@ pub fn stage_summary(
         window_l1_last: l1.last().and_then(|x| num(x.1)),
         window_l1_mean: num(mean(l1.iter().map(|x| x.1).sum(), l1.len() as u64)),
         step_gaps: r.step_gaps,
+        flow: r
+            .flow
+            .as_ref()
+            .zip(r.flow_params.as_ref())
+            .filter(|(f, _)| f.messages > 0)
+            .map(|(f, p)| crate::analysis::flow::flow_summary(f, p)),
+        turbulence: r
+            .turbulence
+            .as_ref()
+            .map(crate::analysis::flow::turbulence_summary),
     }
 }
 
@@ -303,6 +319,8 @@ fn definitions() -> BTreeMap<&'static str, &'static str> {
         ("window_l1", "sum over bins of |p_w - p_(w-1)| * width for consecutive complete windows"),
         ("q", "N * (pi/6) * d^2 * mean(u) / L; pooled: mean of the logs' q"),
         ("between_logs", "mean and sample standard deviation (ddof = 1) of the per-log values"),
+        ("flow", "MODEL.md 14, coupled runs: /mpt/flow messages after --skip; tau_wall_share = mean tau_w/(rho u*^2), drag_share = mean grain drag/(rho u*^2); reduction_at = 1 - U_seen/U_log at [y/d, value] (nearest cell)"),
+        ("turbulence", "MODEL.md 14, turbulent runs: rms of uf, vf over the samples; below_5d: bins with upper edge <= 5 d pooled, against sqrt(mean sigma^2) and mean R of MODEL.md 13 at the samples' end-of-step heights"),
     ])
 }
 
@@ -384,6 +402,15 @@ pub fn build(logs: &[LogResult], pooled: &[Pooled<'_>], o: &Options) -> Summary 
                 spread(&|s| s.saltation_height_d.mean),
             );
             between.insert("fraction_steps_multi", spread(&|s| s.fraction_steps_multi));
+            if per_log.iter().any(|s| s.flow.is_some()) {
+                // MODEL §14: the stress partition between logs
+                let share = |f: fn(&crate::analysis::flow::FlowSummary) -> Option<f64>| {
+                    move |s: &StageSummary| s.flow.as_ref().and_then(f)
+                };
+                between.insert("tau_wall_share", spread(&share(|f| f.tau_wall_share)));
+                between.insert("drag_share", spread(&share(|f| f.drag_share)));
+                between.insert("stress_sum", spread(&share(|f| f.sum)));
+            }
             pooled_map.insert(
                 p.stage.name(),
                 PooledSummary {

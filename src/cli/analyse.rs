@@ -284,6 +284,7 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
     let dir = args.out_dir();
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     tables::write_all(&dir, &logs, &pooled, &o)?;
+    let flow_tables = crate::analysis::flow::write_tables(&dir, &logs)?;
     let written = figures::write_all(&dir, args.plots, &logs, &pooled, &o)?;
     let s = summary::build(&logs, &pooled, &o);
     let path = dir.join("summary.json");
@@ -303,11 +304,39 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
                 st.saltations,
                 if l.partial { " (PARTIAL)" } else { "" }
             );
+            if let Some(f) = &st.flow {
+                // MODEL §14
+                println!(
+                    "{} {stage}: stress partition over {} flow messages: fluid (τ_w) {} + grains (drag) {} = {} of ρu*²; 1 − U/U_log at y/d {}",
+                    l.label,
+                    f.messages,
+                    fmt_opt(f.tau_wall_share),
+                    fmt_opt(f.drag_share),
+                    fmt_opt(f.sum),
+                    f.reduction_at
+                        .iter()
+                        .map(|(h, r)| format!("{h}: {}", r.map_or("n/a".into(), |r| format!("{:.3}", r))))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+            if let Some(t) = &st.turbulence {
+                println!(
+                    "{} {stage}: fluctuations rms u' {} m/s, v' {} m/s; below 5 d rms/target u' {}, v' {}, correlation {} (target {})",
+                    l.label,
+                    fmt_opt(t.rms_uf),
+                    fmt_opt(t.rms_vf),
+                    fmt_opt(t.rms_uf_over_target_below_5d),
+                    fmt_opt(t.rms_vf_over_target_below_5d),
+                    fmt_opt(t.correlation_below_5d),
+                    fmt_opt(t.target_r_below_5d),
+                );
+            }
         }
     }
     println!(
         "wrote {} tables (csv + parquet), {} figures and summary.json to {} in {:.2} s",
-        6,
+        6 + flow_tables.len(),
         written.len(),
         dir.display(),
         started.elapsed().as_secs_f64()

@@ -142,6 +142,8 @@ pub enum TopicKind {
     Pickup,
     /// `/mpt/collision`.
     Collision,
+    /// `/mpt/flow` (the coupled column, MODEL.md §12).
+    Flow,
     /// `/STAGE/scene/...` (viewer frames).
     Scene,
     /// Anything else.
@@ -180,6 +182,7 @@ fn classify(topic: &str) -> (Option<Stage>, TopicKind) {
         "bed" => TopicKind::Bed,
         "pickup" => TopicKind::Pickup,
         "collision" => TopicKind::Collision,
+        "flow" => TopicKind::Flow,
         r if r.starts_with("scene/") => TopicKind::Scene,
         _ => TopicKind::Other,
     };

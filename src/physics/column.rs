@@ -207,11 +207,10 @@ impl Column {
             &mut self.u,
         );
         let mut change = 0.0;
-        let mut drag = 0.0;
-        for j in 0..n {
-            change += (self.u[j] - self.previous[j]) * g.dy / dt_f;
-            drag += source[j] * g.dy;
+        for (u, u_old) in self.u.iter().zip(&self.previous) {
+            change += (u - u_old) * g.dy / dt_f;
         }
+        let drag: f64 = source.iter().map(|f| f * g.dy).sum();
         let wall_stress = c_w * self.u[0];
         SumRule {
             momentum_change: change,

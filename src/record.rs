@@ -10,10 +10,10 @@ use rand_pcg::Pcg64;
 
 use crate::config::{Config, Coupling as CouplingMode, Turbulence as TurbulenceMode};
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
-use crate::log::scene::{bed_scene, GrainFrames, Time};
+use crate::log::scene::{bed_scene, flow_scene, GrainFrames, Time};
 use crate::log::topics::{
     time_to_nanos, Stage, FORMAT_VERSION, META_RUN, META_SIZING, SCHEMA_BED, SCHEMA_COLLISION,
-    SCHEMA_FLOW, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE, TOPIC_MPT_FLOW,
+    SCHEMA_FLOW, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE, TOPIC_MPT_FLOW, TOPIC_MPT_SCENE_FLOW,
 };
 use crate::log::writer::{Channel, LogError, LogWriter};
 use crate::physics::coupling::{Coupling, FlowUpdate};
@@ -176,6 +176,7 @@ struct StageChannels {
     pickup: Channel,
     collision: Option<Channel>,
     scene_particles: Option<Channel>,
+    scene_flow: Option<Channel>,
 }
 
 /// Implements the physics observer by writing log messages.
@@ -302,7 +303,14 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
             tau_wall: f.tau_wall,
             drag: f.drag,
         };
-        self.log.write_msgpack(ch, f.t, &msg)
+        self.log.write_msgpack(ch, f.t, &msg)?;
+        if let Some(sc) = self.ch.scene_flow {
+            // the mean flow profile drawn at x = 0 (scale: scene::FLOW_SCALE)
+            let stamp = Time::from_nanos(time_to_nanos(f.t));
+            self.log
+                .write_json(sc, f.t, &flow_scene(stamp, 0.0, f.y, f.u, 4))?;
+        }
+        Ok(())
     }
 
     fn state(&mut self, sys: &System, multi: u32) -> Result<(), LogError> {
@@ -413,6 +421,11 @@ fn open_stage<'a, W: Write + Seek + Send + 'static>(
         },
         scene_particles: if cfg.log.scene {
             Some(log.add_channel(&stage.scene_particles_topic(), SCHEMA_SCENE)?)
+        } else {
+            None
+        },
+        scene_flow: if cfg.log.scene && fluid.coupling.is_some() {
+            Some(log.add_channel(TOPIC_MPT_SCENE_FLOW, SCHEMA_SCENE)?)
         } else {
             None
         },

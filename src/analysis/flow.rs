@@ -262,8 +262,8 @@ impl TurbAcc {
     /// Add another accumulator (pooling).
     pub fn merge(&mut self, o: &TurbAcc) {
         for (a, b) in self.sums.iter_mut().zip(&o.sums) {
-            for k in 0..9 {
-                a[k] += b[k];
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
             }
         }
     }
@@ -615,8 +615,8 @@ fn merged_row(t: &TurbAcc, keep: impl Fn(f64) -> bool) -> TurbRow {
         .filter(|&i| keep(t.bins.edge(i + 1)))
         .collect();
     for &i in &chosen {
-        for k in 0..9 {
-            one[k] += t.sums[i][k];
+        for (o, x) in one.iter_mut().zip(&t.sums[i]) {
+            *o += x;
         }
     }
     let lo = chosen.first().map_or(f64::NAN, |&i| t.bins.edge(i));

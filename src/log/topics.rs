@@ -20,6 +20,8 @@ pub const SCHEMA_SCENE: &str = "foxglove.SceneUpdate";
 pub const SCHEMA_FLOW: &str = "bedload.FlowProfile";
 /// Topic of the coupled column (MPT only).
 pub const TOPIC_MPT_FLOW: &str = "/mpt/flow";
+/// Viewer topic of the mean flow profile of a coupled run.
+pub const TOPIC_MPT_SCENE_FLOW: &str = "/mpt/scene/flow";
 
 /// Metadata record names.
 pub const META_RUN: &str = "bedload.run";

@@ -5,6 +5,7 @@
 //! Langevin process's statistics, and determinism.
 
 use bedload::config::Config;
+use bedload::log::topics::Stage;
 use bedload::physics::column::{Column, ColumnGrid, SumRule};
 use bedload::physics::coupling::{Coupling, FlowUpdate};
 use bedload::physics::flow::Flow;
@@ -401,7 +402,7 @@ fn turbulence_none_draws_nothing_and_langevin_draws() {
 
 #[test]
 fn turbulent_and_coupled_logs_are_deterministic() {
-    for preset in ["combined"] {
+    for preset in ["coupled", "turbulent", "combined"] {
         let mut cfg = Config::preset(preset).unwrap();
         cfg.spt.duration = 5.0;
         cfg.mpt.duration = 3.0;
@@ -412,4 +413,87 @@ fn turbulent_and_coupled_logs_are_deterministic() {
         let (_, c) = record_to_bytes(&cfg);
         assert!(a != c, "{preset}: seed has no effect");
     }
+}
+
+/// Record `cfg` to a temporary file and analyse it with `--skip skip`.
+fn analyse_recorded(cfg: &Config, skip: f64) -> bedload::analysis::LogResult {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let (_, bytes) = record_to_bytes(cfg);
+    std::fs::write(&path, bytes).unwrap();
+    let o = bedload::analysis::Options {
+        skip,
+        ..bedload::analysis::Options::default()
+    };
+    bedload::analysis::analyse_log(&path, 0, &o, false).unwrap()
+}
+
+#[test]
+fn logged_fluctuations_reproduce_their_targets_by_height() {
+    // MODEL §14: below ≈ 5 d the fluctuations the grains carry follow §13
+    let mut cfg = Config::preset("turbulent").unwrap();
+    cfg.spt.duration = 20.0;
+    cfg.mpt.duration = 200.0;
+    let l = analyse_recorded(&cfg, 0.0);
+    let t = l.stage(Stage::Mpt).unwrap().turbulence.as_ref().unwrap();
+    let mut checked = 0;
+    for i in 0..t.bins.n {
+        let r = t.row(i);
+        if r.bin_hi_d > 5.0 || r.count < 2_000 {
+            continue;
+        }
+        // samples of a bin are correlated over ≈ T_L/Δt ≤ 10 steps of a
+        // grain: 4 standard errors of an rms from count/10 independent ones
+        let tol = 4.0 / (2.0 * r.count as f64 / 10.0).sqrt();
+        for (what, got, want) in [
+            ("σ_u", r.rms_uf, r.target_sigma_u),
+            ("σ_v", r.rms_vf, r.target_sigma_v),
+        ] {
+            assert!(
+                (got / want - 1.0).abs() < tol,
+                "bin {}–{} d ({} samples): rms {what} {got} vs {want} (tol {tol})",
+                r.bin_lo_d,
+                r.bin_hi_d,
+                r.count
+            );
+        }
+        let tol_r = 4.0 * (1.0 - r.target_r.powi(2)) / (r.count as f64 / 10.0).sqrt();
+        assert!(
+            (r.correlation - r.target_r).abs() < tol_r,
+            "bin {}–{} d: R {} vs {} (tol {tol_r})",
+            r.bin_lo_d,
+            r.bin_hi_d,
+            r.correlation,
+            r.target_r
+        );
+        checked += 1;
+    }
+    assert!(checked >= 8, "only {checked} bins checked");
+}
+
+#[test]
+fn analyser_reports_the_flow_of_a_coupled_log() {
+    let mut cfg = Config::preset("coupled").unwrap();
+    cfg.spt.duration = 20.0;
+    cfg.mpt.duration = 40.0;
+    let l = analyse_recorded(&cfg, 20.0);
+    let r = l.stage(Stage::Mpt).unwrap();
+    let f = r.flow.as_ref().expect("flow accumulated");
+    // 20 s after the skip, one message every 50 steps (0.1 s)
+    assert_eq!(f.messages, 200);
+    assert_eq!(f.windows.len(), 20);
+    let p = l.flow_params.unwrap();
+    let s = bedload::analysis::flow::flow_summary(f, &p);
+    let sum = s.sum.unwrap();
+    assert!((sum - 1.0).abs() < 0.05, "{s:?}");
+    // the grains slow the flow in the saltation layer (MODEL §12: ≈ 12 %)
+    let (_, red) = s.reduction_at[2];
+    assert!(red.unwrap() > 0.03 && red.unwrap() < 0.3, "{s:?}");
+    // clear-water logs have neither
+    let mut clear = Config::paper();
+    clear.spt.duration = 5.0;
+    clear.mpt.duration = 2.0;
+    let l = analyse_recorded(&clear, 0.0);
+    let r = l.stage(Stage::Mpt).unwrap();
+    assert!(r.flow.is_none() && r.turbulence.is_none());
 }

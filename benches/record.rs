@@ -17,49 +17,14 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, BatchSize, Criterion, Throughput};
-use rand::SeedableRng;
-use rand_pcg::Pcg64;
 
 use bedload::config::Config;
-use bedload::log::topics::Stage;
 use bedload::log::writer::LogWriter;
-use bedload::physics::stages::{
-    place_grains, run_spt, run_stage, size_control_volume, spt_system, steps_in,
-};
-use bedload::physics::system::System;
-use bedload::record::{record, restart_turbulence, stage_fluid, start_turbulence};
+use bedload::record::{record, simulate_only};
 
-/// SPT, sizing and MPT with no observer: the simulation alone (with the
-/// config's coupling and turbulence, MODEL §12–§13).
-pub fn simulate(cfg: &Config) -> u64 {
-    let p = cfg.params();
-    let mut rng = Pcg64::seed_from_u64(cfg.seed);
-    let mut spt = spt_system(&p, cfg.spt_length());
-    let n_spt = steps_in(cfg.spt.duration, p.dt);
-    let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &spt));
-    let r = run_spt(&mut spt, &p, &mut fluid, &mut rng, &mut (), n_spt, &mut ()).unwrap();
-    let z = size_control_volume(
-        cfg.formula(),
-        cfg.sizing.tau_star,
-        &p,
-        r.mean_u,
-        cfg.sizing.nominal_length,
-        None,
-        None,
-    )
-    .unwrap();
-    let grains = place_grains(z.n_particles, z.length, p.diameter, &r.pool, &mut rng).unwrap();
-    let mut sys = System {
-        step: 0,
-        dt: p.dt,
-        length: z.length,
-        grains,
-    };
-    let n_mpt = steps_in(cfg.mpt.duration, p.dt);
-    let turbulence = restart_turbulence(fluid.turbulence.take(), &sys);
-    let mut fluid = stage_fluid(cfg, Stage::Mpt, turbulence);
-    run_stage(&mut sys, &p, &mut fluid, &mut rng, &mut (), n_mpt, &mut ()).unwrap();
-    n_spt + n_mpt
+/// SPT, sizing and MPT with no observer: the simulation alone.
+fn simulate(cfg: &Config) -> u64 {
+    simulate_only(cfg).unwrap()
 }
 
 fn record_bytes(cfg: &Config) -> usize {

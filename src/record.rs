@@ -606,6 +606,45 @@ pub fn record<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     }
 }
 
+/// SPT, sizing and MPT of `cfg` with no observer: the physics alone (with
+/// the config's coupling and turbulence), for benchmarks. Returns the steps.
+pub fn simulate_only(cfg: &Config) -> Result<u64, RecordError> {
+    let p = cfg.params();
+    let mut rng = Pcg64::seed_from_u64(cfg.seed);
+    let mut spt = spt_system(&p, cfg.spt_length());
+    let n_spt = steps_in(cfg.spt.duration, p.dt);
+    let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &spt));
+    let never = |e: StepError<std::convert::Infallible>| match e {
+        StepError::Invariant(v) => RecordError::Invariant {
+            stage: "physics",
+            source: v,
+        },
+        StepError::Observer(i) => match i {},
+    };
+    let r = run_spt(&mut spt, &p, &mut fluid, &mut rng, &mut (), n_spt, &mut ()).map_err(never)?;
+    let z = size_control_volume(
+        cfg.formula(),
+        cfg.sizing.tau_star,
+        &p,
+        r.mean_u,
+        cfg.sizing.nominal_length,
+        cfg.sizing.n_particles,
+        cfg.sizing.length,
+    )?;
+    let grains = place_grains(z.n_particles, z.length, p.diameter, &r.pool, &mut rng)?;
+    let mut sys = System {
+        step: 0,
+        dt: p.dt,
+        length: z.length,
+        grains,
+    };
+    let n_mpt = steps_in(cfg.mpt.duration, p.dt);
+    let turbulence = restart_turbulence(fluid.turbulence.take(), &sys);
+    let mut fluid = stage_fluid(cfg, Stage::Mpt, turbulence);
+    run_stage(&mut sys, &p, &mut fluid, &mut rng, &mut (), n_mpt, &mut ()).map_err(never)?;
+    Ok(n_spt + n_mpt)
+}
+
 /// Metadata record name of how the run ended (an addition to format 1).
 pub const META_END: &str = "bedload.end";
 

@@ -44,6 +44,18 @@ CASES = [
     ("geometric", ["bed.rebound=geometric"], "geometric bed rebound (true tangent plane)"),
     ("tau-star-0.214", ["sizing.tau_star=0.2143"], "sizing with τ* = 0.214 implied by u* (more grains)"),
 ]
+# The four model variants of issue 13 (MODEL.md §12–§13), each the paper
+# preset plus the options named; analysed with --skip VARIANT_SKIP (the
+# coupled column's spin-up, MODEL.md §12), the paper variant too, so that
+# all four are averaged over the same span.
+VARIANTS = [
+    ("paper", [], "paper (clear water)"),
+    ("coupled", ["flow.coupling=two-way"], "coupled (§12)"),
+    ("turbulent", ["flow.turbulence=langevin"], "turbulent (§13)"),
+    ("combined", ["flow.coupling=two-way", "flow.turbulence=langevin"], "combined (§12 + §13)"),
+]
+VARIANT_SKIP = 20.0
+VARIANT_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"]
 MIDDLE = (2.0, 5.0)  # the "middle region" of the bed-load layer, in d
 MIN_COUNT = 1000  # bins with fewer samples are not used for comparisons
 
@@ -113,6 +125,9 @@ def main() -> int:
         # viewer frames only for the paper case (Fig. 8 is drawn from the states)
         ov = overrides + ([] if name == "paper" else ["log.scene=false"])
         lines += ["[[cases]]", f'name = "{name}"', "overrides = [" + ", ".join(f'"{o}"' for o in ov) + "]"]
+    for name, overrides, _ in VARIANTS[1:]:
+        ov = overrides + ["log.scene=false"]
+        lines += ["[[cases]]", f'name = "{name}"', "overrides = [" + ", ".join(f'"{o}"' for o in ov) + "]"]
     plan.write_text("\n".join(lines) + "\n")
     run([bedload, "sweep", str(plan), "--out", str(work / "logs"), "--force", "--quiet"])
 
@@ -121,20 +136,170 @@ def main() -> int:
         logs = [str(work / "logs" / f"{name}-seed{s}.mcap") for s in seeds]
         plots = ["--plots", "png"] if name == "paper" else ["--plots", "none"]
         run([bedload, "analyse", *logs, "-o", str(out / name), *plots, "--snapshot-at", "50"])
+    for name, _, _ in VARIANTS:
+        logs = [str(work / "logs" / f"{name}-seed{s}.mcap") for s in seeds]
+        run([bedload, "analyse", *logs, "-o", str(out / "variants" / name), "--plots", "png",
+             "--skip", str(VARIANT_SKIP), "--snapshot-at", "50"])
+    variant_report = build_variants(out / "variants", seeds)
     # keep the committed output small: CSV (not Parquet) tables, and only the
     # summary and profile of the sensitivity cases (their logs are in --work)
+    keep_variant = {"summary.json", "profile.csv", "flow.csv", "flow_windows.csv", "turbulence.csv",
+                    "collisions.csv", "fig10_existence_probability.png", "fig11_velocity_profile.png",
+                    "fig13_flow_profile.png", "turbulence_profile.png"}
     for p in out.rglob("*"):
-        if p.is_file() and (p.suffix == ".parquet" or (
-                p.parent.name != "paper" and p.name not in ("summary.json", "profile.csv"))):
+        if not p.is_file():
+            continue
+        in_variants = p.parent.parent.name == "variants"
+        if p.suffix == ".parquet" or (in_variants and p.name not in keep_variant) or (
+                not in_variants and p.parent.name != "paper" and p.name not in ("summary.json", "profile.csv")):
             p.unlink()
 
     # 3. numbers
     summ = {name: json.loads((out / name / "summary.json").read_text()) for name, _, _ in CASES}
     base = summ["paper"]
-    report = build_report(base, summ, out, seeds, time.time() - started)
+    report = build_report(base, summ, out, seeds, time.time() - started) + variant_report
     (HERE / "REPORT.md").write_text(report)
     print(f"wrote {HERE / 'REPORT.md'} in {time.time() - started:.0f} s")
     return 0
+
+
+def svg_plot(path: Path, series: list[tuple[str, str, list[tuple[float, float]]]], title: str,
+             xlabel: str, ylabel: str, note: str = "") -> None:
+    """A line plot as SVG (standard library only): series of (label, colour, [(x, y)])."""
+    W, H, ml, mr, mt, mb = 760, 560, 70, 20, 40, 80
+    pts = [p for _, _, ps in series for p in ps if math.isfinite(p[0]) and math.isfinite(p[1])]
+    if not pts:
+        return
+    x0, x1 = min(0.0, min(p[0] for p in pts)), max(p[0] for p in pts) * 1.05
+    y0, y1 = min(p[1] for p in pts), max(p[1] for p in pts)
+    y0, y1 = min(0.0, y0), y1 + 0.02 * (y1 - y0 + 1e-12)
+    X = lambda x: ml + (x - x0) / (x1 - x0) * (W - ml - mr)
+    Y = lambda y: H - mb - (y - y0) / (y1 - y0) * (H - mt - mb)
+    o = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="13">',
+         f'<rect width="{W}" height="{H}" fill="white"/>',
+         f'<text x="{W/2}" y="24" text-anchor="middle" font-size="17">{title}</text>',
+         f'<rect x="{ml}" y="{mt}" width="{W-ml-mr}" height="{H-mt-mb}" fill="none" stroke="black"/>']
+    for k in range(6):
+        xv, yv = x0 + k * (x1 - x0) / 5, y0 + k * (y1 - y0) / 5
+        o.append(f'<text x="{X(xv):.1f}" y="{H-mb+18}" text-anchor="middle">{xv:.3g}</text>')
+        o.append(f'<text x="{ml-6}" y="{Y(yv)+4:.1f}" text-anchor="end">{yv:.3g}</text>')
+        o.append(f'<line x1="{X(xv):.1f}" y1="{mt}" x2="{X(xv):.1f}" y2="{H-mb}" stroke="#ddd"/>')
+        o.append(f'<line x1="{ml}" y1="{Y(yv):.1f}" x2="{W-mr}" y2="{Y(yv):.1f}" stroke="#ddd"/>')
+    o.append(f'<text x="{(ml+W-mr)/2}" y="{H-mb+40}" text-anchor="middle">{xlabel}</text>')
+    o.append(f'<text x="18" y="{(mt+H-mb)/2}" text-anchor="middle" transform="rotate(-90 18 {(mt+H-mb)/2})">{ylabel}</text>')
+    for k, (label, col, ps) in enumerate(series):
+        ps = [p for p in ps if math.isfinite(p[0]) and math.isfinite(p[1])]
+        if ps:
+            o.append(f'<polyline fill="none" stroke="{col}" stroke-width="2" points="'
+                     + " ".join(f"{X(x):.1f},{Y(y):.1f}" for x, y in ps) + '"/>')
+        ly = mt + 18 + 18 * k
+        o.append(f'<line x1="{W-mr-230}" y1="{ly-4}" x2="{W-mr-205}" y2="{ly-4}" stroke="{col}" stroke-width="2"/>')
+        o.append(f'<text x="{W-mr-200}" y="{ly}">{label}</text>')
+    if note:
+        o.append(f'<text x="{ml}" y="{H-12}" font-size="11" fill="#555">{note}</text>')
+    o.append("</svg>")
+    path.write_text("\n".join(o) + "\n")
+
+
+def build_variants(vdir: Path, seeds: list[int]) -> str:
+    """The four model variants side by side (issue 13), with the paper's conclusions re-checked."""
+    summ = {n: json.loads((vdir / n / "summary.json").read_text()) for n, _, _ in VARIANTS}
+    prof = {n: (profile(vdir / n, "spt"), profile(vdir / n, "mpt")) for n, _, _ in VARIANTS}
+    L = ["## The combined model: four variants side by side (issue 13)\n",
+         f"Each variant is the paper preset plus the options named (MODEL.md §12: the two-way coupled fluid column in "
+         f"MPT; §13: Langevin turbulent fluctuations in both stages), {len(seeds)} seeds each, analysed with "
+         f"`--skip {VARIANT_SKIP:g}` (the coupled column's spin-up; the paper variant too, so all four average the same "
+         "span). ± is the standard deviation between seeds. Tables and figures: `output/variants/VARIANT/`.\n",
+         "| variant | options | N (seeds) | ū_p SPT (m/s) | mean u MPT (m/s) | mean height MPT (d) | highest centre MPT (d) | collisions /grain/s | q / q_B |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    for n, ov, label in VARIANTS:
+        s = summ[n]
+        b = s["pooled"]["mpt"]["between_logs"]
+        ns = sorted({int(l["sizing"]["n_particles"]) for l in s["logs"]})
+        up = mean_sd([float(l["sizing"]["mean_u_spt"]) for l in s["logs"]])
+        qq = mean_sd([float(l["stages"]["mpt"]["q_over_q_b"]) for l in s["logs"]])
+        L.append(f"| {label} | {', '.join(ov) or '–'} | {'/'.join(map(str, ns))} | {fmt(up[0],4)} ± {fmt(up[1],4)} | "
+                 f"{pm(b['mean_u'], 4)} | {pm(b['mean_height_d'], 2)} | {fmt(s['pooled']['mpt']['pooled']['max_height_d'], 2)} | "
+                 f"{pm(b['collisions_per_particle_per_s'], 2)} | {fmt(qq[0])} ± {fmt(qq[1])} |")
+    # figures with all four
+    mpt_p = [(label, VARIANT_COLORS[k], [(r["p_per_d"], r["bin_centre_d"]) for r in prof[n][1]])
+             for k, (n, _, label) in enumerate(VARIANTS)]
+    svg_plot(vdir / "variants_existence_probability.svg", mpt_p, "MPT existence probability, four variants",
+             "p (1/d)", "y/d (centre above bed-sphere centres)", f"5 seeds pooled, skip {VARIANT_SKIP:g} s, bins 0.25 d")
+    mpt_u = [(label, VARIANT_COLORS[k], [(r["mean_u_m_s"], r["bin_centre_d"]) for r in prof[n][1]
+                                          if r["count"] >= MIN_COUNT]) for k, (n, _, label) in enumerate(VARIANTS)]
+    svg_plot(vdir / "variants_velocity_profile.svg", mpt_u, "MPT mean particle velocity, four variants",
+             "mean u (m/s)", "y/d", f"bins with at least {MIN_COUNT} samples")
+    flows = []
+    law = None
+    for k, (n, _, label) in enumerate(VARIANTS):
+        f = vdir / n / "flow.csv"
+        if not f.exists():
+            continue
+        rows = [r for r in read_csv(f) if r["log"] == "pooled" and fnum(r["y_over_d"]) <= 12]
+        flows.append((label, VARIANT_COLORS[k], [(fnum(r["u_over_u_star"]), fnum(r["y_over_d"])) for r in rows]))
+        law = [(fnum(r["u_log_over_u_star"]), fnum(r["y_over_d"])) for r in rows]
+    if law:
+        svg_plot(vdir / "variants_flow_profile.svg", [("clear-water log law", "#000000", law)] + flows,
+                 "Fluid velocity seen by the grains (Fig. 13 analogue)", "U / u*", "y/d",
+                 "coupled variants: time mean of U_seen over the 5 seeds after the spin-up")
+    L.append("")
+    for f, cap in [("variants_existence_probability.svg", "MPT existence probability, four variants"),
+                   ("variants_velocity_profile.svg", "MPT mean particle velocity, four variants"),
+                   ("variants_flow_profile.svg", "Mean fluid velocity, coupled variants against the clear-water log law")]:
+        if (vdir / f).exists():
+            L.append(f"![{cap}](output/variants/{f})\n")
+    for n in ("coupled", "combined"):
+        if (vdir / n / "fig13_flow_profile.png").exists():
+            L.append(f"![Fig. 13 analogue, {n}, ±1 sd between seeds](output/variants/{n}/fig13_flow_profile.png)\n")
+    # stress partition
+    L.append("### Stress partition (MODEL.md §12, §14)\n")
+    L.append("| variant | fluid-borne τ_w/(ρu*²) | grain-borne drag/(ρu*²) | sum | 1 − U/U_log at y/d = 1, 2, 4, 8 |")
+    L.append("|---|---|---|---|---|")
+    shares = {}
+    for n, _, label in VARIANTS:
+        s = summ[n]
+        b = s["pooled"]["mpt"]["between_logs"]
+        if "tau_wall_share" not in b:
+            continue
+        red = {}
+        for l in s["logs"]:
+            for h, r in l["stages"]["mpt"]["flow"]["reduction_at"]:
+                red.setdefault(h, []).append(r)
+        reds = ", ".join(f"{fmt(mean_sd(red[h])[0])}" for h in (1.0, 2.0, 4.0, 8.0) if h in red)
+        shares[n] = (b["tau_wall_share"], b["drag_share"])
+        L.append(f"| {label} | {pm(b['tau_wall_share'])} | {pm(b['drag_share'])} | {pm(b['stress_sum'])} | {reds} |")
+    L.append("")
+    if shares:
+        cfg = summ["coupled"]["logs"][0]["config"]
+        d, sr, g = cfg["particle"]["diameter"], cfg["particle"]["density_ratio"], cfg["fluid"]["gravity"]
+        u_star = cfg["flow"]["shear_velocity"]
+        tau_u = u_star ** 2 / ((sr - 1) * g * d)
+        tau_c = 0.05
+        fl = shares["coupled"][0]["mean"]
+        gr = shares["coupled"][1]["mean"]
+        L.append("**Physical reading.** "
+                 f"At this transport stage (τ* = {tau_u:.3f} from u*, 0.16 as tabulated), the grains carry "
+                 f"{fmt(100*gr,1)} % of the bed shear stress ρu*² in the coupled run, and the fluid "
+                 f"{fmt(100*fl,1)} % (combined run: {fmt(100*shares['combined'][1]['mean'],1)} % and "
+                 f"{fmt(100*shares['combined'][0]['mean'],1)} %). Bagnold's hypothesis — at equilibrium the fluid stress at "
+                 f"the bed falls to the critical value — would put τ_w/(ρu*²) at τ*c/τ* = {tau_c}/{tau_u:.3f} = "
+                 f"{tau_c/tau_u:.2f} (or {tau_c/0.16:.2f} with τ* = 0.16), i.e. the grains would carry "
+                 f"{fmt(100*(1-tau_c/tau_u),0)}–{fmt(100*(1-tau_c/0.16),0)} %. The model is far from that: the "
+                 f"fluid keeps {fmt(fl/(tau_c/tau_u),1)}× the critical stress. The reason is in the set-up, not only the "
+                 "physics: N is fixed by the clear-water sizing (MPM at τ* = 0.16) and does not grow when the bed is "
+                 "undersaturated, so the grains cannot take up more stress; Bagnold's limit is a statement about a bed "
+                 "free to entrain grains until the fluid stress is critical. The coupled runs also transport less than "
+                 "the q_B they were sized for (q/q_B above), as MODEL.md §12 anticipates.\n")
+    # conclusions per variant
+    L.append("### The paper's four conclusions, re-checked for each variant\n")
+    L.append("Same rules as above, applied to each variant's SPT and MPT stages (same --skip for all four).\n")
+    for n, _, label in VARIANTS:
+        sp, mp = prof[n]
+        L.append(f"#### {label}\n")
+        for v in conclusions(summ[n], sp, mp, vdir, case=n):
+            L.append(v + "\n")
+    return "\n".join(L) + "\n"
 
 
 def per_seed(s: dict, stage: str, key: str) -> list[float]:
@@ -246,7 +411,7 @@ def region(rows, lo, hi):
     return [r for r in rows if lo <= r["bin_centre_d"] <= hi]
 
 
-def conclusions(base: dict, sp: list[dict], mp: list[dict], out_dir: Path) -> list[str]:
+def conclusions(base: dict, sp: list[dict], mp: list[dict], out_dir: Path, case: str = "paper") -> list[str]:
     P = base["pooled"]
     spt, mpt = P["spt"]["pooled"], P["mpt"]["pooled"]
     out = []
@@ -257,10 +422,10 @@ def conclusions(base: dict, sp: list[dict], mp: list[dict], out_dir: Path) -> li
         f"{fmt(100*frac,1)} % of the MPT collisions the upper grain leaves with more upward velocity than it "
         f"came in with (mean gain {fmt(mpt['mean_dv_up'])} m/s, upward momentum flux "
         f"{fmt(mpt['dv_up_flux'])} m/s² per particle; contact heights average {fmt(mpt['mean_contact_height_d'],2)} d, "
-        "table `output/paper/collisions.csv`; snapshots Fig. 8). "
+        f"table `output/{'paper' if out_dir.name != 'variants' else 'variants/' + case}/collisions.csv`; snapshots Fig. 8). "
         + ("**Reproduced.**" if frac > 0.5 else "**Not reproduced.**"))
     # (2) trajectories notched by collisions
-    salt = read_csv(out_dir / "paper" / "saltations.csv")
+    salt = read_csv(out_dir / case / "saltations.csv")
     with_coll = [r for r in salt if r["stage"] == "mpt" and r["log"] != "pooled" and int(r["collisions"] or 0) > 0]
     all_mpt = [r for r in salt if r["stage"] == "mpt" and r["log"] != "pooled"]
     f2 = len(with_coll) / max(1, len(all_mpt))

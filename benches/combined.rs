@@ -1,0 +1,87 @@
+//! The cost of the combined model (MODEL.md §12–§13).
+//!
+//! First, paired rounds of the whole paper run, physics alone (no log), in
+//! the four variants `paper`, `coupled`, `turbulent`, `combined`: each
+//! variant's least time against the paper's least time, and the median
+//! ratio within a round (`BEDLOAD_BENCH_ROUNDS`, 15). Then criterion: one
+//! column update (the tridiagonal solve of §12) at 302, 3,020 and 30,200
+//! cells (20, 200 and 2,000 cells per d), to show it is O(cells).
+//!
+//! `cargo bench --bench combined`
+
+use std::time::{Duration, Instant};
+
+use criterion::{criterion_group, Criterion, Throughput};
+
+use bedload::config::Config;
+use bedload::physics::column::Column;
+use bedload::record::simulate_only;
+
+fn paired() {
+    let rounds: usize = std::env::var("BEDLOAD_BENCH_ROUNDS")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(15);
+    let names = ["paper", "coupled", "turbulent", "combined"];
+    let cfgs: Vec<Config> = names.iter().map(|n| Config::preset(n).unwrap()).collect();
+    let mut least = [f64::MAX; 4];
+    let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); 4];
+    for round in 0..=rounds {
+        let mut t = [0.0; 4];
+        for (k, c) in cfgs.iter().enumerate() {
+            let start = Instant::now();
+            std::hint::black_box(simulate_only(c).unwrap());
+            t[k] = start.elapsed().as_secs_f64();
+        }
+        if round == 0 {
+            continue; // warm-up
+        }
+        for k in 0..4 {
+            least[k] = least[k].min(t[k]);
+            ratios[k].push(t[k] / t[0]);
+        }
+    }
+    for k in 0..4 {
+        ratios[k].sort_by(f64::total_cmp);
+        eprintln!(
+            "physics alone, {:9}: least {:.1} ms = {:.2}x the paper's least; per round median {:.2}x",
+            names[k],
+            least[k] * 1e3,
+            least[k] / least[0],
+            ratios[k][ratios[k].len() / 2]
+        );
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("column_update");
+    for cells_per_d in [20.0, 200.0, 2000.0] {
+        let mut cfg = Config::preset("coupled").unwrap();
+        cfg.flow.cells_per_d = cells_per_d;
+        let grid = cfg.column_grid();
+        let mut col = Column::new(grid);
+        // a source like the grains' near the bed
+        let source: Vec<f64> = (0..grid.n)
+            .map(|j| if grid.centre(j) < 0.02 { 0.05 } else { 0.0 })
+            .collect();
+        g.throughput(Throughput::Elements(grid.n as u64));
+        g.bench_function(format!("cells={}", grid.n), |b| {
+            b.iter(|| std::hint::black_box(col.update(&source, 0.01)))
+        });
+    }
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).measurement_time(Duration::from_secs(3));
+    targets = bench
+}
+
+fn main() {
+    if !std::env::args().any(|a| a == "--list") && std::env::var_os("BEDLOAD_BENCH_NO_PAIRED").is_none() {
+        paired();
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -79,7 +79,9 @@ criterion_group! {
 }
 
 fn main() {
-    if !std::env::args().any(|a| a == "--list") && std::env::var_os("BEDLOAD_BENCH_NO_PAIRED").is_none() {
+    if !std::env::args().any(|a| a == "--list")
+        && std::env::var_os("BEDLOAD_BENCH_NO_PAIRED").is_none()
+    {
         paired();
     }
     benches();

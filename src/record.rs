@@ -12,8 +12,9 @@ use crate::config::{Config, Coupling as CouplingMode, Turbulence as TurbulenceMo
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
 use crate::log::scene::{bed_scene, flow_scene, GrainFrames, Time};
 use crate::log::topics::{
-    time_to_nanos, Stage, FORMAT_VERSION, META_RUN, META_SIZING, SCHEMA_BED, SCHEMA_COLLISION,
-    SCHEMA_FLOW, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE, TOPIC_MPT_FLOW, TOPIC_MPT_SCENE_FLOW,
+    time_to_nanos, Stage, FORMAT_VERSION, META_END, META_RUN, META_SIZING, SCHEMA_BED,
+    SCHEMA_COLLISION, SCHEMA_FLOW, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE, TOPIC_MPT_FLOW,
+    TOPIC_MPT_SCENE_FLOW,
 };
 use crate::log::writer::{Channel, LogError, LogWriter};
 use crate::physics::coupling::{Coupling, FlowUpdate};
@@ -644,9 +645,6 @@ pub fn simulate_only(cfg: &Config) -> Result<u64, RecordError> {
     run_stage(&mut sys, &p, &mut fluid, &mut rng, &mut (), n_mpt, &mut ()).map_err(never)?;
     Ok(n_spt + n_mpt)
 }
-
-/// Metadata record name of how the run ended (an addition to format 1).
-pub const META_END: &str = "bedload.end";
 
 fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     cfg: &Config,

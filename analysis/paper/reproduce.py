@@ -149,6 +149,8 @@ def main() -> int:
     for p in out.rglob("*"):
         if not p.is_file():
             continue
+        if p.parent.name == "variants":
+            continue  # the four-variant SVG figures
         in_variants = p.parent.parent.name == "variants"
         if p.suffix == ".parquet" or (in_variants and p.name not in keep_variant) or (
                 not in_variants and p.parent.name != "paper" and p.name not in ("summary.json", "profile.csv")):
@@ -285,7 +287,7 @@ def build_variants(vdir: Path, seeds: list[int]) -> str:
                  f"{fmt(100*shares['combined'][0]['mean'],1)} %). Bagnold's hypothesis — at equilibrium the fluid stress at "
                  f"the bed falls to the critical value — would put τ_w/(ρu*²) at τ*c/τ* = {tau_c}/{tau_u:.3f} = "
                  f"{tau_c/tau_u:.2f} (or {tau_c/0.16:.2f} with τ* = 0.16), i.e. the grains would carry "
-                 f"{fmt(100*(1-tau_c/tau_u),0)}–{fmt(100*(1-tau_c/0.16),0)} %. The model is far from that: the "
+                 f"{100*(1-tau_c/0.16):.0f}–{100*(1-tau_c/tau_u):.0f} %. The model is far from that: the "
                  f"fluid keeps {fmt(fl/(tau_c/tau_u),1)}× the critical stress. The reason is in the set-up, not only the "
                  "physics: N is fixed by the clear-water sizing (MPM at τ* = 0.16) and does not grow when the bed is "
                  "undersaturated, so the grains cannot take up more stress; Bagnold's limit is a statement about a bed "
@@ -293,7 +295,10 @@ def build_variants(vdir: Path, seeds: list[int]) -> str:
                  "the q_B they were sized for (q/q_B above), as MODEL.md §12 anticipates.\n")
     # conclusions per variant
     L.append("### The paper's four conclusions, re-checked for each variant\n")
-    L.append("Same rules as above, applied to each variant's SPT and MPT stages (same --skip for all four).\n")
+    L.append("Same rules as above, applied to each variant's SPT and MPT stages (same --skip for all four). "
+             "Read (4a) of the coupled variants with care: their SPT stage runs in clear water (MODEL.md §12), so "
+             "MPT − SPT there contains the slowing of the flow by the grains, not only the collisions the paper "
+             "meant.\n")
     for n, _, label in VARIANTS:
         sp, mp = prof[n]
         L.append(f"#### {label}\n")

@@ -91,21 +91,21 @@ impl ColumnGrid {
         let last = self.n - 1;
         let cell = |z: f64| (((z - self.z0) / self.dy).floor().max(0.0) as usize).min(last);
         let (lo, hi) = (cell(zc - r), cell(zc + r));
-        let r3 = r * r * r;
+        // volume below height t (relative to the centre), over π:
+        // r²·t − t³/3 with t clipped to [−r, r]; each cell's share is the
+        // difference at its two faces, each face evaluated once
+        let below = |t: f64| {
+            let t = t.clamp(-r, r);
+            r * r * t - t * t * t / 3.0
+        };
+        let face = |j: usize| self.z0 + j as f64 * self.dy - zc;
+        // sphere slice volume over the sphere's volume (4/3)·π·r³
+        let scale = weight / (4.0 / 3.0 * r * r * r);
+        let mut at_lower = if lo == 0 { below(-r) } else { below(face(lo)) };
         for (j, slot) in out.iter_mut().enumerate().take(hi + 1).skip(lo) {
-            let a = if j == 0 {
-                -r
-            } else {
-                (self.z0 + j as f64 * self.dy - zc).clamp(-r, r)
-            };
-            let b = if j == last {
-                r
-            } else {
-                (self.z0 + (j + 1) as f64 * self.dy - zc).clamp(-r, r)
-            };
-            // sphere slice volume over the sphere's volume (4/3)·π·r³
-            let slice = r * r * (b - a) - (b * b * b - a * a * a) / 3.0;
-            *slot += weight * slice / (4.0 / 3.0 * r3);
+            let at_upper = if j == last { below(r) } else { below(face(j + 1)) };
+            *slot += scale * (at_upper - at_lower);
+            at_lower = at_upper;
         }
         (lo, hi)
     }
@@ -177,27 +177,27 @@ impl Column {
         debug_assert_eq!(source.len(), n);
         self.previous.copy_from_slice(&self.u);
         let u0 = &self.previous;
-        // α_j = ν_{j+½}·Δt_f/Δy², ν_{j+½} = l_m²·|U°_{j+1} − U°_j|/Δy (interior faces)
-        let s = dt_f / (g.dy * g.dy);
+        // α_{j+½} = ν_{j+½}·Δt_f/Δy², ν_{j+½} = l_m²·|U°_{j+1} − U°_j|/Δy
+        // (interior faces), kept in upper[j] (face above cell j); surface:
+        // φ_{n−½} = 0
+        let s = dt_f / (g.dy * g.dy * g.dy);
+        for j in 0..n - 1 {
+            self.upper[j] = self.lm2[j] * (u0[j + 1] - u0[j]).abs() * s;
+        }
+        self.upper[n - 1] = 0.0;
         // wall: φ_{−½} = c_w·U_0, c_w = (κ/ln(z_c0/z0))²·|U°_0|
         let c_w = g.wall_factor() * u0[0].abs();
+        let mut below = c_w * dt_f / g.dy;
         for j in 0..n {
-            let below = if j == 0 {
-                c_w * dt_f / g.dy
-            } else {
-                self.lm2[j - 1] * (u0[j] - u0[j - 1]).abs() / g.dy * s
-            };
-            // surface: φ_{n−½} = 0
-            let above = if j + 1 < n {
-                self.lm2[j] * (u0[j + 1] - u0[j]).abs() / g.dy * s
-            } else {
-                0.0
-            };
-            self.lower[j] = if j == 0 { 0.0 } else { -below };
-            self.upper[j] = -above;
+            let above = self.upper[j];
+            self.lower[j] = -below;
             self.diag[j] = 1.0 + below + above;
             // (U_j − U°_j)/Δt_f = (φ_{j+½} − φ_{j−½})/Δy + G − F_j
             self.rhs[j] = u0[j] + dt_f * (g.driving - source[j]);
+            below = above;
+        }
+        for a in self.upper.iter_mut() {
+            *a = -*a;
         }
         solve_tridiagonal(
             &self.lower,
@@ -241,8 +241,9 @@ impl Column {
 }
 
 /// Thomas algorithm for `lower[j]·x[j−1] + diag[j]·x[j] + upper[j]·x[j+1] =
-/// rhs[j]` (`lower[0]`, `upper[n−1]` unused); `diag` and `rhs` are
-/// overwritten. Stable here: the matrix is diagonally dominant.
+/// rhs[j]` (`lower[0]`, `upper[n−1]` unused); `diag` (left holding the
+/// reciprocals of the eliminated diagonal) and `rhs` are overwritten.
+/// Stable here: the matrix is diagonally dominant.
 pub fn solve_tridiagonal(
     lower: &[f64],
     diag: &mut [f64],
@@ -250,15 +251,17 @@ pub fn solve_tridiagonal(
     rhs: &mut [f64],
     x: &mut [f64],
 ) {
+    // forward sweep keeping 1/diag in `diag` (one division per row)
     let n = diag.len();
+    diag[0] = 1.0 / diag[0];
     for j in 1..n {
-        let m = lower[j] / diag[j - 1];
-        diag[j] -= m * upper[j - 1];
+        let m = lower[j] * diag[j - 1];
+        diag[j] = 1.0 / (diag[j] - m * upper[j - 1]);
         rhs[j] -= m * rhs[j - 1];
     }
-    x[n - 1] = rhs[n - 1] / diag[n - 1];
+    x[n - 1] = rhs[n - 1] * diag[n - 1];
     for j in (0..n - 1).rev() {
-        x[j] = (rhs[j] - upper[j] * x[j + 1]) / diag[j];
+        x[j] = (rhs[j] - upper[j] * x[j + 1]) * diag[j];
     }
 }
 

@@ -18,7 +18,7 @@ pub struct CoupledProfile {
     log_law: LogLaw,
     /// First centre `z_c0`, m above `y0`.
     first_centre: f64,
-    dy: f64,
+    inv_dy: f64,
     /// `ΔU_j` at the centres, m/s.
     deviation: Vec<f64>,
 }
@@ -28,7 +28,7 @@ impl CoupledProfile {
     #[inline]
     fn deviation_at(&self, z: f64) -> f64 {
         let last = self.deviation.len() - 1;
-        let s = (z - self.first_centre) / self.dy;
+        let s = (z - self.first_centre) * self.inv_dy;
         if s <= 0.0 {
             return self.deviation[0];
         }
@@ -102,6 +102,8 @@ pub struct Coupling {
     /// The column is exactly at `U_h,clear` (no update made a change yet).
     at_clear: bool,
     centres_y: Vec<f64>,
+    /// `U_log` at the centres (constant), m/s.
+    log_at_centres: Vec<f64>,
     seen_at_centres: Vec<f64>,
     force_cells: Vec<f64>,
     last: SumRule,
@@ -120,7 +122,7 @@ impl Coupling {
         let centres_y: Vec<f64> = (0..n)
             .map(|j| log_law.zero_level + grid.centre(j))
             .collect();
-        let seen_at_centres = centres_y.iter().map(|&y| log_law.velocity(y)).collect();
+        let log_at_centres: Vec<f64> = centres_y.iter().map(|&y| log_law.velocity(y)).collect();
         let last = SumRule {
             wall_stress: column.wall_stress(),
             ..SumRule::default()
@@ -131,7 +133,7 @@ impl Coupling {
             profile: CoupledProfile {
                 log_law,
                 first_centre: grid.centre(0),
-                dy: grid.dy,
+                inv_dy: 1.0 / grid.dy,
                 deviation: zeros.clone(),
             },
             fluid_every,
@@ -142,7 +144,8 @@ impl Coupling {
             source: zeros.clone(),
             at_clear: true,
             centres_y,
-            seen_at_centres,
+            seen_at_centres: log_at_centres.clone(),
+            log_at_centres,
             force_cells: zeros,
             last,
             skipped_updates: 0,
@@ -216,7 +219,8 @@ impl Coupling {
     /// clear-water column).
     pub fn report(&mut self, step: u64, t: f64) -> FlowUpdate<'_> {
         for j in 0..self.centres_y.len() {
-            self.seen_at_centres[j] = self.profile.velocity(self.centres_y[j]);
+            // U_seen at the centre: U_log(y_j) + ΔU_j
+            self.seen_at_centres[j] = self.log_at_centres[j] + self.profile.deviation[j];
             self.force_cells[j] = self.density * self.source[j];
         }
         FlowUpdate {

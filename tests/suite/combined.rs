@@ -497,3 +497,32 @@ fn analyser_reports_the_flow_of_a_coupled_log() {
     let r = l.stage(Stage::Mpt).unwrap();
     assert!(r.flow.is_none() && r.turbulence.is_none());
 }
+
+#[test]
+fn combined_options_are_validated_naming_the_field() {
+    let bad = |overrides: &[&str], field: &str| {
+        let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let e = Config::build("paper", None, &o).unwrap_err().to_string();
+        assert!(e.contains(&format!("`{field}`")), "{overrides:?}: {e}");
+    };
+    bad(&["log.flow_every=12"], "log.flow_every");
+    bad(&["flow.fluid_every=0"], "flow.fluid_every");
+    bad(&["flow.cells_per_d=1.5"], "flow.cells_per_d");
+    bad(
+        &["flow.coupling=two-way", "flow.cells_per_d=10000"],
+        "flow.cells_per_d",
+    );
+    bad(
+        &["flow.coupling=two-way", "flow.zero_level=0.02"],
+        "flow.zero_level",
+    );
+    bad(&["flow.coupling=one-way"], "flow.coupling");
+    bad(&["flow.turbulence=gusty"], "flow.turbulence");
+    bad(&["fluid.density=0"], "fluid.density");
+    // the same zero level is fine without coupling, and the presets are valid
+    Config::build("paper", None, &["flow.zero_level=0.02".to_string()]).unwrap();
+    for p in ["coupled", "turbulent", "combined"] {
+        let c = Config::build(p, None, &[]).unwrap();
+        assert!(c.to_commented_toml().contains("flow_every = 50"));
+    }
+}

@@ -103,7 +103,11 @@ impl ColumnGrid {
         let scale = weight / (4.0 / 3.0 * r * r * r);
         let mut at_lower = if lo == 0 { below(-r) } else { below(face(lo)) };
         for (j, slot) in out.iter_mut().enumerate().take(hi + 1).skip(lo) {
-            let at_upper = if j == last { below(r) } else { below(face(j + 1)) };
+            let at_upper = if j == last {
+                below(r)
+            } else {
+                below(face(j + 1))
+            };
             *slot += scale * (at_upper - at_lower);
             at_lower = at_upper;
         }

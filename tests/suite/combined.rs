@@ -406,6 +406,9 @@ fn turbulent_and_coupled_logs_are_deterministic() {
         let mut cfg = Config::preset(preset).unwrap();
         cfg.spt.duration = 5.0;
         cfg.mpt.duration = 3.0;
+        // chunks close on size only (the wall-clock rule could move a chunk
+        // boundary in a slow debug run, never a message)
+        cfg.log.chunk_interval = 1e6;
         let (_, a) = record_to_bytes(&cfg);
         let (_, b) = record_to_bytes(&cfg);
         assert!(a == b, "{preset}: two recordings differ");
@@ -525,4 +528,54 @@ fn combined_options_are_validated_naming_the_field() {
         let c = Config::build(p, None, &[]).unwrap();
         assert!(c.to_commented_toml().contains("flow_every = 50"));
     }
+}
+
+#[test]
+fn combined_log_messages_validate_against_their_schemas() {
+    use bedload::log::schemas;
+    let mut cfg = Config::preset("combined").unwrap();
+    cfg.spt.duration = 2.0;
+    cfg.mpt.duration = 1.0;
+    let (_, bytes) = record_to_bytes(&cfg);
+    let validators: std::collections::BTreeMap<&str, jsonschema::Validator> = schemas::ALL
+        .iter()
+        .map(|(n, b)| {
+            let s: Value = serde_json::from_slice(b).unwrap();
+            (*n, jsonschema::validator_for(&s).unwrap())
+        })
+        .collect();
+    let (mut flows, mut scenes, mut states) = (0, 0, 0);
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let name = &m.channel.schema.as_ref().unwrap().name;
+        let value: Value = if m.channel.message_encoding == "json" {
+            serde_json::from_slice(&m.data).unwrap()
+        } else {
+            rmp_serde::from_slice(&m.data).unwrap()
+        };
+        if let Err(e) = validators[name.as_str()].validate(&value) {
+            panic!("{} does not validate against {name}: {e}", m.channel.topic);
+        }
+        match m.channel.topic.as_str() {
+            "/mpt/flow" => {
+                flows += 1;
+                let n = value["y"].as_array().unwrap().len();
+                assert_eq!(n, 302);
+                assert_eq!(value["u"].as_array().unwrap().len(), n);
+                assert_eq!(value["f"].as_array().unwrap().len(), n);
+            }
+            "/mpt/scene/flow" => scenes += 1,
+            "/mpt/state" | "/spt/state" => {
+                states += 1;
+                let n = value["id"].as_array().unwrap().len();
+                assert_eq!(value["uf"].as_array().unwrap().len(), n);
+                assert_eq!(value["vf"].as_array().unwrap().len(), n);
+            }
+            _ => {}
+        }
+    }
+    // step 0 and every 50 steps of 500
+    assert_eq!(flows, 11);
+    assert_eq!(scenes, 11);
+    assert_eq!(states, 1001 + 501);
 }

@@ -612,8 +612,9 @@ pub fn record<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
 pub fn simulate_only(cfg: &Config) -> Result<u64, RecordError> {
     let p = cfg.params();
     let mut rng = Pcg64::seed_from_u64(cfg.seed);
-    let mut spt = spt_system(&p, cfg.spt_length());
-    let n_spt = steps_in(cfg.spt.duration, p.dt);
+    let dt = cfg.time.dt;
+    let mut spt = spt_system(&p, cfg.spt_length(), dt);
+    let n_spt = steps_in(cfg.spt.duration, dt);
     let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &spt));
     let never = |e: StepError<std::convert::Infallible>| match e {
         StepError::Invariant(v) => RecordError::Invariant {
@@ -635,11 +636,11 @@ pub fn simulate_only(cfg: &Config) -> Result<u64, RecordError> {
     let grains = place_grains(z.n_particles, z.length, p.diameter, &r.pool, &mut rng)?;
     let mut sys = System {
         step: 0,
-        dt: p.dt,
+        dt,
         length: z.length,
         grains,
     };
-    let n_mpt = steps_in(cfg.mpt.duration, p.dt);
+    let n_mpt = steps_in(cfg.mpt.duration, dt);
     let turbulence = restart_turbulence(fluid.turbulence.take(), &sys);
     let mut fluid = stage_fluid(cfg, Stage::Mpt, turbulence);
     run_stage(&mut sys, &p, &mut fluid, &mut rng, &mut (), n_mpt, &mut ()).map_err(never)?;
@@ -670,7 +671,7 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     )?;
 
     // SPT stage (§8.1)
-    let mut sys = spt_system(&p, cfg.spt_length());
+    let mut sys = spt_system(&p, cfg.spt_length(), cfg.time.dt);
     let spt_steps = steps_in(cfg.spt.duration, cfg.time.dt);
     // MODEL §13: one generator of its own, SPT then MPT; "none" draws nothing
     let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &sys));

@@ -231,14 +231,14 @@ impl Observer for Collect {
 fn mpt_system(cfg: &Config) -> (System, Pcg64) {
     let p = cfg.params();
     let mut rng = Pcg64::seed_from_u64(3);
-    let mut spt = spt_system(&p, cfg.spt_length());
+    let mut spt = spt_system(&p, cfg.spt_length(), cfg.time.dt);
     let pool = run_spt(
         &mut spt,
         &p,
         &mut Fluid::clear(cfg.flow()),
         &mut rng,
         &mut (),
-        steps_in(20.0, p.dt),
+        steps_in(20.0, cfg.time.dt),
         &mut (),
     )
     .unwrap()
@@ -247,7 +247,7 @@ fn mpt_system(cfg: &Config) -> (System, Pcg64) {
     let grains = place_grains(7, length, p.diameter, &pool, &mut rng).unwrap();
     let sys = System {
         step: 0,
-        dt: p.dt,
+        dt: cfg.time.dt,
         length,
         grains,
     };
@@ -272,7 +272,7 @@ fn run_mpt(cfg: &Config, fluid: &mut Fluid, seconds: f64) -> Collect {
         fluid,
         &mut rng,
         &mut obs,
-        steps_in(seconds, p.dt),
+        steps_in(seconds, cfg.time.dt),
         &mut (),
     )
     .unwrap();

@@ -16,6 +16,12 @@ pub const SCHEMA_BED: &str = "bedload.BedCollision";
 pub const SCHEMA_PICKUP: &str = "bedload.Pickup";
 pub const SCHEMA_COLLISION: &str = "bedload.ParticleCollision";
 pub const SCHEMA_SCENE: &str = "foxglove.SceneUpdate";
+/// The coupled column (MODEL.md §12).
+pub const SCHEMA_FLOW: &str = "bedload.FlowProfile";
+/// Topic of the coupled column (MPT only; `Stage::Mpt` + `flow`).
+pub const TOPIC_MPT_FLOW: &str = "/mpt/flow";
+/// Viewer topic of the mean flow profile of a coupled run.
+pub const TOPIC_MPT_SCENE_FLOW: &str = "/mpt/scene/flow";
 
 /// Metadata record names.
 pub const META_RUN: &str = "bedload.run";
@@ -30,6 +36,7 @@ const STATE: &str = "state";
 const BED: &str = "bed";
 const PICKUP: &str = "pickup";
 const COLLISION: &str = "collision";
+const FLOW: &str = "flow";
 const SCENE: &str = "scene/";
 const SCENE_PARTICLES: &str = "scene/particles";
 const SCENE_BED: &str = "scene/bed";
@@ -45,6 +52,8 @@ pub enum TopicKind {
     Pickup,
     /// `/mpt/collision`.
     Collision,
+    /// `/mpt/flow` (the coupled column, MODEL.md §12).
+    Flow,
     /// `/STAGE/scene/...` (viewer frames).
     Scene,
     /// Anything else.
@@ -63,6 +72,7 @@ pub fn classify(topic: &str) -> (Option<Stage>, TopicKind) {
         BED => TopicKind::Bed,
         PICKUP => TopicKind::Pickup,
         COLLISION => TopicKind::Collision,
+        FLOW => TopicKind::Flow,
         r if r.starts_with(SCENE) => TopicKind::Scene,
         _ => TopicKind::Other,
     };
@@ -163,6 +173,10 @@ mod tests {
             assert_eq!(classify(&s.scene_bed_topic()), (Some(s), TopicKind::Scene));
             assert_eq!(Stage::from_metadata_name(&s.metadata_name()), Some(s));
         }
+        assert_eq!(
+            classify(TOPIC_MPT_FLOW),
+            (Some(Stage::Mpt), TopicKind::Flow)
+        );
         assert_eq!(classify("/spt/other"), (Some(Stage::Spt), TopicKind::Other));
         assert_eq!(classify("/xyz/state"), (None, TopicKind::Other));
         assert_eq!(classify("state"), (None, TopicKind::Other));

@@ -1,6 +1,7 @@
 mod analysis;
 mod broad_phase;
 mod cli;
+mod combined;
 mod common;
 mod interop;
 mod pin;

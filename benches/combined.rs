@@ -23,12 +23,17 @@ fn paired() {
         .and_then(|r| r.parse().ok())
         .unwrap_or(15);
     let names = ["paper", "coupled", "turbulent", "combined"];
+    // BEDLOAD_BENCH_ONLY=coupled runs that variant alone (for a profiler)
+    let only = std::env::var("BEDLOAD_BENCH_ONLY").ok();
     let cfgs: Vec<Config> = names.iter().map(|n| Config::preset(n).unwrap()).collect();
     let mut least = [f64::MAX; 4];
     let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); 4];
     for round in 0..=rounds {
         let mut t = [0.0; 4];
         for (k, c) in cfgs.iter().enumerate() {
+            if only.as_deref().is_some_and(|o| o != names[k]) {
+                continue;
+            }
             let start = Instant::now();
             std::hint::black_box(simulate_only(c).unwrap());
             t[k] = start.elapsed().as_secs_f64();

@@ -91,26 +91,26 @@ impl ColumnGrid {
         let last = self.n - 1;
         let cell = |z: f64| (((z - self.z0) / self.dy).floor().max(0.0) as usize).min(last);
         let (lo, hi) = (cell(zc - r), cell(zc + r));
-        // volume below height t (relative to the centre), over π:
-        // r²·t − t³/3 with t clipped to [−r, r]; each cell's share is the
-        // difference at its two faces, each face evaluated once
-        let below = |t: f64| {
-            let t = t.clamp(-r, r);
-            r * r * t - t * t * t / 3.0
+        // The volume below height t = s·r relative to the centre, over the
+        // sphere's (4/3)·π·r³, is (2 + 3s − s³)/4 with s clipped to [−1, 1]
+        // (the §12 slice volume from −r to t); each cell's share is the
+        // difference at its two faces, each face evaluated once, and the
+        // constant 2/4 cancels. Faces are s_j = (z0 + j·Δy − zc)/r.
+        let inv_r = 1.0 / r;
+        let w = 0.25 * weight;
+        let cumulative = |j: usize| {
+            let s = ((self.z0 + j as f64 * self.dy - zc) * inv_r).clamp(-1.0, 1.0);
+            s * (3.0 - s * s)
         };
-        let face = |j: usize| self.z0 + j as f64 * self.dy - zc;
-        // sphere slice volume over the sphere's volume (4/3)·π·r³
-        let scale = weight / (4.0 / 3.0 * r * r * r);
-        let mut at_lower = if lo == 0 { below(-r) } else { below(face(lo)) };
-        for (j, slot) in out.iter_mut().enumerate().take(hi + 1).skip(lo) {
-            let at_upper = if j == last {
-                below(r)
-            } else {
-                below(face(j + 1))
-            };
-            *slot += scale * (at_upper - at_lower);
+        let mut at_lower = if lo == 0 { -2.0 } else { cumulative(lo) };
+        let (cells, top) = out[lo..=hi].split_at_mut(hi - lo);
+        for (k, slot) in cells.iter_mut().enumerate() {
+            let at_upper = cumulative(lo + k + 1);
+            *slot += w * (at_upper - at_lower);
             at_lower = at_upper;
         }
+        let at_top = if hi == last { 2.0 } else { cumulative(hi + 1) };
+        top[0] += w * (at_top - at_lower);
         (lo, hi)
     }
 }
@@ -138,18 +138,29 @@ pub struct Column {
     pub u: Vec<f64>,
     /// `l_m²` at the interior faces `z_{j+½}`, `j = 0 … n−2`, m².
     lm2: Vec<f64>,
-    previous: Vec<f64>,
-    lower: Vec<f64>,
-    diag: Vec<f64>,
-    upper: Vec<f64>,
-    rhs: Vec<f64>,
+    /// `l_m²·Δt_f/Δy³` at the interior faces for `scaled_for = Δt_f`.
+    lm2_scaled: Vec<f64>,
+    scaled_for: f64,
+    /// `(κ/ln(z_c0/z0))²`, the wall-function factor of `c_w`.
+    wall_factor: f64,
+    /// Largest `|U_j − U°_j|` of the last update, m/s.
+    last_change: f64,
+    /// The solve's scratch: `1/d'_j` times the eliminated right-hand side,
+    /// and the coupling `α_{j+½}/d'_j` to the cell above.
+    reduced_rhs: Vec<f64>,
+    reduced_upper: Vec<f64>,
 }
+
+/// Rescaling of the leading minors in [`Column::update`]: a power of two,
+/// so that their ratios stay exact.
+const MINOR_LIMIT: f64 = f64::from_bits((1023 + 600) << 52);
+const MINOR_RESCALE: f64 = f64::from_bits((1023 - 600) << 52);
 
 impl Column {
     /// A column on `grid` starting at the log law at the cell centres.
     pub fn new(grid: ColumnGrid) -> Column {
         let n = grid.n;
-        let lm2 = (0..n.saturating_sub(1))
+        let lm2: Vec<f64> = (0..n.saturating_sub(1))
             .map(|j| {
                 let l = grid.mixing_length(grid.z0 + (j + 1) as f64 * grid.dy);
                 l * l
@@ -158,66 +169,93 @@ impl Column {
         Column {
             u: (0..n).map(|j| grid.log_law(grid.centre(j))).collect(),
             grid,
+            lm2_scaled: vec![0.0; lm2.len()],
             lm2,
-            previous: vec![0.0; n],
-            lower: vec![0.0; n],
-            diag: vec![0.0; n],
-            upper: vec![0.0; n],
-            rhs: vec![0.0; n],
+            scaled_for: f64::NAN,
+            wall_factor: grid.wall_factor(),
+            last_change: 0.0,
+            reduced_rhs: vec![0.0; n],
+            reduced_upper: vec![0.0; n],
         }
     }
 
     /// Wall stress over density of the current profile, `c_w·U_0`, m²/s².
     pub fn wall_stress(&self) -> f64 {
-        self.grid.wall_factor() * self.u[0].abs() * self.u[0]
+        self.wall_factor * self.u[0].abs() * self.u[0]
     }
 
     /// One implicit Euler update of `Δt_f` with the source `F_j` (m/s²) per
     /// cell (MODEL §12), coefficients from the profile before it; returns
     /// both sides of the sum rule.
+    ///
+    /// The matrix is symmetric tridiagonal, `−α_{j−½}, 1 + α_{j−½} + α_{j+½},
+    /// −α_{j+½}`. The elimination (Thomas) is done with the pivots as ratios
+    /// of leading minors, `d'_j = p_j/p_{j−1}`, `p_j = diag_j·p_{j−1} −
+    /// α_{j−½}²·p_{j−2}`: no division in the chain from row to row.
     pub fn update(&mut self, source: &[f64], dt_f: f64) -> SumRule {
         let g = self.grid;
         let n = g.n;
-        debug_assert_eq!(source.len(), n);
-        self.previous.copy_from_slice(&self.u);
-        let u0 = &self.previous;
-        // α_{j+½} = ν_{j+½}·Δt_f/Δy², ν_{j+½} = l_m²·|U°_{j+1} − U°_j|/Δy
-        // (interior faces), kept in upper[j] (face above cell j); surface:
-        // φ_{n−½} = 0
-        let s = dt_f / (g.dy * g.dy * g.dy);
-        for j in 0..n - 1 {
-            self.upper[j] = self.lm2[j] * (u0[j + 1] - u0[j]).abs() * s;
+        assert_eq!(source.len(), n, "one source value per cell");
+        if self.scaled_for.to_bits() != dt_f.to_bits() {
+            let s = dt_f / (g.dy * g.dy * g.dy);
+            for (scaled, lm2) in self.lm2_scaled.iter_mut().zip(&self.lm2) {
+                *scaled = lm2 * s;
+            }
+            self.scaled_for = dt_f;
         }
-        self.upper[n - 1] = 0.0;
         // wall: φ_{−½} = c_w·U_0, c_w = (κ/ln(z_c0/z0))²·|U°_0|
-        let c_w = g.wall_factor() * u0[0].abs();
+        let c_w = self.wall_factor * self.u[0].abs();
+        let u = &mut self.u[..n];
+        let reduced_rhs = &mut self.reduced_rhs[..n];
+        let reduced_upper = &mut self.reduced_upper[..n];
+        let lm2_scaled = &self.lm2_scaled[..n - 1];
+        // row j, with the coefficients from U° (MODEL §12):
+        // (U_j − U°_j)/Δt_f = (φ_{j+½} − φ_{j−½})/Δy + G − F_j, i.e.
+        // −α_{j−½}·U_{j−1} + (1 + α_{j−½} + α_{j+½})·U_j − α_{j+½}·U_{j+1}
+        //   = U°_j + Δt_f·(G − F_j),
+        // α_{j+½} = ν_{j+½}·Δt_f/Δy², ν_{j+½} = l_m²·|U°_{j+1} − U°_j|/Δy,
+        // α_{n−½} = 0 (surface), α_{−½} = c_w·Δt_f/Δy (wall, diagonal only)
         let mut below = c_w * dt_f / g.dy;
+        let mut coupling_below = 0.0; // α_{j−½} between cells j−1 and j
+        let (mut minor, mut minor_before) = (1.0, 0.0); // p_{j−1}, p_{j−2}
+        let (mut inverse_pivot_below, mut eliminated_below) = (0.0, 0.0);
+        let mut drag_sum = 0.0;
         for j in 0..n {
-            let above = self.upper[j];
-            self.lower[j] = -below;
-            self.diag[j] = 1.0 + below + above;
-            // (U_j − U°_j)/Δt_f = (φ_{j+½} − φ_{j−½})/Δy + G − F_j
-            self.rhs[j] = u0[j] + dt_f * (g.driving - source[j]);
-            below = above;
+            let above = if j + 1 < n {
+                lm2_scaled[j] * (u[j + 1] - u[j]).abs()
+            } else {
+                0.0
+            };
+            let diag = 1.0 + below + above;
+            let rhs = u[j] + dt_f * (g.driving - source[j]);
+            drag_sum += source[j];
+            let next_minor = diag * minor - coupling_below * coupling_below * minor_before;
+            let inverse_pivot = minor / next_minor;
+            let eliminated = rhs + coupling_below * inverse_pivot_below * eliminated_below;
+            reduced_rhs[j] = inverse_pivot * eliminated;
+            reduced_upper[j] = above * inverse_pivot;
+            (minor_before, minor) = (minor, next_minor);
+            if minor > MINOR_LIMIT {
+                minor *= MINOR_RESCALE;
+                minor_before *= MINOR_RESCALE;
+            }
+            (inverse_pivot_below, eliminated_below) = (inverse_pivot, eliminated);
+            (below, coupling_below) = (above, above);
         }
-        for a in self.upper.iter_mut() {
-            *a = -*a;
+        let (mut x_above, mut change, mut largest) = (0.0, 0.0, 0.0_f64);
+        for j in (0..n).rev() {
+            let x = reduced_rhs[j] + reduced_upper[j] * x_above;
+            let du = x - u[j];
+            change += du;
+            largest = largest.max(du.abs());
+            u[j] = x;
+            x_above = x;
         }
-        solve_tridiagonal(
-            &self.lower,
-            &mut self.diag,
-            &self.upper,
-            &mut self.rhs,
-            &mut self.u,
-        );
-        let mut change = 0.0;
-        for (u, u_old) in self.u.iter().zip(&self.previous) {
-            change += (u - u_old) * g.dy / dt_f;
-        }
-        let drag: f64 = source.iter().map(|f| f * g.dy).sum();
+        self.last_change = largest;
+        let drag = drag_sum * g.dy;
         let wall_stress = c_w * self.u[0];
         SumRule {
-            momentum_change: change,
+            momentum_change: change * g.dy / dt_f,
             forcing: g.driving * g.height - wall_stress - drag,
             wall_stress,
             drag,
@@ -230,13 +268,7 @@ impl Column {
     pub fn march_to_clear_water(&mut self, zeros: &[f64]) -> usize {
         for k in 1..=1_000_000 {
             self.update(zeros, 0.05);
-            let change = self
-                .u
-                .iter()
-                .zip(&self.previous)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            if change < 1e-13 {
+            if self.last_change < 1e-13 {
                 return k;
             }
         }

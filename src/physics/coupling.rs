@@ -161,6 +161,9 @@ impl Coupling {
         let d = p.diameter;
         let r = 0.5 * d;
         let per_cell = self.source_factor / (sys.length * d * g.dy);
+        // the grain's mass over ρ times K: s·A3·d³·K
+        let mass_k = p.density_ratio * A3 * d * d * d * p.drag_factor;
+        let zero_level = self.profile.log_law.zero_level;
         for (i, grain) in sys.grains.iter().enumerate() {
             let k = grain.kin;
             let [du, dv] = fluct.map_or([0.0, 0.0], |f| f[i]);
@@ -168,15 +171,8 @@ impl Coupling {
             let wv = dv - k.v;
             let speed = (wu * wu + wv * wv).sqrt();
             // f/ρ = s·A3·d³·K·C_D·|w|·(U_f − u)  (the drag term of Eq. 1 times the grain's mass)
-            let f = p.density_ratio
-                * A3
-                * d
-                * d
-                * d
-                * p.drag_factor
-                * drag_coefficient_times_speed(p, speed)
-                * wu;
-            let zc = k.y - self.profile.log_law.zero_level;
+            let f = mass_k * drag_coefficient_times_speed(p, speed) * wu;
+            let zc = k.y - zero_level;
             g.spread_sphere(zc, r, f * per_cell, &mut self.window_source);
         }
         self.steps_in_window += 1;

@@ -40,14 +40,17 @@ impl TurbulenceModel {
         let h = self.depth;
         let u_star = self.shear_velocity;
         let z = z.clamp(0.0, h);
-        let decay = (-z / h).exp();
+        let depth_fraction = z / h;
+        // one exponential: e^{z/h}, its reciprocal and its square
+        let growth = depth_fraction.exp();
+        let decay = 1.0 / growth;
         // MODEL §13 (Nezu & Nakagawa): σ_u = 2.30·u*·e^{−z/h}, σ_v = 1.27·u*·e^{−z/h}
         let sigma_u = 2.30 * u_star * decay;
         let sigma_v = 1.27 * u_star * decay;
         // −⟨u'v'⟩ = u*²·(1 − z/h)  ⇒  R = −(1 − z/h)·e^{2z/h}/(2.30·1.27)
-        let correlation = -(1.0 - z / h) * (2.0 * z / h).exp() / (2.30 * 1.27);
+        let correlation = -(1.0 - depth_fraction) * (growth * growth) / (2.30 * 1.27);
         // T_L = ν_t/σ_v², ν_t = κ·u*·z·(1 − z/h)
-        let nu_t = self.kappa * u_star * z * (1.0 - z / h);
+        let nu_t = self.kappa * u_star * z * (1.0 - depth_fraction);
         Intensities {
             sigma_u,
             sigma_v,

@@ -36,7 +36,7 @@ fn simulate(cfg: &Config) -> u64 {
     let n_spt = steps_in(cfg.spt.duration, cfg.time.dt);
     let r = run_spt(&mut spt, &p, &flow, &mut rng, &mut (), n_spt, &mut ()).unwrap();
     let z = size_control_volume(
-        cfg.formula(),
+        cfg.sizing.formula,
         cfg.sizing.tau_star,
         &p,
         r.mean_u,

@@ -7,12 +7,12 @@ use std::fmt::Write as _;
 use serde::{Deserialize, Serialize};
 
 use crate::physics::flow::LogLaw;
-use crate::physics::params::{BroadPhase, Params, ReboundModel};
+use crate::physics::params::{BroadPhase, MotionCoefficients, Params, ReboundModel};
 use crate::physics::stages::TransportFormula;
 
-/// Every parameter of MODEL.md. Each field's doc gives unit, paper value and
-/// the MODEL.md section; [`FIELD_DOCS`] carries the same text into
-/// `bedload config`.
+/// Every parameter of MODEL.md. Each field's doc gives its meaning and
+/// unit, [`FIELD_DOCS`] the text `bedload config` prints (with the MODEL.md
+/// section); the values are the presets' alone ([`Config::paper`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
@@ -46,15 +46,15 @@ pub struct Config {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ParticleConfig {
-    /// Diameter `d`, m (paper 0.004).
+    /// Diameter `d`, m.
     pub diameter: f64,
-    /// Specific density `σ/ρ` (paper 2.60).
+    /// Specific density `σ/ρ`.
     pub density_ratio: f64,
     /// `C_D∞` of Eq. 3 (0.4 sphere, 2.0 natural sand).
     pub drag_coefficient_inf: f64,
-    /// Added-mass coefficient `C_M` (0.5).
+    /// Added-mass coefficient `C_M`.
     pub added_mass_coefficient: f64,
-    /// `sin θ` of the bed slope in the equations of motion (paper 0; may be set to I_e).
+    /// `sin θ` of the bed slope in the equations of motion (may be set to I_e).
     pub slope: f64,
 }
 
@@ -62,9 +62,9 @@ pub struct ParticleConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FluidConfig {
-    /// Kinematic viscosity `ν`, m²/s (1.0e-6).
+    /// Kinematic viscosity `ν`, m²/s.
     pub kinematic_viscosity: f64,
-    /// Gravitational acceleration `g`, m/s² (9.81).
+    /// Gravitational acceleration `g`, m/s².
     pub gravity: f64,
 }
 
@@ -82,32 +82,22 @@ pub enum FlowProfile {
 pub struct FlowConfig {
     /// Profile: only "log" now.
     pub profile: FlowProfile,
-    /// Shear velocity `u*`, m/s (Table 1: 0.116).
+    /// Shear velocity `u*`, m/s.
     pub shear_velocity: f64,
-    /// Flow depth `h`, m (Table 1: 0.0605).
+    /// Flow depth `h`, m.
     pub depth: f64,
-    /// Von Kármán constant `κ` (0.4).
+    /// Von Kármán constant `κ`.
     pub kappa: f64,
-    /// Log-law constant `A_r` (8.5).
+    /// Log-law constant `A_r`.
     pub log_law_constant: f64,
-    /// Roughness height `k_s`, m (= d).
+    /// Roughness height `k_s`, m.
     pub roughness_height: f64,
-    /// Depth of the log-law zero level `y0` below the crests, in units of d (0.25).
+    /// Depth of the log-law zero level `y0` below the crests, in units of d.
     pub zero_level: f64,
-    /// Energy slope `I_e` (Table 1: 0.02), for the consistency checks.
+    /// Energy slope `I_e`, for the consistency checks.
     pub energy_slope: f64,
-    /// Bulk mean velocity `U_m`, m/s (Table 1: 1.364), for the consistency checks.
+    /// Bulk mean velocity `U_m`, m/s, for the consistency checks.
     pub bulk_velocity: f64,
-}
-
-/// Bed rebound model (§4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Rebound {
-    /// Random hypothetical repulsive plane (Eq. 5), the paper's model.
-    Stochastic,
-    /// True tangent plane of the bed sphere hit, for comparison.
-    Geometric,
 }
 
 /// The bed (§4).
@@ -115,12 +105,12 @@ pub enum Rebound {
 #[serde(deny_unknown_fields)]
 pub struct BedConfig {
     /// "stochastic" (paper) or "geometric".
-    pub rebound: Rebound,
-    /// Tangential restitution `e` (0.75).
+    pub rebound: ReboundModel,
+    /// Tangential restitution `e`.
     pub restitution_tangential: f64,
-    /// Normal restitution `f` (0.75).
+    /// Normal restitution `f`.
     pub restitution_normal: f64,
-    /// Protrusion height `Δ_b/d` of Eq. 6 (0.1).
+    /// Protrusion height `Δ_b/d` of Eq. 6.
     pub protrusion: f64,
 }
 
@@ -128,33 +118,23 @@ pub struct BedConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CollisionConfig {
-    /// Tangential restitution `e_p` (0.8).
+    /// Tangential restitution `e_p`.
     pub restitution_tangential: f64,
-    /// Normal restitution `f_p` (0.8).
+    /// Normal restitution `f_p`.
     pub restitution_normal: f64,
-    /// Cap on the events one grain takes part in within one step (100).
+    /// Cap on the events one grain takes part in within one step.
     pub max_events_per_grain: u32,
-    /// Pair search: "cells" (default) or "all-pairs" (for checking).
-    pub broad_phase: PairSearch,
-}
-
-/// Pair search of the collision stage.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PairSearch {
-    /// Periodic cell list along x.
-    Cells,
-    /// Every pair.
-    AllPairs,
+    /// Pair search: "cells" or "all-pairs" (for checking).
+    pub broad_phase: BroadPhase,
 }
 
 /// Pick-up (§7).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PickupConfig {
-    /// Streamwise pick-up velocity, in units of u* (0.0; an assumption).
+    /// Streamwise pick-up velocity, in units of u* (an assumption).
     pub u: f64,
-    /// Upward pick-up velocity, in units of u* (1.0; an assumption).
+    /// Upward pick-up velocity, in units of u* (an assumption).
     pub v: f64,
 }
 
@@ -162,7 +142,7 @@ pub struct PickupConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TimeConfig {
-    /// Time step `Δt`, s (0.002).
+    /// Time step `Δt`, s.
     pub dt: f64,
 }
 
@@ -170,18 +150,8 @@ pub struct TimeConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SptConfig {
-    /// Simulated duration, s (200).
+    /// Simulated duration, s.
     pub duration: f64,
-}
-
-/// Transport formula for the sizing (§8.2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Formula {
-    /// `q* = 8·(τ* − 0.047)^1.5`.
-    MeyerPeterMuller,
-    /// `q* = 3.97·(τ* − 0.0495)^1.5`.
-    WongParker,
 }
 
 /// Sizing (§8.2).
@@ -189,10 +159,10 @@ pub enum Formula {
 #[serde(deny_unknown_fields)]
 pub struct SizingConfig {
     /// "meyer-peter-muller" (paper) or "wong-parker".
-    pub formula: Formula,
-    /// Shields number `τ*` used for the sizing (Table 1: 0.16).
+    pub formula: TransportFormula,
+    /// Shields number `τ*` used for the sizing.
     pub tau_star: f64,
-    /// Nominal length `L0` of the control volume, m (0.2).
+    /// Nominal length `L0` of the control volume, m.
     pub nominal_length: f64,
     /// Number of grains `N`, overriding the sizing (unset: sized).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -206,7 +176,7 @@ pub struct SizingConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MptConfig {
-    /// Simulated duration, s (100).
+    /// Simulated duration, s.
     pub duration: f64,
 }
 
@@ -214,17 +184,17 @@ pub struct MptConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LogConfig {
-    /// Write the Foxglove scene channels (true).
+    /// Write the Foxglove scene channels.
     pub scene: bool,
-    /// One scene frame every this many steps (5).
+    /// One scene frame every this many steps.
     pub scene_every: u32,
-    /// Draw each grain's id as a text label in the viewer frames (false).
+    /// Draw each grain's id as a text label in the viewer frames.
     pub scene_labels: bool,
-    /// Chunk size before compression, bytes (1 MiB).
+    /// Chunk size before compression, bytes.
     pub chunk_size: u64,
-    /// Longest wall time a chunk stays open, s (1.0).
+    /// Longest wall time a chunk stays open, s.
     pub chunk_interval: f64,
-    /// zstd compression level, -7 to -1 (fast) or 1 to 19 (-3).
+    /// zstd compression level, -7 to -1 (fast) or 1 to 19.
     pub compression_level: i32,
 }
 
@@ -240,49 +210,52 @@ impl LogConfig {
     }
 }
 
-/// Documentation of each field, in the order `bedload config` prints them.
+/// Documentation of each field (meaning, unit, MODEL.md section), in the
+/// order `bedload config` prints them. Values are not repeated here: the
+/// presets ([`Config::paper`]) are their one source, and `bedload config`
+/// prints the paper preset's value beside each field.
 pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("seed", "Seed of the run's random generator (PCG64); --seed overrides it."),
-    ("particle.diameter", "Grain diameter d, m. Paper: 0.004 (glass beads). MODEL §9."),
-    ("particle.density_ratio", "Specific density s = σ/ρ. Paper: 2.60. MODEL §3."),
+    ("particle.diameter", "Grain diameter d, m (the paper's glass beads). MODEL §9."),
+    ("particle.density_ratio", "Specific density s = σ/ρ. MODEL §3."),
     ("particle.drag_coefficient_inf", "C_D∞ of Eq. 3: 0.4 sphere, 2.0 natural sand."),
-    ("particle.added_mass_coefficient", "Added-mass coefficient C_M. Paper: 0.5."),
-    ("particle.slope", "sin θ of the bed slope in Eqs. 1-2 (paper 0: no slope term; may be set to I_e). Must be in (-1, 1)."),
-    ("fluid.kinematic_viscosity", "Kinematic viscosity ν, m²/s. Paper: 1.0e-6."),
-    ("fluid.gravity", "Gravitational acceleration g, m/s². 9.81."),
+    ("particle.added_mass_coefficient", "Added-mass coefficient C_M. MODEL §3."),
+    ("particle.slope", "sin θ of the bed slope in Eqs. 1-2 (the paper has no slope term; may be set to I_e). Must be in (-1, 1)."),
+    ("fluid.kinematic_viscosity", "Kinematic viscosity ν, m²/s."),
+    ("fluid.gravity", "Gravitational acceleration g, m/s²."),
     ("flow.profile", "Flow profile: \"log\" (clear-water log law, MODEL §2) is the only one now."),
-    ("flow.shear_velocity", "Shear velocity u*, m/s. Table 1: 0.116."),
-    ("flow.depth", "Flow depth h above the log-law zero level, m. Table 1: 0.0605."),
-    ("flow.kappa", "Von Kármán constant κ. 0.4."),
-    ("flow.log_law_constant", "Log-law constant A_r of a rough wall. 8.5."),
+    ("flow.shear_velocity", "Shear velocity u*, m/s (Table 1)."),
+    ("flow.depth", "Flow depth h above the log-law zero level, m (Table 1)."),
+    ("flow.kappa", "Von Kármán constant κ."),
+    ("flow.log_law_constant", "Log-law constant A_r of a rough wall."),
     ("flow.roughness_height", "Roughness height k_s, m. MODEL §2: k_s = d."),
-    ("flow.zero_level", "Depth of the log-law zero level y0 below the crests, in units of d (MODEL §2; the paper does not state it). 0.25."),
-    ("flow.energy_slope", "Energy slope I_e. Table 1: 0.02. Used for the consistency checks (and for particle.slope if you set it)."),
-    ("flow.bulk_velocity", "Bulk mean velocity U_m, m/s. Table 1: 1.364. Used for the consistency checks."),
+    ("flow.zero_level", "Depth of the log-law zero level y0 below the crests, in units of d (MODEL §2; the paper does not state it)."),
+    ("flow.energy_slope", "Energy slope I_e (Table 1). Used for the consistency checks (and for particle.slope if you set it)."),
+    ("flow.bulk_velocity", "Bulk mean velocity U_m, m/s (Table 1). Used for the consistency checks."),
     ("bed.rebound", "Bed rebound: \"stochastic\" (random hypothetical plane, Eq. 5, the paper) or \"geometric\" (true tangent plane, for comparison). MODEL §4."),
-    ("bed.restitution_tangential", "Tangential restitution e of Eq. 4, in [0, 1]. Paper: 0.75."),
-    ("bed.restitution_normal", "Normal restitution f of Eq. 4, in [0, 1]. Paper: 0.75."),
-    ("bed.protrusion", "Protrusion height Δ_b/d of Eq. 6 (dimensionless). Paper: 0.1."),
-    ("collision.restitution_tangential", "Tangential restitution e_p of Eq. 12, in [0, 1]. Paper: 0.8."),
-    ("collision.restitution_normal", "Normal restitution f_p of Eq. 12, in [0, 1]. Paper: 0.8."),
-    ("collision.max_events_per_grain", "Cap on the events (bed, collision, segment correction) one grain takes part in within one step, against runaway loops (MODEL §5); a grain that reaches it has its further events in the step dropped, and the step is reported. 100."),
+    ("bed.restitution_tangential", "Tangential restitution e of Eq. 4, in [0, 1]."),
+    ("bed.restitution_normal", "Normal restitution f of Eq. 4, in [0, 1]."),
+    ("bed.protrusion", "Protrusion height Δ_b/d of Eq. 6 (dimensionless)."),
+    ("collision.restitution_tangential", "Tangential restitution e_p of Eq. 12, in [0, 1]."),
+    ("collision.restitution_normal", "Normal restitution f_p of Eq. 12, in [0, 1]."),
+    ("collision.max_events_per_grain", "Cap on the events (bed, collision, segment correction) one grain takes part in within one step, against runaway loops (MODEL §5); a grain that reaches it has its further events in the step dropped, and the step is reported."),
     ("collision.broad_phase", "Pair search: \"cells\" (periodic cell list along x, cost per grain flat in N) or \"all-pairs\" (same results, for checking)."),
-    ("pickup.u", "Streamwise pick-up velocity after a stop, in units of u* (MODEL §7; an assumption, the paper does not state it). 0.0."),
-    ("pickup.v", "Upward pick-up velocity after a stop, in units of u* (MODEL §7; an assumption). Must be > 0. 1.0."),
-    ("time.dt", "Time step Δt, s. Paper: 0.002."),
-    ("spt.duration", "Simulated duration of the single-particle (SPT) stage, s. 200."),
+    ("pickup.u", "Streamwise pick-up velocity after a stop, in units of u* (MODEL §7; an assumption, the paper does not state it)."),
+    ("pickup.v", "Upward pick-up velocity after a stop, in units of u* (MODEL §7; an assumption). Must be > 0."),
+    ("time.dt", "Time step Δt, s."),
+    ("spt.duration", "Simulated duration of the single-particle (SPT) stage, s."),
     ("sizing.formula", "Transport formula for the sizing: \"meyer-peter-muller\" (paper, q* = 8(τ*-0.047)^1.5) or \"wong-parker\" (q* = 3.97(τ*-0.0495)^1.5). MODEL §8.2."),
-    ("sizing.tau_star", "Shields number τ* used for the sizing. Table 1: 0.16."),
-    ("sizing.nominal_length", "Nominal length L0 of the control volume, m. 0.2."),
+    ("sizing.tau_star", "Shields number τ* used for the sizing (Table 1)."),
+    ("sizing.nominal_length", "Nominal length L0 of the control volume, m."),
     ("sizing.n_particles", "Number of grains N, overriding the sizing (--particles). At least 2. Unset: sized."),
     ("sizing.length", "Length L of the control volume, m, a whole number of d, at least 2 d (--length). Unset: sized."),
-    ("mpt.duration", "Simulated duration of the multiple-particle (MPT) stage, s. 100."),
-    ("log.scene", "Write the Foxglove SceneUpdate channels for viewers. true."),
-    ("log.scene_every", "One scene frame every this many steps. 5 (100 frames per simulated second at Δt = 0.002 s)."),
-    ("log.scene_labels", "Draw each grain's id as a text label above it in the viewer frames. false: the id is always the entity id (`grain/ID`) and its metadata, shown by the viewer for a selected grain; labels add 75 % to the frames' uncompressed bytes and about 10 % to the recording time of the paper run."),
-    ("log.chunk_size", "MCAP chunk size before compression, bytes. 1048576."),
-    ("log.chunk_interval", "Longest wall-clock time a chunk stays open, s, so a killed run loses at most this much. 1.0."),
-    ("log.compression_level", "zstd compression level: -7 to -1 (zstd's fast levels) or 1 to 19. -3: the state data is nearly incompressible and the viewer frames compress 20× at any level; level 1 makes the paper log 7 % smaller but records it 1.2× slower."),
+    ("mpt.duration", "Simulated duration of the multiple-particle (MPT) stage, s."),
+    ("log.scene", "Write the Foxglove SceneUpdate channels for viewers."),
+    ("log.scene_every", "One scene frame every this many steps (5: 100 frames per simulated second at Δt = 0.002 s)."),
+    ("log.scene_labels", "Draw each grain's id as a text label above it in the viewer frames. Off, the id is still the entity id (`grain/ID`) and its metadata, shown by the viewer for a selected grain; labels add 75 % to the frames' uncompressed bytes and about 10 % to the recording time of the paper run."),
+    ("log.chunk_size", "MCAP chunk size before compression, bytes."),
+    ("log.chunk_interval", "Longest wall-clock time a chunk stays open, s, so a killed run loses at most this much."),
+    ("log.compression_level", "zstd compression level: -7 to -1 (zstd's fast levels) or 1 to 19. The state data is nearly incompressible and the viewer frames compress 20× at any level; level 1 makes the paper log 7 % smaller but records it 1.2× slower than -3."),
 ];
 
 /// The built-in presets.
@@ -325,7 +298,7 @@ impl Config {
                 bulk_velocity: 1.364,
             },
             bed: BedConfig {
-                rebound: Rebound::Stochastic,
+                rebound: ReboundModel::Stochastic,
                 restitution_tangential: 0.75,
                 restitution_normal: 0.75,
                 protrusion: 0.1,
@@ -334,13 +307,13 @@ impl Config {
                 restitution_tangential: 0.8,
                 restitution_normal: 0.8,
                 max_events_per_grain: 100,
-                broad_phase: PairSearch::Cells,
+                broad_phase: BroadPhase::Cells,
             },
             pickup: PickupConfig { u: 0.0, v: 1.0 },
             time: TimeConfig { dt: 0.002 },
             spt: SptConfig { duration: 200.0 },
             sizing: SizingConfig {
-                formula: Formula::MeyerPeterMuller,
+                formula: TransportFormula::MeyerPeterMuller,
                 tau_star: 0.16,
                 nominal_length: 0.2,
                 n_particles: None,
@@ -372,34 +345,35 @@ impl Config {
         }
     }
 
-    /// The physics parameters of this config.
+    /// The physics parameters of this config: every field from the config
+    /// (there are no defaults outside the presets).
     pub fn params(&self) -> Params {
-        let mut p = Params::new(
-            self.particle.diameter,
-            self.particle.density_ratio,
-            self.particle.added_mass_coefficient,
-            self.particle.drag_coefficient_inf,
-            self.fluid.kinematic_viscosity,
-            self.fluid.gravity,
-            self.particle.slope,
-        );
-        p.rebound = match self.bed.rebound {
-            Rebound::Stochastic => ReboundModel::Stochastic,
-            Rebound::Geometric => ReboundModel::Geometric,
-        };
-        p.bed_tangential = self.bed.restitution_tangential;
-        p.bed_normal = self.bed.restitution_normal;
-        p.protrusion = self.bed.protrusion * self.particle.diameter;
-        p.particle_tangential = self.collision.restitution_tangential;
-        p.particle_normal = self.collision.restitution_normal;
-        p.pickup_u = self.pickup.u * self.flow.shear_velocity;
-        p.pickup_v = self.pickup.v * self.flow.shear_velocity;
-        p.max_events_per_grain = self.collision.max_events_per_grain;
-        p.broad_phase = match self.collision.broad_phase {
-            PairSearch::Cells => BroadPhase::Cells,
-            PairSearch::AllPairs => BroadPhase::AllPairs,
-        };
-        p
+        let (d, u_star) = (self.particle.diameter, self.flow.shear_velocity);
+        Params {
+            diameter: d,
+            density_ratio: self.particle.density_ratio,
+            added_mass: self.particle.added_mass_coefficient,
+            drag_coefficient_inf: self.particle.drag_coefficient_inf,
+            kinematic_viscosity: self.fluid.kinematic_viscosity,
+            gravity: self.fluid.gravity,
+            motion: MotionCoefficients::new(
+                d,
+                self.particle.density_ratio,
+                self.particle.added_mass_coefficient,
+                self.fluid.gravity,
+                self.particle.slope,
+            ),
+            rebound: self.bed.rebound,
+            bed_tangential: self.bed.restitution_tangential,
+            bed_normal: self.bed.restitution_normal,
+            protrusion: self.bed.protrusion * d,
+            particle_tangential: self.collision.restitution_tangential,
+            particle_normal: self.collision.restitution_normal,
+            pickup_u: self.pickup.u * u_star,
+            pickup_v: self.pickup.v * u_star,
+            max_events_per_grain: self.collision.max_events_per_grain,
+            broad_phase: self.collision.broad_phase,
+        }
     }
 
     /// The flow of this config.
@@ -414,14 +388,6 @@ impl Config {
                 self.flow.zero_level,
                 self.flow.depth,
             ),
-        }
-    }
-
-    /// The sizing formula.
-    pub fn formula(&self) -> TransportFormula {
-        match self.sizing.formula {
-            Formula::MeyerPeterMuller => TransportFormula::MeyerPeterMuller,
-            Formula::WongParker => TransportFormula::WongParker,
         }
     }
 
@@ -467,8 +433,16 @@ impl Config {
 
     /// Range checks of every field (MODEL.md; issue 2).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let d = self.particle.diameter;
-        positive("particle.diameter", d)?;
+        self.validate_grains_and_fluid()?;
+        self.validate_flow()?;
+        self.validate_contacts()?;
+        self.validate_stages()?;
+        self.validate_log()
+    }
+
+    /// `particle.*`, `fluid.*`.
+    fn validate_grains_and_fluid(&self) -> Result<(), ConfigError> {
+        positive("particle.diameter", self.particle.diameter)?;
         above(
             "particle.density_ratio",
             self.particle.density_ratio,
@@ -491,14 +465,22 @@ impl Config {
             ));
         }
         positive("fluid.kinematic_viscosity", self.fluid.kinematic_viscosity)?;
-        positive("fluid.gravity", self.fluid.gravity)?;
+        positive("fluid.gravity", self.fluid.gravity)
+    }
+
+    /// `flow.*` (MODEL.md §2).
+    fn validate_flow(&self) -> Result<(), ConfigError> {
         positive("flow.shear_velocity", self.flow.shear_velocity)?;
         positive("flow.depth", self.flow.depth)?;
         positive("flow.kappa", self.flow.kappa)?;
         positive("flow.roughness_height", self.flow.roughness_height)?;
         non_negative("flow.zero_level", self.flow.zero_level)?;
         non_negative("flow.energy_slope", self.flow.energy_slope)?;
-        positive("flow.bulk_velocity", self.flow.bulk_velocity)?;
+        positive("flow.bulk_velocity", self.flow.bulk_velocity)
+    }
+
+    /// `bed.*`, `collision.*`, `pickup.*` (MODEL.md §4, §5, §7).
+    fn validate_contacts(&self) -> Result<(), ConfigError> {
         unit_interval(
             "bed.restitution_tangential",
             self.bed.restitution_tangential,
@@ -520,7 +502,12 @@ impl Config {
                 "a whole number ≥ 1",
             ));
         }
-        positive("pickup.v", self.pickup.v)?;
+        positive("pickup.v", self.pickup.v)
+    }
+
+    /// `time.*`, `spt.*`, `sizing.*`, `mpt.*` (MODEL.md §3, §8).
+    fn validate_stages(&self) -> Result<(), ConfigError> {
+        let d = self.particle.diameter;
         positive("time.dt", self.time.dt)?;
         at_least_dt("spt.duration", self.spt.duration, self.time.dt)?;
         at_least_dt("mpt.duration", self.mpt.duration, self.time.dt)?;
@@ -558,6 +545,11 @@ impl Config {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// `log.*` (LOG-FORMAT.md).
+    fn validate_log(&self) -> Result<(), ConfigError> {
         if self.log.scene_every == 0 {
             return Err(out_of_range("log.scene_every", 0.0, "a whole number ≥ 1"));
         }
@@ -627,6 +619,8 @@ impl Config {
     /// The full config as commented TOML, the file a user copies and edits.
     pub fn to_commented_toml(&self) -> String {
         let table = toml::Table::try_from(self).expect("a config always serialises to TOML");
+        let paper =
+            toml::Table::try_from(Config::paper()).expect("a config always serialises to TOML");
         let mut out = String::from(
             "# bedload run configuration (all quantities SI unless the comment says otherwise).\n\
              # Pass it with `bedload record --config FILE`; `--set key=value` overrides one field.\n",
@@ -643,7 +637,13 @@ impl Config {
             } else {
                 table.get(sec).and_then(|t| t.get(key))
             };
-            let _ = writeln!(out, "# {doc}");
+            let paper = if sec.is_empty() {
+                paper.get(key)
+            } else {
+                paper.get(sec).and_then(|t| t.get(key))
+            };
+            let paper = paper.map_or("unset".to_string(), render);
+            let _ = writeln!(out, "# {doc} Paper preset: {paper}.");
             match value {
                 Some(v) => {
                     let _ = writeln!(out, "{key} = {}", render(v));
@@ -877,5 +877,78 @@ fn check_finite(path: &str, v: &toml::Value) -> Result<(), ConfigError> {
             Ok(())
         }
         _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every leaf key of a TOML table, dotted.
+    fn keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+        for (k, v) in t {
+            let path = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match v {
+                toml::Value::Table(sub) => keys(sub, &path, out),
+                _ => out.push(path),
+            }
+        }
+    }
+
+    #[test]
+    fn the_documented_keys_are_exactly_the_config_keys() {
+        let mut c = Config::paper();
+        // the optional keys, so that they serialise too
+        c.sizing.n_particles = Some(7);
+        c.sizing.length = Some(0.188);
+        let mut have = Vec::new();
+        keys(&toml::Table::try_from(&c).unwrap(), "", &mut have);
+        have.sort();
+        let mut documented: Vec<String> = FIELD_DOCS.iter().map(|(k, _)| k.to_string()).collect();
+        documented.sort();
+        assert_eq!(documented, have);
+        // and every documented key is printed by `bedload config`
+        let text = Config::paper().to_commented_toml();
+        for (k, _) in FIELD_DOCS {
+            let key = k.rsplit('.').next().unwrap();
+            assert!(
+                text.contains(&format!("\n{key} = ")) || text.contains(&format!("# {key} = ")),
+                "{k} missing from bedload config"
+            );
+        }
+    }
+
+    #[test]
+    fn the_commented_toml_reads_back_to_the_same_config() {
+        for preset in ["paper", "short"] {
+            let c = Config::preset(preset).unwrap();
+            let back =
+                Config::build("paper", Some(("x.toml", &c.to_commented_toml())), &[]).unwrap();
+            assert_eq!(back, c, "{preset}");
+        }
+    }
+
+    #[test]
+    fn params_take_every_value_from_the_config() {
+        let mut c = Config::paper();
+        c.bed.rebound = ReboundModel::Geometric;
+        c.collision.broad_phase = BroadPhase::AllPairs;
+        c.pickup.u = 0.5;
+        c.bed.protrusion = 0.2;
+        c.collision.max_events_per_grain = 7;
+        let p = c.params();
+        assert_eq!(p.rebound, ReboundModel::Geometric);
+        assert_eq!(p.broad_phase, BroadPhase::AllPairs);
+        assert_eq!(p.pickup_u, 0.5 * c.flow.shear_velocity);
+        assert_eq!(p.protrusion, 0.2 * c.particle.diameter);
+        assert_eq!(p.max_events_per_grain, 7);
+        // Eqs. 1–3 by hand: K = 0.75/((2.6 + 0.5)·0.004), G_y = 1.6·9.81/3.1
+        assert!((p.motion.drag_factor - 0.75 / (3.1 * 0.004)).abs() < 1e-12);
+        assert!((p.motion.gravity_y - 1.6 * 9.81 / 3.1).abs() < 1e-12);
+        assert_eq!(p.motion.gravity_x, 0.0);
     }
 }

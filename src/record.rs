@@ -441,7 +441,7 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
 
     // Sizing (§8.2)
     let sizing = size_control_volume(
-        cfg.formula(),
+        cfg.sizing.formula,
         cfg.sizing.tau_star,
         &p,
         spt.mean_u,

@@ -1,5 +1,6 @@
 //! `bedload record`: SPT, sizing and MPT into one MCAP log.
 
+use crate::physics::stages::TransportFormula;
 use std::fs::OpenOptions;
 use std::io::BufWriter;
 use std::path::PathBuf;
@@ -164,8 +165,8 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
             z.q_star,
             z.tau_star,
             match cfg.sizing.formula {
-                crate::config::Formula::MeyerPeterMuller => "Meyer-Peter–Müller",
-                crate::config::Formula::WongParker => "Wong & Parker",
+                TransportFormula::MeyerPeterMuller => "Meyer-Peter–Müller",
+                TransportFormula::WongParker => "Wong & Parker",
             },
             z.mean_u_spt
         );

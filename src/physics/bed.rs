@@ -235,10 +235,9 @@ mod tests {
     use super::*;
     use crate::physics::params::Params;
 
+    /// The paper preset's parameters (pick-up v = u*).
     fn paper() -> Params {
-        let mut p = Params::new(0.004, 2.6, 0.5, 0.4, 1e-6, 9.81, 0.0);
-        p.pickup_v = 0.116;
-        p
+        crate::config::Config::paper().params()
     }
 
     #[test]

@@ -61,9 +61,9 @@ pub fn acceleration<F: Flow>(p: &Params, flow: &F, k: &Kinematics) -> (f64, f64)
     let wu = flow.velocity(k.y) - k.u;
     let wv = -k.v; // V = 0
     let speed = (wu * wu + wv * wv).sqrt();
-    let c = p.drag_factor * drag_coefficient_times_speed(p, speed);
+    let c = p.motion.drag_factor * drag_coefficient_times_speed(p, speed);
     // Eqs. 1–2
-    (c * wu + p.gravity_x, c * wv - p.gravity_y)
+    (c * wu + p.motion.gravity_x, c * wv - p.motion.gravity_y)
 }
 
 #[inline]
@@ -96,7 +96,8 @@ pub fn rk4_step<F: Flow>(p: &Params, flow: &F, k: &Kinematics, h: f64) -> Kinema
 /// Terminal fall speed in still water, m/s: the `w` at which drag balances
 /// submerged weight, `K·C_D(w)·w² = G_y` (bisection on a monotone function).
 pub fn settling_velocity(p: &Params) -> f64 {
-    let balance = |w: f64| p.drag_factor * drag_coefficient_times_speed(p, w) * w - p.gravity_y;
+    let balance =
+        |w: f64| p.motion.drag_factor * drag_coefficient_times_speed(p, w) * w - p.motion.gravity_y;
     let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
     while balance(hi) < 0.0 {
         hi *= 2.0;

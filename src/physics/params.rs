@@ -1,10 +1,16 @@
-//! The flat, derived parameter set the physics runs on (all SI).
+//! The flat parameter set the physics runs on (all SI).
 //!
-//! Built once from the validated config; derived coefficients of Eqs. 1–3
-//! are precomputed here so the step loop only multiplies.
+//! Built once from the validated config (`Config::params`, the only place
+//! that fills it: the defaults live in the config's presets alone); the
+//! coefficients of Eqs. 1–3 are precomputed ([`MotionCoefficients`]) so the
+//! step loop only multiplies. The option enums are the config's own types
+//! (serde names in kebab-case, as in the TOML).
 
-/// How a grain rebounds from the bed (MODEL.md §4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+use serde::{Deserialize, Serialize};
+
+/// How a grain rebounds from the bed (MODEL.md §4; `bed.rebound`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum ReboundModel {
     /// The paper's random hypothetical repulsive plane (Eq. 5, `ξ0` drawn).
     Stochastic,
@@ -12,8 +18,10 @@ pub enum ReboundModel {
     Geometric,
 }
 
-/// How pairs of grains are found that may touch in a step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How pairs of grains are found that may touch in a step
+/// (`collision.broad_phase`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum BroadPhase {
     /// A periodic cell list along x: cost per grain flat in N.
     Cells,
@@ -36,12 +44,8 @@ pub struct Params {
     pub kinematic_viscosity: f64,
     /// Gravitational acceleration `g`, m/s².
     pub gravity: f64,
-    /// `K = (3/4) / ((s + C_M)·d)`, 1/m (Eqs. 1–2 divided by the virtual mass).
-    pub drag_factor: f64,
-    /// `G_x = (s − 1)·g·sin θ / (s + C_M)`, m/s².
-    pub gravity_x: f64,
-    /// `G_y = (s − 1)·g·cos θ / (s + C_M)`, m/s².
-    pub gravity_y: f64,
+    /// `K`, `G_x`, `G_y` of Eqs. 1–2.
+    pub motion: MotionCoefficients,
     /// Bed rebound model.
     pub rebound: ReboundModel,
     /// Tangential restitution `e` at the bed (Eq. 4).
@@ -54,9 +58,9 @@ pub struct Params {
     pub particle_tangential: f64,
     /// Normal restitution `f_p` between grains (Eq. 12).
     pub particle_normal: f64,
-    /// Pick-up velocity, m/s (MODEL.md §7).
+    /// Streamwise pick-up velocity, m/s (MODEL.md §7).
     pub pickup_u: f64,
-    /// Pick-up velocity, m/s (MODEL.md §7).
+    /// Upward pick-up velocity, m/s (MODEL.md §7).
     pub pickup_v: f64,
     /// Cap on the events one grain takes part in within one step.
     pub max_events_per_grain: u32,
@@ -64,40 +68,28 @@ pub struct Params {
     pub broad_phase: BroadPhase,
 }
 
-impl Params {
-    /// Derive the coefficients from the physical inputs.
-    #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        diameter: f64,
-        density_ratio: f64,
-        added_mass: f64,
-        drag_coefficient_inf: f64,
-        kinematic_viscosity: f64,
-        gravity: f64,
-        sin_slope: f64,
-    ) -> Self {
-        let virtual_mass = density_ratio + added_mass;
+/// The coefficients of Eqs. 1–2 divided by the virtual mass `s + C_M`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionCoefficients {
+    /// `K = (3/4) / ((s + C_M)·d)`, 1/m.
+    pub drag_factor: f64,
+    /// `G_x = (s − 1)·g·sin θ / (s + C_M)`, m/s².
+    pub gravity_x: f64,
+    /// `G_y = (s − 1)·g·cos θ / (s + C_M)`, m/s².
+    pub gravity_y: f64,
+}
+
+impl MotionCoefficients {
+    /// From the diameter `d`, specific density `s`, added-mass coefficient
+    /// `C_M`, gravity `g` and `sin θ` of the slope (MODEL.md §3).
+    pub fn new(d: f64, s: f64, c_m: f64, g: f64, sin_slope: f64) -> Self {
+        let virtual_mass = s + c_m;
         let cos_slope = (1.0 - sin_slope * sin_slope).sqrt();
-        Params {
-            diameter,
-            density_ratio,
-            added_mass,
-            drag_coefficient_inf,
-            kinematic_viscosity,
-            gravity,
-            drag_factor: 0.75 / (virtual_mass * diameter),
-            gravity_x: (density_ratio - 1.0) * gravity * sin_slope / virtual_mass,
-            gravity_y: (density_ratio - 1.0) * gravity * cos_slope / virtual_mass,
-            rebound: ReboundModel::Stochastic,
-            bed_tangential: 0.75,
-            bed_normal: 0.75,
-            protrusion: 0.1 * diameter,
-            particle_tangential: 0.8,
-            particle_normal: 0.8,
-            pickup_u: 0.0,
-            pickup_v: 0.0,
-            max_events_per_grain: 100,
-            broad_phase: BroadPhase::Cells,
+        // Eqs. 1–3: K, G_x, G_y
+        MotionCoefficients {
+            drag_factor: 0.75 / (virtual_mass * d),
+            gravity_x: (s - 1.0) * g * sin_slope / virtual_mass,
+            gravity_y: (s - 1.0) * g * cos_slope / virtual_mass,
         }
     }
 }

@@ -199,8 +199,9 @@ pub fn run_spt<F: Flow, R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
     })
 }
 
-/// Bed-load transport formula for the sizing (MODEL.md §8.2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Bed-load transport formula for the sizing (MODEL.md §8.2; `sizing.formula`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum TransportFormula {
     /// Meyer-Peter & Müller (1948): `q* = 8·(τ* − 0.047)^1.5`.
     MeyerPeterMuller,
@@ -383,8 +384,11 @@ mod tests {
 
     const D: f64 = 0.004;
 
+    /// The paper preset's parameters (d = 4 mm, s = 2.60, g = 9.81), with
+    /// a pick-up velocity of (0, 0.1) m/s.
     fn params() -> Params {
-        let mut p = Params::new(D, 2.60, 0.5, 0.4, 1e-6, 9.81, 0.0);
+        let mut p = crate::config::Config::paper().params();
+        assert_eq!(p.diameter, D);
         p.pickup_u = 0.0;
         p.pickup_v = 0.1;
         p

@@ -754,12 +754,14 @@ mod tests {
         }
     }
 
-    /// Ballistic grains (no drag, no gravity), every coefficient set here.
+    /// Ballistic grains (no drag, no gravity), every coefficient the tests
+    /// depend on set here.
     fn params(rebound: ReboundModel) -> Params {
-        let mut p = Params::new(D, 2.65, 0.5, 0.4, 1e-6, 9.81, 0.0);
-        p.drag_factor = 0.0;
-        p.gravity_x = 0.0;
-        p.gravity_y = 0.0;
+        let mut p = crate::config::Config::paper().params();
+        p.diameter = D;
+        p.motion.drag_factor = 0.0;
+        p.motion.gravity_x = 0.0;
+        p.motion.gravity_y = 0.0;
         p.rebound = rebound;
         p.bed_tangential = 0.75;
         p.bed_normal = 0.75;

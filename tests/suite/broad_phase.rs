@@ -1,7 +1,7 @@
 //! The cell-list broad phase finds exactly the events of all-pairs checking
 //! (issue 5): same seed, same event stream, message for message.
 
-use bedload::config::PairSearch;
+use bedload::physics::params::BroadPhase;
 use mcap::MessageStream;
 
 use super::common::{record_to_bytes, short_config};
@@ -23,9 +23,9 @@ fn cells_and_all_pairs_give_the_same_event_stream() {
     cfg.sizing.n_particles = Some(150);
     cfg.sizing.length = Some(1007.0 * cfg.particle.diameter);
     cfg.log.scene = false;
-    cfg.collision.broad_phase = PairSearch::Cells;
+    cfg.collision.broad_phase = BroadPhase::Cells;
     let (cells_summary, cells) = record_to_bytes(&cfg);
-    cfg.collision.broad_phase = PairSearch::AllPairs;
+    cfg.collision.broad_phase = BroadPhase::AllPairs;
     let (all_summary, all) = record_to_bytes(&cfg);
     let mpt = cells_summary.mpt.unwrap();
     assert!(

@@ -196,46 +196,74 @@ fn curves<'a>(pooled: &'a [Pooled<'a>], o: &Options) -> Vec<StageCurves<'a>> {
     v
 }
 
-/// A profile figure: `value(result, bin)` on x against bin centre on y;
-/// `spread_of` picks the spread component.
-#[allow(clippy::too_many_arguments)]
+/// What a profile figure plots: `value(result, bin)` on x against the bin
+/// centre on y, with the spread component `spread_of` of the between-log
+/// spread as a band; bins below [`MIN_COUNT`] samples are left out when
+/// `need_count`.
+struct ProfileSpec<'a> {
+    title: String,
+    x_desc: String,
+    caption: String,
+    value: &'a dyn Fn(&StageResult, usize) -> f64,
+    spread_of: fn((f64, f64, f64)) -> f64,
+    need_count: bool,
+}
+
+impl ProfileSpec<'_> {
+    fn shown(&self, r: &StageResult, i: usize) -> bool {
+        !self.need_count || r.profile.count[i] >= MIN_COUNT
+    }
+    /// `(value, bin centre)` of the bins shown with a finite value.
+    fn points(&self, r: &StageResult) -> Vec<(f64, f64)> {
+        let bins = r.profile.bins;
+        (0..bins.n)
+            .filter(|&i| self.shown(r, i))
+            .map(|i| ((self.value)(r, i), bins.centre(i)))
+            .filter(|p| p.0.is_finite())
+            .collect()
+    }
+    /// The ±1 sd band between logs, as a closed polygon.
+    fn band(&self, r: &StageResult, spread: &[(f64, f64, f64)]) -> Vec<(f64, f64)> {
+        let bins = r.profile.bins;
+        let (mut lo, mut hi) = (Vec::new(), Vec::new());
+        for i in (0..bins.n).filter(|&i| self.shown(r, i)) {
+            let (v, s) = ((self.value)(r, i), (self.spread_of)(spread[i]));
+            if v.is_finite() && s.is_finite() {
+                lo.push((v - s, bins.centre(i)));
+                hi.push((v + s, bins.centre(i)));
+            }
+        }
+        hi.reverse();
+        lo.extend(hi);
+        lo
+    }
+}
+
+/// A profile figure (Figs. 10–12): one curve per stage, with the logs of a
+/// pooled stage and their ±1 sd band behind it.
 fn profile_figure<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    title: &str,
-    x_desc: &str,
-    caption: &str,
+    spec: &ProfileSpec<'_>,
     cs: &[StageCurves<'_>],
     o: &Options,
-    value: &dyn Fn(&StageResult, usize) -> f64,
-    spread_of: &dyn Fn((f64, f64, f64)) -> f64,
-    need_count: bool,
 ) -> R {
-    let area = with_caption(root, caption)?;
+    let area = with_caption(root, &spec.caption)?;
     let Some(bins) = cs.first().map(|c| c.main.profile.bins) else {
         return Ok(());
     };
-    let ok = |r: &StageResult, i: usize| !need_count || r.profile.count[i] >= MIN_COUNT;
-    let mut pts_all: Vec<(Stage, Vec<(f64, f64)>)> = Vec::new();
+    let pts_all: Vec<Vec<(f64, f64)>> = cs.iter().map(|c| spec.points(c.main)).collect();
     let (mut xmin, mut xmax, mut ymax) = (0.0f64, 0.0f64, bins.lo + 1.0);
-    for c in cs {
-        let pts: Vec<(f64, f64)> = (0..bins.n)
-            .filter(|&i| ok(c.main, i))
-            .map(|i| (value(c.main, i), bins.centre(i)))
-            .filter(|p| p.0.is_finite())
-            .collect();
-        for p in &pts {
-            xmin = xmin.min(p.0);
-            xmax = xmax.max(p.0);
-            if p.0 != 0.0 {
-                ymax = ymax.max(p.1 + bins.width);
-            }
+    for p in pts_all.iter().flatten() {
+        xmin = xmin.min(p.0);
+        xmax = xmax.max(p.0);
+        if p.0 != 0.0 {
+            ymax = ymax.max(p.1 + bins.width);
         }
-        pts_all.push((c.stage, pts));
     }
     ymax = ymax.min(bins.hi());
     let pad = 0.05 * (xmax - xmin).max(1e-12);
     let mut chart = ChartBuilder::on(&area)
-        .caption(title, ("sans-serif", 22))
+        .caption(&spec.title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(60)
@@ -243,40 +271,27 @@ fn profile_figure<DB: DrawingBackend>(
         .s()?;
     chart
         .configure_mesh()
-        .x_desc(x_desc)
+        .x_desc(&spec.x_desc)
         .y_desc(o.height_origin.axis_label())
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
         .draw()
         .s()?;
-    for (c, (_, pts)) in cs.iter().zip(&pts_all) {
+    for (c, pts) in cs.iter().zip(&pts_all) {
         let col = stage_color(c.stage);
         if let Some(sp) = &c.spread {
-            // ±1 sd band between logs.
-            let mut lo: Vec<(f64, f64)> = Vec::new();
-            let mut hi: Vec<(f64, f64)> = Vec::new();
-            for i in (0..bins.n).filter(|&i| ok(c.main, i)) {
-                let (v, s) = (value(c.main, i), spread_of(sp[i]));
-                if v.is_finite() && s.is_finite() {
-                    lo.push((v - s, bins.centre(i)));
-                    hi.push((v + s, bins.centre(i)));
-                }
-            }
-            hi.reverse();
-            lo.extend(hi);
-            if lo.len() > 2 {
+            let band = spec.band(c.main, sp);
+            if band.len() > 2 {
                 chart
-                    .draw_series(std::iter::once(Polygon::new(lo, col.mix(0.18).filled())))
+                    .draw_series(std::iter::once(Polygon::new(band, col.mix(0.18).filled())))
                     .s()?;
             }
             for r in &c.logs {
-                let p: Vec<(f64, f64)> = (0..bins.n)
-                    .filter(|&i| ok(r, i))
-                    .map(|i| (value(r, i), bins.centre(i)))
-                    .filter(|p| p.0.is_finite())
-                    .collect();
                 chart
-                    .draw_series(LineSeries::new(p, col.mix(0.45).stroke_width(1)))
+                    .draw_series(LineSeries::new(
+                        spec.points(r),
+                        col.mix(0.45).stroke_width(1),
+                    ))
                     .s()?;
             }
         }
@@ -684,6 +699,29 @@ fn saltation_series(
         .collect()
 }
 
+/// Where the figures go: the folder, the format and the files written.
+struct Sink<'a> {
+    dir: &'a Path,
+    fmt: PlotFormat,
+    written: Vec<PathBuf>,
+}
+
+impl Sink<'_> {
+    /// The path of figure `name` (noted as written).
+    fn path(&mut self, name: &str) -> PathBuf {
+        let ext = match self.fmt {
+            PlotFormat::Svg => "svg",
+            _ => "png",
+        };
+        let p = self.dir.join(format!("{name}.{ext}"));
+        self.written.push(p.clone());
+        p
+    }
+}
+
+/// Default figure size, pixels.
+const SIZE: (u32, u32) = (900, 720);
+
 /// Renders every figure into `dir`; returns the files written.
 pub fn write_all(
     dir: &Path,
@@ -696,11 +734,33 @@ pub fn write_all(
         return Ok(Vec::new());
     }
     register();
-    let ext = match fmt {
-        PlotFormat::Svg => "svg",
-        _ => "png",
+    let mut sink = Sink {
+        dir,
+        fmt,
+        written: Vec::new(),
     };
-    let mut written = Vec::new();
+    let caption = figure_caption(logs, o);
+    let cs = curves(pooled, o);
+    if !cs.is_empty() {
+        profile_figures(&mut sink, &cs, o, &caption)?;
+        saltation_figures(&mut sink, &cs, &caption)?;
+    }
+    contact_height_figure(&mut sink, &cs, o, &caption)?;
+    snapshot_and_trajectory_figures(&mut sink, logs, o, &caption)?;
+    if logs
+        .iter()
+        .any(|l| l.stages.iter().any(|r| !window_l1(r).is_empty()))
+    {
+        render!(fmt, &sink.path("window_convergence"), SIZE, |root: &_| {
+            convergence_figure(root, logs, &caption)
+        })?;
+    }
+    Ok(sink.written)
+}
+
+/// The caption every figure carries: the options, the zero level, the logs
+/// and whether any is partial.
+fn figure_caption(logs: &[LogResult], o: &Options) -> String {
     let mut zl: Vec<String> = logs
         .iter()
         .map(|l| format!("{}", l.params.zero_level))
@@ -721,169 +781,176 @@ pub fn write_all(
     } else {
         ""
     };
-    let caption = format!("{}\nlogs: {names_s}{partial}", o.caption(&zl));
-    let cs = curves(pooled, o);
-    let size = (900u32, 720u32);
-    let mut out = |name: &str| {
-        let p = dir.join(format!("{name}.{ext}"));
-        written.push(p.clone());
-        p
-    };
+    format!("{}\nlogs: {names_s}{partial}", o.caption(&zl))
+}
 
-    if !cs.is_empty() {
-        render!(
-            fmt,
-            &out("fig10_existence_probability"),
-            size,
-            |root: &_| profile_figure(
-                root,
-                "Fig. 10: existence probability of particle centres",
-                "p (1/d)",
-                &caption,
-                &cs,
-                o,
-                &|r, i| r.profile.p(i),
-                &|s| s.0,
-                false,
-            )
-        )?;
-        render!(fmt, &out("fig11_velocity_profile"), size, |root: &_| {
-            profile_figure(
-                root,
-                "Fig. 11: mean particle velocity",
-                "mean u (m/s)",
-                &format!("{caption}\nbins with ≥ {MIN_COUNT} samples"),
-                &cs,
-                o,
-                &|r, i| r.profile.mean_u(i),
-                &|s| s.1,
-                true,
-            )
+/// Figs. 10–12: existence probability, mean velocity, normalised velocity.
+fn profile_figures(
+    sink: &mut Sink<'_>,
+    cs: &[StageCurves<'_>],
+    o: &Options,
+    caption: &str,
+) -> Result<(), AnalysisError> {
+    let ref_h = o.ref_height;
+    let counted = format!("{caption}\nbins with ≥ {MIN_COUNT} samples");
+    let norm = |r: &StageResult, i: usize| normalised(r, ref_h)[i];
+    let specs = [
+        (
+            "fig10_existence_probability",
+            ProfileSpec {
+                title: "Fig. 10: existence probability of particle centres".into(),
+                x_desc: "p (1/d)".into(),
+                caption: caption.to_string(),
+                value: &|r, i| r.profile.p(i),
+                spread_of: |s| s.0,
+                need_count: false,
+            },
+        ),
+        (
+            "fig11_velocity_profile",
+            ProfileSpec {
+                title: "Fig. 11: mean particle velocity".into(),
+                x_desc: "mean u (m/s)".into(),
+                caption: counted.clone(),
+                value: &|r, i| r.profile.mean_u(i),
+                spread_of: |s| s.1,
+                need_count: true,
+            },
+        ),
+        (
+            "fig12_normalised_profile",
+            ProfileSpec {
+                title: format!("Fig. 12: mean particle velocity normalised at y/d = {ref_h}"),
+                x_desc: format!("u / u(y/d = {ref_h}) (dimensionless)"),
+                caption: counted,
+                value: &norm,
+                spread_of: |s| s.2,
+                need_count: true,
+            },
+        ),
+    ];
+    for (name, spec) in &specs {
+        render!(sink.fmt, &sink.path(name), SIZE, |root: &_| {
+            profile_figure(root, spec, cs, o)
         })?;
-        let ref_h = o.ref_height;
-        render!(fmt, &out("fig12_normalised_profile"), size, |root: &_| {
-            profile_figure(
-                root,
-                &format!("Fig. 12: mean particle velocity normalised at y/d = {ref_h}"),
-                &format!("u / u(y/d = {ref_h}) (dimensionless)"),
-                &format!("{caption}\nbins with ≥ {MIN_COUNT} samples"),
-                &cs,
-                o,
-                &|r, i| normalised(r, ref_h)[i],
-                &|s| s.2,
-                true,
-            )
-        })?;
-        for (name, title, xd, f) in [
-            (
-                "saltation_lengths",
-                "Saltation lengths",
-                "saltation length (d)",
-                (&|s: &crate::analysis::saltation::Saltation| s.length)
-                    as &dyn Fn(&crate::analysis::saltation::Saltation) -> f64,
-            ),
-            (
-                "saltation_heights",
-                "Saltation heights (highest centre − d)",
-                "saltation height (d)",
-                &|s: &crate::analysis::saltation::Saltation| s.height,
-            ),
-        ] {
-            let series = saltation_series(&cs, f);
-            if series.is_empty() {
-                continue;
-            }
-            render!(fmt, &out(name), size, |root: &_| histogram_figure(
+    }
+    Ok(())
+}
+
+/// Histograms of saltation lengths and heights.
+fn saltation_figures(
+    sink: &mut Sink<'_>,
+    cs: &[StageCurves<'_>],
+    caption: &str,
+) -> Result<(), AnalysisError> {
+    type Of = dyn Fn(&crate::analysis::saltation::Saltation) -> f64;
+    let figures: [(&str, &str, &str, &Of); 2] = [
+        (
+            "saltation_lengths",
+            "Saltation lengths",
+            "saltation length (d)",
+            &|s| s.length,
+        ),
+        (
+            "saltation_heights",
+            "Saltation heights (highest centre − d)",
+            "saltation height (d)",
+            &|s| s.height,
+        ),
+    ];
+    for (name, title, xd, f) in figures {
+        let series = saltation_series(cs, f);
+        if series.is_empty() {
+            continue;
+        }
+        render!(sink.fmt, &sink.path(name), SIZE, |root: &_| {
+            histogram_figure(
                 root,
                 title,
                 xd,
                 "probability density (1/d)",
-                &caption,
+                caption,
                 &series,
-            ))?;
-        }
-    }
-    if let Some(c) = cs.iter().find(|c| c.stage == Stage::Mpt) {
-        let ch = &c.main.coll;
-        if ch.count > 0 {
-            let dens: Vec<f64> = (0..ch.height.bins.n)
-                .map(|i| ch.height.density(i))
-                .collect();
-            let series = vec![(
-                format!("MPT ({} collisions)", ch.count),
-                MPT_C,
-                ch.height.bins,
-                dens,
-            )];
-            render!(fmt, &out("contact_heights"), size, |root: &_| {
-                histogram_figure(
-                    root,
-                    "Particle-collision contact heights (mean of the two centres)",
-                    o.height_origin.axis_label(),
-                    "probability density (1/d)",
-                    &caption,
-                    &series,
-                )
-            })?;
-        }
-    }
-    // Figs. 8 and 9 from the first log that has MPT snapshots / trajectories.
-    if let Some((l, r)) = logs.iter().find_map(|l| {
-        l.stage(Stage::Mpt)
-            .filter(|r| !r.snapshots.is_empty())
-            .map(|r| (l, r))
-    }) {
-        render!(
-            fmt,
-            &out("fig08_snapshots"),
-            snapshot_size(r),
-            |root: &_| {
-                snapshots_figure(
-                    root,
-                    r,
-                    &l.label,
-                    &format!("{caption}\nsnapshots from t = {} s", o.snapshot_at),
-                    o.height_origin.offset(l.params.zero_level),
-                    o.height_origin.axis_label(),
-                )
-            }
-        )?;
-    }
-    if let Some((l, r)) = logs.iter().find_map(|l| {
-        l.stage(Stage::Mpt)
-            .filter(|r| r.trajectories.iter().any(|t| !t.points.is_empty()))
-            .map(|r| (l, r))
-    }) {
-        let chosen = chosen_trajectories(r, o.trajectory_grains);
-        render!(
-            fmt,
-            &out("fig09_trajectories"),
-            (1200u32, 600u32),
-            |root: &_| {
-                trajectories_figure(
-                root,
-                &chosen,
-                r.d,
-                o.height_origin.offset(l.params.zero_level),
-                &l.label,
-                &format!(
-                    "{caption}\nt = {} s to {} s; the {} grains with the most particle collisions in that span",
-                    o.snapshot_at,
-                    o.snapshot_at + o.trajectory_span,
-                    chosen.len()
-                ),
-                o.height_origin.axis_label(),
             )
-            }
-        )?;
-    }
-    if logs
-        .iter()
-        .any(|l| l.stages.iter().any(|r| !window_l1(r).is_empty()))
-    {
-        render!(fmt, &out("window_convergence"), size, |root: &_| {
-            convergence_figure(root, logs, &caption)
         })?;
     }
-    Ok(written)
+    Ok(())
+}
+
+/// Particle-collision contact heights of the MPT stage.
+fn contact_height_figure(
+    sink: &mut Sink<'_>,
+    cs: &[StageCurves<'_>],
+    o: &Options,
+    caption: &str,
+) -> Result<(), AnalysisError> {
+    let Some(c) = cs.iter().find(|c| c.stage == Stage::Mpt) else {
+        return Ok(());
+    };
+    let ch = &c.main.coll;
+    if ch.count == 0 {
+        return Ok(());
+    }
+    let dens: Vec<f64> = (0..ch.height.bins.n)
+        .map(|i| ch.height.density(i))
+        .collect();
+    let series = vec![(
+        format!("MPT ({} collisions)", ch.count),
+        MPT_C,
+        ch.height.bins,
+        dens,
+    )];
+    render!(sink.fmt, &sink.path("contact_heights"), SIZE, |root: &_| {
+        histogram_figure(
+            root,
+            "Particle-collision contact heights (mean of the two centres)",
+            o.height_origin.axis_label(),
+            "probability density (1/d)",
+            caption,
+            &series,
+        )
+    })
+}
+
+/// Figs. 8 and 9, from the first log that has MPT snapshots / trajectories.
+fn snapshot_and_trajectory_figures(
+    sink: &mut Sink<'_>,
+    logs: &[LogResult],
+    o: &Options,
+    caption: &str,
+) -> Result<(), AnalysisError> {
+    let axis = o.height_origin.axis_label();
+    let with = |has: &dyn Fn(&StageResult) -> bool| {
+        logs.iter()
+            .find_map(|l| l.stage(Stage::Mpt).filter(|r| has(r)).map(|r| (l, r)))
+    };
+    if let Some((l, r)) = with(&|r| !r.snapshots.is_empty()) {
+        let caption = format!("{caption}\nsnapshots from t = {} s", o.snapshot_at);
+        let offset = o.height_origin.offset(l.params.zero_level);
+        render!(
+            sink.fmt,
+            &sink.path("fig08_snapshots"),
+            snapshot_size(r),
+            |root: &_| { snapshots_figure(root, r, &l.label, &caption, offset, axis) }
+        )?;
+    }
+    if let Some((l, r)) = with(&|r| r.trajectories.iter().any(|t| !t.points.is_empty())) {
+        let chosen = chosen_trajectories(r, o.trajectory_grains);
+        let caption = format!(
+            "{caption}\nt = {} s to {} s; the {} grains with the most particle collisions in that span",
+            o.snapshot_at,
+            o.snapshot_at + o.trajectory_span,
+            chosen.len()
+        );
+        let offset = o.height_origin.offset(l.params.zero_level);
+        render!(
+            sink.fmt,
+            &sink.path("fig09_trajectories"),
+            (1200u32, 600u32),
+            |root: &_| {
+                trajectories_figure(root, &chosen, r.d, offset, &l.label, &caption, axis)
+            }
+        )?;
+    }
+    Ok(())
 }

@@ -24,7 +24,7 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use crate::analysis::accumulate::{l1_distance, mean};
+use crate::analysis::accumulate::{l1_distance, mean, WindowRow};
 use crate::analysis::pool::{mean_sd, Pooled};
 use crate::analysis::replay::StageResult;
 use crate::analysis::{AnalysisError, LogResult, Options};
@@ -623,62 +623,17 @@ fn write_windows(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
     let mut tw = Streamed::new(dir, tw);
     for l in logs {
         for r in &l.stages {
-            let w = &r.windows;
-            let spw = w.steps_per_window;
-            let mut cum = vec![0u64; w.bins.n];
+            let mut cum = vec![0u64; r.windows.bins.n];
             let mut cum_t = 0u64;
             let mut own = None;
-            let (stage, log) = (r.stage.name(), l.label.as_str());
-            let res = w.for_each_bins(|x, count, su| {
+            let res = r.windows.for_each_bins(|x, count, su| {
                 for (c, n) in cum.iter_mut().zip(count) {
                     *c += n;
                 }
                 cum_t += x.total;
-                let t0 = ((r.k0 - 1) + x.index * spw) as f64 * r.dt;
-                let mu = mean(x.sum_u, x.total);
-                let q = match &r.length {
-                    Some((len, _)) => {
-                        (x.total as f64 / x.steps as f64) * super::A3 * r.d * r.d * mu / len
-                    }
-                    None => f64::NAN,
-                };
-                let window = t.table.push(row![
-                    stage = stage,
-                    log = log,
-                    window = x.index,
-                    t_start_s = t0,
-                    t_end_s = t0 + x.steps as f64 * r.dt,
-                    steps = x.steps,
-                    complete = x.steps == spw,
-                    samples = x.total,
-                    mean_u_m_s = mu,
-                    q_m2_s = q,
-                    l1_to_previous = x.l1_to_previous.unwrap_or(f64::NAN),
-                    l1_cumulative_to_final =
-                        l1_distance(&cum, cum_t, &r.profile.count, r.profile.total),
-                ]);
-                let bins = count
-                    .iter()
-                    .zip(su)
-                    .enumerate()
-                    .try_for_each(|(i, (&c, &s))| {
-                        let p = if x.total == 0 {
-                            f64::NAN
-                        } else {
-                            c as f64 / x.total as f64 / w.bins.width
-                        };
-                        tw.table.push(row![
-                            stage = stage,
-                            log = log,
-                            window = x.index,
-                            bin_centre_d = w.bins.centre(i),
-                            count = c,
-                            p_per_d = p,
-                            mean_u_m_s = mean(s, c),
-                        ])
-                    });
-                window
-                    .and(bins)
+                let l1_cum = l1_distance(&cum, cum_t, &r.profile.count, r.profile.total);
+                push_window(&mut t.table, &l.label, r, x, l1_cum)
+                    .and_then(|_| push_window_bins(&mut tw.table, &l.label, r, x, count, su))
                     .and_then(|_| t.maybe_flush())
                     .and_then(|_| tw.maybe_flush())
                     .map_err(|e| {
@@ -692,6 +647,68 @@ fn write_windows(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
     }
     t.finish()?;
     tw.finish()
+}
+
+/// One row of `windows`: window `x` of stage result `r` of log `log`, with
+/// the L1 distance of its cumulative profile to the final one.
+fn push_window(
+    t: &mut Table,
+    log: &str,
+    r: &StageResult,
+    x: &WindowRow,
+    l1_cumulative: f64,
+) -> Result<(), AnalysisError> {
+    let spw = r.windows.steps_per_window;
+    let t0 = ((r.k0 - 1) + x.index * spw) as f64 * r.dt;
+    let mu = mean(x.sum_u, x.total);
+    // q = (samples per step)·A3·d²·ū / L
+    let q = match &r.length {
+        Some((len, _)) => (x.total as f64 / x.steps as f64) * super::A3 * r.d * r.d * mu / len,
+        None => f64::NAN,
+    };
+    t.push(row![
+        stage = r.stage.name(),
+        log = log,
+        window = x.index,
+        t_start_s = t0,
+        t_end_s = t0 + x.steps as f64 * r.dt,
+        steps = x.steps,
+        complete = x.steps == spw,
+        samples = x.total,
+        mean_u_m_s = mu,
+        q_m2_s = q,
+        l1_to_previous = x.l1_to_previous.unwrap_or(f64::NAN),
+        l1_cumulative_to_final = l1_cumulative,
+    ])
+}
+
+/// The rows of `window_profiles` of window `x`: per-bin counts and Σu.
+fn push_window_bins(
+    t: &mut Table,
+    log: &str,
+    r: &StageResult,
+    x: &WindowRow,
+    count: &[u64],
+    sum_u: &[f64],
+) -> Result<(), AnalysisError> {
+    let bins = &r.windows.bins;
+    for (i, (&c, &s)) in count.iter().zip(sum_u).enumerate() {
+        let p = if x.total == 0 {
+            f64::NAN
+        } else {
+            c as f64 / x.total as f64 / bins.width
+        };
+        t.push(row![
+            stage = r.stage.name(),
+            log = log,
+            window = x.index,
+            bin_centre_d = bins.centre(i),
+            count = c,
+            p_per_d = p,
+            mean_u_m_s = mean(s, c),
+        ])?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

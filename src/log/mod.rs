@@ -9,5 +9,6 @@ pub mod repair;
 pub mod run;
 pub mod scene;
 pub mod schemas;
+pub mod summary;
 pub mod topics;
 pub mod writer;

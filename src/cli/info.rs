@@ -12,7 +12,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use crate::log::reader::{Item, LogReader, Metadata};
-use crate::log::run::{check_run, RunError};
+use crate::log::run::{check_run, RunError, RunInfo};
 use crate::log::topics;
 
 /// Arguments of `bedload info`.
@@ -42,35 +42,65 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
             metas.push(m);
         }
     }
+    let run = checked_run(&r, &metas).with_context(|| format!("{}", path.display()))?;
+    println!("file        {} ({} bytes)", path.display(), r.file_len());
+    println!("library     {}", r.library().unwrap_or("?"));
+    print_run(&run);
+    print_metadata(&metas);
+    print_channels(&r);
+    print_chunks(&r);
+    match r.truncation() {
+        Some(tr) => {
+            println!("status      TRUNCATED: {}", tr.describe());
+            Ok(ExitCode::from(3))
+        }
+        None => {
+            println!(
+                "status      complete (data end{}, summary {})",
+                if r.data_end_seen() {
+                    " record present"
+                } else {
+                    " missing"
+                },
+                if r.has_end_magic() {
+                    "and end magic present"
+                } else {
+                    "missing"
+                }
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// The `bedload.run` record, checked; without one, an error saying where
+/// the file is cut or what it is instead (another program's MCAP file).
+fn checked_run(r: &LogReader, metas: &[Metadata]) -> anyhow::Result<RunInfo> {
     let run_meta = metas.iter().find(|m| m.name == topics::META_RUN);
-    let run = match (run_meta, r.truncation()) {
-        // say where a file cut before its `bedload.run` ends
+    match (run_meta, r.truncation()) {
         (None, Some(t)) => Err(anyhow::Error::from(RunError::NotBedload(format!(
             " (the file is cut at byte {} of {}: {})",
             t.offset, t.file_len, t.what
         )))),
-        (Some(_), _) => {
-            check_run(run_meta.map(|m| &m.map)).context("in its bedload.run metadata record")
-        }
-        // say what the file is instead (another program's MCAP file)
-        (None, None) => Err(anyhow::Error::from(RunError::NotBedload(format!(
-            " (header library `{}`; channels: {})",
-            r.library().unwrap_or(""),
-            if r.channels().is_empty() {
+        (Some(m), _) => Ok(check_run(Some(&m.map)).context("in its bedload.run metadata record")?),
+        (None, None) => {
+            let topics: Vec<&str> = r.channels().iter().map(|c| c.topic.as_str()).collect();
+            let channels = if topics.is_empty() {
                 "none".to_string()
             } else {
-                r.channels()
-                    .iter()
-                    .map(|c| c.topic.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            }
-        )))),
+                topics.join(", ")
+            };
+            Err(anyhow::Error::from(RunError::NotBedload(format!(
+                " (header library `{}`; channels: {channels})",
+                r.library().unwrap_or("")
+            ))))
+        }
     }
-    .with_context(|| format!("{}", path.display()))?;
+}
+
+/// Format, software, seed, preset and the key config values.
+fn print_run(run: &RunInfo) {
     let c = &run.config;
-    println!("file        {} ({} bytes)", path.display(), r.file_len());
-    println!("library     {}", r.library().unwrap_or("?"));
     println!("format      {}", run.format);
     println!("software    {}", run.software);
     println!("seed        {}", run.seed);
@@ -103,6 +133,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
         cfg(c, "spt", "duration"),
         cfg(c, "mpt", "duration")
     );
+}
+
+/// The sizing and stage metadata records.
+fn print_metadata(metas: &[Metadata]) {
     let show = |m: &BTreeMap<String, String>| {
         m.iter()
             .map(|(k, v)| format!("{k} = {v}"))
@@ -118,6 +152,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
             println!("stage {}   {}", s.name(), show(&m.map));
         }
     }
+}
+
+/// Message counts per channel, and the simulated time span of each stage.
+fn print_channels(r: &LogReader) {
     println!("channels");
     let mut per_stage: BTreeMap<&str, (u64, u64)> = BTreeMap::new();
     for ch in r.channels() {
@@ -139,6 +177,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
             (*b - *a) as f64 * 1e-9
         );
     }
+}
+
+/// Chunk count, compressions and sizes.
+fn print_chunks(r: &LogReader) {
     let t = r.chunk_totals();
     let comp = t
         .compressions
@@ -157,26 +199,4 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
             f64::NAN
         }
     );
-    match r.truncation() {
-        Some(tr) => {
-            println!("status      TRUNCATED: {}", tr.describe());
-            Ok(ExitCode::from(3))
-        }
-        None => {
-            println!(
-                "status      complete (data end{}, summary {})",
-                if r.data_end_seen() {
-                    " record present"
-                } else {
-                    " missing"
-                },
-                if r.has_end_magic() {
-                    "and end magic present"
-                } else {
-                    "missing"
-                }
-            );
-            Ok(ExitCode::SUCCESS)
-        }
-    }
 }

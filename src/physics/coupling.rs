@@ -162,7 +162,7 @@ impl Coupling {
         let r = 0.5 * d;
         let per_cell = self.source_factor / (sys.length * d * g.dy);
         // the grain's mass over ρ times K: s·A3·d³·K
-        let mass_k = p.density_ratio * A3 * d * d * d * p.drag_factor;
+        let mass_k = p.density_ratio * A3 * d * d * d * p.motion.drag_factor;
         let zero_level = self.profile.log_law.zero_level;
         for (i, grain) in sys.grains.iter().enumerate() {
             let k = grain.kin;

@@ -89,7 +89,9 @@ impl ColumnGrid {
     /// end cell it sticks out of). Returns the first and last cell touched.
     pub fn spread_sphere(&self, zc: f64, r: f64, weight: f64, out: &mut [f64]) -> (usize, usize) {
         let last = self.n - 1;
-        let cell = |z: f64| (((z - self.z0) / self.dy).floor().max(0.0) as usize).min(last);
+        // the cell holding z: floor((z − z0)/Δy) clipped to [0, n − 1]; the
+        // saturating cast truncates, which is the floor for z ≥ z0 and 0 below
+        let cell = |z: f64| (((z - self.z0) / self.dy) as usize).min(last);
         let (lo, hi) = (cell(zc - r), cell(zc + r));
         // The volume below height t = s·r relative to the centre, over the
         // sphere's (4/3)·π·r³, is (2 + 3s − s³)/4 with s clipped to [−1, 1]

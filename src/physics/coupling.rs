@@ -42,7 +42,8 @@ impl CoupledProfile {
 }
 
 impl Flow for CoupledProfile {
-    #[inline]
+    // asked for in every RK4 stage: inlined there as the log law is
+    #[inline(always)]
     fn velocity(&self, y: f64) -> f64 {
         // MODEL §12: U_seen(y) = U_log(y) + ΔU(y)
         self.log_law.velocity(y) + self.deviation_at(y - self.log_law.zero_level)

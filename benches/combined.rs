@@ -3,7 +3,9 @@
 //! First, paired rounds of the whole paper run, physics alone (no log), in
 //! the four variants `paper`, `coupled`, `turbulent`, `combined`: each
 //! variant's least time against the paper's least time, and the median
-//! ratio within a round (`BEDLOAD_BENCH_ROUNDS`, 15). Then criterion: one
+//! ratio within a round (`BEDLOAD_BENCH_ROUNDS`, 15;
+//! `BEDLOAD_BENCH_ONLY=coupled` runs that variant alone, for a profiler, and
+//! its ratios are then meaningless). Then criterion: one
 //! column update (the tridiagonal solve of §12) at 302, 3,020 and 30,200
 //! cells (20, 200 and 2,000 cells per d), to show it is O(cells).
 //!

@@ -322,6 +322,70 @@ mod tests {
     }
 
     #[test]
+    fn update_is_the_thomas_solve_of_the_assembled_rows_also_on_fine_grids() {
+        // 2,000 cells per d: the leading minors of the elimination pass
+        // 2^600 many times (rescaled); the solve must not notice
+        for cells_per_d in [20.0, 2000.0] {
+            let g = ColumnGrid::new(0.116, 0.0605, 0.4, 8.5, 0.004, 0.004, cells_per_d);
+            let mut c = Column::new(g);
+            let n = g.n;
+            let source: Vec<f64> = (0..n).map(|j| 0.3 * (j as f64 * 0.01).sin()).collect();
+            let (dt_f, u0) = (0.01, c.u.clone());
+            // the rows of MODEL §12 assembled as before the fused solve
+            let alpha = |j: usize| -> f64 {
+                if j + 1 == n {
+                    return 0.0;
+                }
+                let l = g.mixing_length(g.z0 + (j + 1) as f64 * g.dy);
+                l * l * (u0[j + 1] - u0[j]).abs() * dt_f / (g.dy * g.dy * g.dy)
+            };
+            let wall = g.wall_factor() * u0[0].abs() * dt_f / g.dy;
+            let lower: Vec<f64> = (0..n)
+                .map(|j| if j == 0 { 0.0 } else { -alpha(j - 1) })
+                .collect();
+            let upper: Vec<f64> = (0..n).map(|j| -alpha(j)).collect();
+            let mut diag: Vec<f64> = (0..n)
+                .map(|j| 1.0 + if j == 0 { wall } else { alpha(j - 1) } + alpha(j))
+                .collect();
+            let mut rhs: Vec<f64> = (0..n)
+                .map(|j| u0[j] + dt_f * (g.driving - source[j]))
+                .collect();
+            let (diag0, rhs0) = (diag.clone(), rhs.clone());
+            let mut expected = vec![0.0; n];
+            solve_tridiagonal(&lower, &mut diag, &upper, &mut rhs, &mut expected);
+            let rule = c.update(&source, dt_f);
+            // largest row residual |A·x − b|, for the reference and for ours
+            let residual = |x: &[f64]| {
+                (0..n)
+                    .map(|j| {
+                        let below = if j > 0 { lower[j] * x[j - 1] } else { 0.0 };
+                        let above = if j + 1 < n { upper[j] * x[j + 1] } else { 0.0 };
+                        (below + diag0[j] * x[j] + above - rhs0[j]).abs()
+                    })
+                    .fold(0.0, f64::max)
+            };
+            let (ours, thomas) = (residual(&c.u), residual(&expected));
+            assert!(
+                ours <= 4.0 * thomas + 1e-15,
+                "{n} cells: residual {ours} vs Thomas {thomas}"
+            );
+            for j in 0..n {
+                let e = expected[j];
+                // the rows are stiff (α up to ≈ 1e6 at 2,000 cells per d)
+                assert!(
+                    (c.u[j] - e).abs() <= 1e-10 * e.abs(),
+                    "{n} cells, U[{j}] = {} vs {e}",
+                    c.u[j]
+                );
+            }
+            assert!(
+                (rule.momentum_change - rule.forcing).abs() < 1e-9,
+                "{rule:?}"
+            );
+        }
+    }
+
+    #[test]
     fn sphere_fractions_sum_to_one() {
         let g = ColumnGrid::new(0.116, 0.0605, 0.4, 8.5, 0.004, 0.004, 20.0);
         let mut out = vec![0.0; g.n];

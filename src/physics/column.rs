@@ -369,13 +369,11 @@ mod tests {
                 ours <= 4.0 * thomas + 1e-15,
                 "{n} cells: residual {ours} vs Thomas {thomas}"
             );
-            for j in 0..n {
-                let e = expected[j];
+            for (j, (&u, &e)) in c.u.iter().zip(&expected).enumerate() {
                 // the rows are stiff (α up to ≈ 1e6 at 2,000 cells per d)
                 assert!(
-                    (c.u[j] - e).abs() <= 1e-10 * e.abs(),
-                    "{n} cells, U[{j}] = {} vs {e}",
-                    c.u[j]
+                    (u - e).abs() <= 1e-10 * e.abs(),
+                    "{n} cells, U[{j}] = {u} vs {e}"
                 );
             }
             assert!(

@@ -214,6 +214,9 @@ pub struct MptConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LogConfig {
+    /// Message encoding of the data channels: "msgpack" or "json" (msgpack).
+    #[serde(default)]
+    pub encoding: crate::log::encoding::Encoding,
     /// Write the Foxglove scene channels (true).
     pub scene: bool,
     /// One scene frame every this many steps (5).
@@ -277,6 +280,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("sizing.n_particles", "Number of grains N, overriding the sizing (--particles). At least 2. Unset: sized."),
     ("sizing.length", "Length L of the control volume, m, a whole number of d, at least 2 d (--length). Unset: sized."),
     ("mpt.duration", "Simulated duration of the multiple-particle (MPT) stage, s. 100."),
+    ("log.encoding", "Message encoding of the data channels (state and events): \"msgpack\" (MessagePack maps) or \"json\" (JSON objects), same field names and JSON Schemas. msgpack. Foxglove and Lichtblick decode only json (README, Looking at a log in a viewer); `bedload convert` re-encodes a recorded log."),
     ("log.scene", "Write the Foxglove SceneUpdate channels for viewers. true."),
     ("log.scene_every", "One scene frame every this many steps. 5 (100 frames per simulated second at Δt = 0.002 s)."),
     ("log.scene_labels", "Draw each grain's id as a text label above it in the viewer frames. false: the id is always the entity id (`grain/ID`) and its metadata, shown by the viewer for a selected grain; labels add 75 % to the frames' uncompressed bytes and about 10 % to the recording time of the paper run."),
@@ -348,6 +352,7 @@ impl Config {
             },
             mpt: MptConfig { duration: 100.0 },
             log: LogConfig {
+                encoding: crate::log::encoding::Encoding::Msgpack,
                 scene: true,
                 scene_every: 5,
                 scene_labels: false,

@@ -164,7 +164,7 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
             xi: e.xi,
             stopped: e.stopped,
         };
-        self.log.write_msgpack(self.ch.bed, e.t, &msg)
+        self.log.write(self.ch.bed, e.t, &msg)
     }
 
     fn particle_collision(&mut self, e: &ParticleContact) -> Result<(), LogError> {
@@ -189,7 +189,7 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
             vj_out: e.vel_j_out[1],
         };
         match self.ch.collision {
-            Some(ch) => self.log.write_msgpack(ch, e.t, &msg),
+            Some(ch) => self.log.write(ch, e.t, &msg),
             None => Ok(()), // SPT has a single grain: no collisions can occur
         }
     }
@@ -206,7 +206,7 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
             u: e.u,
             v: e.v,
         };
-        self.log.write_msgpack(self.ch.pickup, e.t, &msg)
+        self.log.write(self.ch.pickup, e.t, &msg)
     }
 
     fn state(&mut self, sys: &System, multi: u32) -> Result<(), LogError> {
@@ -230,8 +230,7 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
             s.v.push(g.kin.v);
         }
         let state = &self.state;
-        self.log
-            .write_encoded(self.ch.state, t, |out| state.write_msgpack(out))?;
+        self.log.write(self.ch.state, t, state)?;
         if let Some(ch) = self.ch.scene_particles {
             if sys.step % self.scene_every == 0 {
                 let stamp = Time::from_nanos(time_to_nanos(t));
@@ -399,6 +398,7 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     let d = cfg.particle.diameter;
     let mut rng = Pcg64::seed_from_u64(cfg.seed);
 
+    log.set_data_encoding(cfg.log.encoding);
     let config_json = serde_json::to_string(cfg).map_err(LogError::Json)?;
     log.write_metadata(
         META_RUN,
@@ -408,6 +408,7 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
             ("seed".to_string(), cfg.seed.to_string()),
             ("preset".to_string(), preset.to_string()),
             ("config".to_string(), config_json),
+            ("encoding".to_string(), cfg.log.encoding.name().to_string()),
         ]),
     )?;
 

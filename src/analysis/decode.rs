@@ -1,5 +1,6 @@
 //! Fast decoding of `bedload.State` messages (MessagePack maps, `LOG-FORMAT.md`)
-//! into reused buffers.
+//! into reused buffers, and of the data messages of `json` channels
+//! (serde_json), chosen by the channel's message encoding.
 //!
 //! The state is decoded on every step of a replay, so it gets a small
 //! hand-written MessagePack reader that fills [`StateBuf`] without allocating
@@ -9,7 +10,10 @@
 //! `rmp_serde::from_slice::<State>` (tested). Events, which are rare, are
 //! decoded with `rmp_serde` into the message structs of `log::messages`.
 
-use crate::log::messages::{BedCollision, ParticleCollision};
+use serde::de::DeserializeOwned;
+
+use crate::log::encoding::Encoding;
+use crate::log::messages::{BedCollision, ParticleCollision, Pickup, State};
 
 /// A decoded `bedload.State`, reused from message to message.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -540,10 +544,77 @@ pub fn decode_collision(data: &[u8]) -> Result<ParticleCollision, DecodeError> {
     })
 }
 
+/// A serde_json error as a decoding error (its column as the position).
+fn json_err(e: serde_json::Error) -> DecodeError {
+    DecodeError {
+        pos: e.column().saturating_sub(1),
+        what: format!("JSON: {e}"),
+    }
+}
+
+/// Decodes a `bedload.State` message of either encoding into `out` (JSON
+/// through serde_json, whose `float_roundtrip` parsing gives back the f64
+/// that was written; the same checks of the array lengths).
+pub fn decode_state_as(enc: Encoding, data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> {
+    match enc {
+        Encoding::Msgpack => decode_state(data, out),
+        Encoding::Json => {
+            let s: State = serde_json::from_slice(data).map_err(json_err)?;
+            let len = s.id.len();
+            for (name, l) in [
+                ("x", s.x.len()),
+                ("xu", s.xu.len()),
+                ("y", s.y.len()),
+                ("u", s.u.len()),
+                ("v", s.v.len()),
+            ] {
+                if l != len {
+                    return Err(DecodeError {
+                        pos: 0,
+                        what: format!("`{name}` has {l} entries, `id` has {len}"),
+                    });
+                }
+            }
+            *out = StateBuf {
+                t: s.t,
+                step: s.step,
+                id: s.id,
+                x: s.x,
+                xu: s.xu,
+                y: s.y,
+                u: s.u,
+                v: s.v,
+                multi: s.multi,
+            };
+            Ok(())
+        }
+    }
+}
+
+/// Decodes an event message of either encoding (MessagePack through `fast`,
+/// the hand-written decoder; JSON through serde_json).
+pub fn decode_event_as<T: DeserializeOwned>(
+    enc: Encoding,
+    data: &[u8],
+    fast: fn(&[u8]) -> Result<T, DecodeError>,
+) -> Result<T, DecodeError> {
+    match enc {
+        Encoding::Msgpack => fast(data),
+        Encoding::Json => serde_json::from_slice(data).map_err(json_err),
+    }
+}
+
+/// Decodes a `bedload.Pickup` MessagePack message (`rmp_serde`).
+pub fn decode_pickup(data: &[u8]) -> Result<Pickup, DecodeError> {
+    rmp_serde::from_slice(data).map_err(|e| DecodeError {
+        pos: 0,
+        what: e.to_string(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::log::messages::State;
     use proptest::prelude::*;
 
     fn state_strategy() -> impl Strategy<Value = State> {
@@ -617,6 +688,19 @@ mod tests {
             prop_assert_eq!(&b.u, &back.u);
             prop_assert_eq!(&b.v, &back.v);
             prop_assert_eq!(b.multi, back.multi);
+        }
+
+        #[test]
+        fn json_state_decodes_to_the_same_values(s in state_strategy()) {
+            let mut json = Vec::new();
+            s.write_json(&mut json).unwrap();
+            let (mut a, mut b) = (StateBuf::default(), StateBuf::default());
+            decode_state_as(Encoding::Json, &json, &mut a).unwrap();
+            decode_state_as(Encoding::Msgpack, &rmp_serde::to_vec_named(&s).unwrap(), &mut b).unwrap();
+            prop_assert_eq!(a, b);
+            for cut in [0, 1, json.len() / 2, json.len() - 1] {
+                prop_assert!(decode_state_as(Encoding::Json, &json[..cut], &mut StateBuf::default()).is_err());
+            }
         }
 
         #[test]

@@ -12,10 +12,13 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::analysis::accumulate::{Bins, Profile, Windows};
-use crate::analysis::decode::{decode_bed, decode_collision, decode_state, StateBuf};
+use crate::analysis::decode::{
+    decode_bed, decode_collision, decode_event_as, decode_pickup, decode_state_as, StateBuf,
+};
 use crate::analysis::events::{BedStats, CollisionStats};
 use crate::analysis::saltation::{SaltationTracker, Saltations};
 use crate::analysis::{AnalysisError, LogResult, Options, RunParams};
+use crate::log::encoding::Encoding;
 use crate::log::messages::{BedCollision, ParticleCollision, Pickup};
 use crate::log::reader::{check_run, Item, LogReader, TopicKind};
 use crate::log::topics::{self, Stage};
@@ -398,16 +401,16 @@ pub fn analyse_log(
                 let Some(p) = params else {
                     return Err(AnalysisError::MessageBeforeRun(ch.topic.clone()));
                 };
-                if ch.message_encoding != topics::MSGPACK {
+                let Some(enc) = Encoding::from_name(&ch.message_encoding) else {
                     return Err(decode_err(
                         &ch.topic,
                         msg.log_time,
                         format!(
-                            "message encoding `{}`, expected msgpack",
+                            "message encoding `{}`, expected msgpack or json",
                             ch.message_encoding
                         ),
                     ));
-                }
+                };
                 let slot = &mut acc[stage as usize];
                 if slot.is_none() {
                     *slot = Some(StageAcc::new(stage, bins, o, &p, figures)?);
@@ -415,24 +418,24 @@ pub fn analyse_log(
                 let a = slot.as_mut().expect("stage accumulator just created");
                 match kind {
                     TopicKind::State => {
-                        decode_state(msg.data, &mut buf)
+                        decode_state_as(enc, msg.data, &mut buf)
                             .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
                         a.state(&buf);
                     }
                     TopicKind::Bed => {
-                        let b = decode_bed(msg.data)
+                        let b = decode_event_as(enc, msg.data, decode_bed)
                             .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
                         a.bed(&b, p.u_star);
                     }
                     TopicKind::Pickup => {
-                        let k: Pickup = rmp_serde::from_slice(msg.data)
+                        let k: Pickup = decode_event_as(enc, msg.data, decode_pickup)
                             .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
                         if k.step >= a.k0 {
                             a.r.bed.pickups += 1;
                         }
                     }
                     TopicKind::Collision => {
-                        let c = decode_collision(msg.data)
+                        let c = decode_event_as(enc, msg.data, decode_collision)
                             .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
                         a.collision(&c);
                     }

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 
 pub mod analyse;
 pub mod config;
+pub mod convert;
 pub mod info;
 pub mod record;
 pub mod repair;
@@ -36,6 +37,8 @@ pub enum Command {
     Repair(repair::RepairArgs),
     /// Run a grid of cases × seeds in parallel, one log each, with a manifest.
     Sweep(sweep::SweepArgs),
+    /// Transcode a recorded log (encoding, one stage, a time range, topics) without rerunning it.
+    Convert(convert::ConvertArgs),
 }
 
 /// Parse the command line and run the subcommand.
@@ -48,5 +51,6 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Info(a) => info::run(a),
         Command::Repair(a) => repair::run(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::Convert(a) => convert::run(a),
     }
 }

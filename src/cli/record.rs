@@ -13,6 +13,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::config::ConfigSource;
 use crate::config::Config;
+use crate::log::encoding::Encoding;
 use crate::log::topics::Stage;
 use crate::log::writer::LogWriter;
 use crate::physics::system::System;
@@ -33,6 +34,10 @@ pub struct RecordArgs {
     /// No progress bars.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Message encoding of the data channels (sets `log.encoding`); `json`
+    /// opens in Foxglove and Lichtblick.
+    #[arg(long, value_enum)]
+    pub encoding: Option<Encoding>,
 }
 
 /// Progress bars and Ctrl-C.
@@ -96,7 +101,10 @@ impl RecordHooks for Progress {
 
 /// Record a run.
 pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
-    let cfg = args.source.resolve()?;
+    let mut cfg = args.source.resolve()?;
+    if let Some(e) = args.encoding {
+        cfg.log.encoding = e;
+    }
     for c in cfg.consistency_checks().iter().filter(|c| c.warn) {
         eprintln!(
             "warning: {} = {} {} differs by more than 10 % from {} = {:.4} {} (Table 1 is not self-consistent; MODEL.md §9)",
@@ -227,9 +235,30 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
         0.5 * d - cfg.flow.zero_level * d
     );
     println!(
-        "output:  {} ({:.1} MB) in {:.2} s wall",
+        "output:  {} ({:.1} MB, {} data channels) in {:.2} s wall",
         args.output.display(),
         size as f64 / 1e6,
+        cfg.log.encoding.name(),
         wall.as_secs_f64()
     );
+    println!("viewer:  {}", viewer_hint(cfg, &args.output));
+}
+
+/// The one command that makes the run open in Foxglove or Lichtblick.
+fn viewer_hint(cfg: &Config, output: &std::path::Path) -> String {
+    let layout = "viewer/bedload-mpt.json (Layouts → Import)";
+    match cfg.log.encoding {
+        Encoding::Json => format!(
+            "open {} in Foxglove or Lichtblick (File → Open local file), layout {layout}",
+            output.display()
+        ),
+        Encoding::Msgpack => {
+            let out = output.with_extension("json.mcap");
+            format!(
+                "bedload convert {} --encoding json -o {}   (Foxglove and Lichtblick do not decode msgpack), then open it with layout {layout}",
+                output.display(),
+                out.display()
+            )
+        }
+    }
 }

@@ -1,11 +1,14 @@
 //! Log messages: plain serde structs mirroring `LOG-FORMAT.md` (format 1).
 //!
 //! Field names and units are binding (see the format page). Every struct is
-//! serialised with `rmp_serde::to_vec_named` (a MessagePack map keyed by the
-//! field names) on its own channel. These types know nothing of the physics:
+//! written on its own channel as a MessagePack map keyed by the field names
+//! (`rmp_serde::to_vec_named`) or as a JSON object (`serde_json`), the
+//! channel's encoding (see `encoding`). These types know nothing of the physics:
 //! the recorder converts physics events into them.
 
 use serde::{Deserialize, Serialize};
+
+use super::encoding::{Encode, EncodeError, Encoding, JsonMap, MapSink, MsgpackMap};
 
 /// `bedload.State`: the end-of-step state of every particle (struct of arrays,
 /// ordered by id). Step 0 is the initial state.
@@ -121,91 +124,59 @@ pub struct ParticleCollision {
 }
 
 impl State {
+    /// The fields, in order, to a map sink: the one list behind both
+    /// encodings of the recorder's most frequent message (written every
+    /// step; serde's machinery cost as much as the step's physics at the
+    /// paper's size). A new field is one more line here.
+    #[inline(always)]
+    pub fn write_fields<S: MapSink>(&self, s: &mut S) -> Result<(), EncodeError> {
+        s.begin(9);
+        s.f64("t", self.t);
+        s.uint("step", self.step);
+        s.u32s("id", &self.id);
+        s.f64s("x", &self.x);
+        s.f64s("xu", &self.xu);
+        s.f64s("y", &self.y);
+        s.f64s("u", &self.u);
+        s.f64s("v", &self.v);
+        s.uint("multi", u64::from(self.multi));
+        s.end()
+    }
+
     /// Append this message as MessagePack to `out`: byte for byte what
-    /// `rmp_serde::encode::write_named` makes of it (a map keyed by the
-    /// field names, in their order; integers in their shortest form), with
-    /// the MessagePack markers written directly (MessagePack specification,
-    /// "int", "float", "str", "array", "map"). It is the recorder's most
-    /// frequent message, written every step; serde's machinery cost as much
-    /// as the step's physics at the paper's size.
+    /// `rmp_serde::encode::write_named` makes of it.
     pub fn write_msgpack(&self, out: &mut Vec<u8>) {
         let n = self.id.len();
         // keys, t, step, multi and array headers: under 100 bytes
         out.reserve(100 + n * (5 + 5 * 9));
-        // fixmap of 9; fixstr "t"; float 64
-        out.extend_from_slice(&[0x89, 0xa1, b't']);
-        mp_f64(out, self.t);
-        out.extend_from_slice(b"\xa4step");
-        mp_uint(out, self.step);
-        out.extend_from_slice(b"\xa2id");
-        mp_array_len(out, n);
-        for &i in &self.id {
-            mp_uint(out, u64::from(i));
+        // MessagePack cannot fail
+        let _ = self.write_fields(&mut MsgpackMap(out));
+    }
+
+    /// Append this message as JSON to `out`: byte for byte what
+    /// `serde_json::to_writer` makes of it; a non-finite number is an error
+    /// naming its field (the bytes appended are then not valid data).
+    pub fn write_json(&self, out: &mut Vec<u8>) -> Result<(), EncodeError> {
+        out.reserve(80 + self.id.len() * (11 + 5 * 24));
+        self.write_fields(&mut JsonMap::new(out))
+    }
+}
+
+impl Encode for State {
+    fn encode(&self, enc: Encoding, out: &mut Vec<u8>) -> Result<(), EncodeError> {
+        match enc {
+            Encoding::Msgpack => {
+                self.write_msgpack(out);
+                Ok(())
+            }
+            Encoding::Json => self.write_json(out),
         }
-        out.extend_from_slice(b"\xa1x");
-        mp_f64s(out, &self.x);
-        out.extend_from_slice(b"\xa2xu");
-        mp_f64s(out, &self.xu);
-        out.extend_from_slice(b"\xa1y");
-        mp_f64s(out, &self.y);
-        out.extend_from_slice(b"\xa1u");
-        mp_f64s(out, &self.u);
-        out.extend_from_slice(b"\xa1v");
-        mp_f64s(out, &self.v);
-        out.extend_from_slice(b"\xa5multi");
-        mp_uint(out, u64::from(self.multi));
     }
 }
 
-/// An unsigned integer in its shortest MessagePack form.
-#[inline(always)]
-fn mp_uint(out: &mut Vec<u8>, v: u64) {
-    if v < 128 {
-        out.push(v as u8);
-    } else if v < 1 << 8 {
-        out.extend_from_slice(&[0xcc, v as u8]);
-    } else if v < 1 << 16 {
-        out.push(0xcd);
-        out.extend_from_slice(&(v as u16).to_be_bytes());
-    } else if v < 1 << 32 {
-        out.push(0xce);
-        out.extend_from_slice(&(v as u32).to_be_bytes());
-    } else {
-        out.push(0xcf);
-        out.extend_from_slice(&v.to_be_bytes());
-    }
-}
-
-/// A MessagePack array header.
-#[inline(always)]
-fn mp_array_len(out: &mut Vec<u8>, n: usize) {
-    if n < 16 {
-        out.push(0x90 | n as u8);
-    } else if n < 1 << 16 {
-        out.push(0xdc);
-        out.extend_from_slice(&(n as u16).to_be_bytes());
-    } else {
-        out.push(0xdd);
-        out.extend_from_slice(&(n as u32).to_be_bytes());
-    }
-}
-
-/// A MessagePack float 64.
-#[inline(always)]
-fn mp_f64(out: &mut Vec<u8>, x: f64) {
-    let mut b = [0xcb; 9];
-    b[1..].copy_from_slice(&x.to_be_bytes());
-    out.extend_from_slice(&b);
-}
-
-/// A MessagePack array of float 64s.
-#[inline(always)]
-fn mp_f64s(out: &mut Vec<u8>, v: &[f64]) {
-    mp_array_len(out, v.len());
-    for &x in v {
-        mp_f64(out, x);
-    }
-}
+impl Encode for BedCollision {}
+impl Encode for Pickup {}
+impl Encode for ParticleCollision {}
 
 #[cfg(test)]
 mod tests {
@@ -237,6 +208,19 @@ mod tests {
             s.write_msgpack(&mut fast);
             let serde = rmp_serde::to_vec_named(&s).unwrap();
             proptest::prop_assert_eq!(fast, serde);
+            // JSON: serde_json's bytes when every float is finite, and the
+            // same values back
+            let mut json = Vec::new();
+            let finite = [s.t].iter().chain(&s.x).all(|x| x.is_finite());
+            match s.write_json(&mut json) {
+                Ok(()) => {
+                    proptest::prop_assert!(finite);
+                    proptest::prop_assert_eq!(&json, &serde_json::to_vec(&s).unwrap());
+                    let back: State = serde_json::from_slice(&json).unwrap();
+                    proptest::prop_assert_eq!(back, s);
+                }
+                Err(e) => proptest::prop_assert!(!finite, "{}", e),
+            }
         }
     }
 
@@ -260,6 +244,57 @@ mod tests {
             assert_eq!(fast[0], 7);
             assert!(fast[1..] == rmp_serde::to_vec_named(&s).unwrap()[..], "{n}");
         }
+    }
+
+    #[test]
+    fn state_json_refuses_non_finite_numbers() {
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let s = State {
+                id: vec![0, 1],
+                x: vec![0.5, 0.6],
+                xu: vec![0.5, 0.6],
+                y: vec![0.004, 0.005],
+                u: vec![1.0, 1.1],
+                v: vec![-0.1, bad],
+                ..State::default()
+            };
+            let e = s.write_json(&mut Vec::new()).unwrap_err();
+            assert!(e.to_string().contains("`v`"), "{e}");
+        }
+    }
+
+    #[test]
+    fn state_json_extreme_floats_round_trip() {
+        let xs = vec![
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::MAX,
+            -0.0,
+            0.1 + 0.2,
+            1e21,
+            1e-7,
+            123456789.0,
+        ];
+        let n = xs.len();
+        let s = State {
+            t: 0.30000000000000004,
+            step: u64::MAX,
+            id: (0..n as u32).map(|i| i * 1_000_000_000).collect(),
+            x: xs.clone(),
+            xu: xs.clone(),
+            y: xs.clone(),
+            u: xs.clone(),
+            v: xs,
+            multi: u32::MAX,
+        };
+        let mut json = Vec::new();
+        s.write_json(&mut json).unwrap();
+        assert_eq!(json, serde_json::to_vec(&s).unwrap());
+        let back: State = serde_json::from_slice(&json).unwrap();
+        for (a, b) in back.x.iter().zip(&s.x) {
+            assert_eq!(a.to_bits(), b.to_bits(), "{a} {b}");
+        }
+        assert_eq!(back, s);
     }
 
     #[test]

@@ -2,6 +2,8 @@
 //! scene messages and the MCAP writer. Nothing here knows the physics beyond
 //! the message types.
 
+pub mod convert;
+pub mod encoding;
 pub mod messages;
 pub mod reader;
 mod records;

@@ -659,7 +659,7 @@ pub fn repair(
 }
 
 /// A fresh path in `dir` for the temporary output.
-fn tempfile_in(dir: &Path, output: &Path) -> std::io::Result<PathBuf> {
+pub(crate) fn tempfile_in(dir: &Path, output: &Path) -> std::io::Result<PathBuf> {
     let stem = output
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

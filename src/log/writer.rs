@@ -12,10 +12,11 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
+use super::encoding::{Encode, EncodeError, Encoding};
 use super::reader::MAGIC;
 use super::records::{self, op, Rec};
 use super::schemas;
-use super::topics::{time_to_nanos, JSON, JSONSCHEMA, MSGPACK, SCHEMA_SCENE};
+use super::topics::{time_to_nanos, JSONSCHEMA, SCHEMA_SCENE};
 
 /// What can go wrong writing a log.
 #[derive(Debug, thiserror::Error)]
@@ -23,10 +24,10 @@ pub enum LogError {
     /// I/O.
     #[error("writing the log failed")]
     Io(#[from] std::io::Error),
-    /// MessagePack encoding.
-    #[error("encoding a message as MessagePack failed")]
-    Msgpack(#[from] rmp_serde::encode::Error),
-    /// JSON encoding.
+    /// Encoding a data message.
+    #[error(transparent)]
+    Encode(#[from] EncodeError),
+    /// JSON encoding of a scene message or metadata.
     #[error("encoding a scene message as JSON failed")]
     Json(#[from] serde_json::Error),
     /// Unknown schema name (a programming error).
@@ -137,6 +138,10 @@ pub struct LogWriter<W: Write + Send + 'static> {
     channel_ids: BTreeMap<(String, u16), u16>,
     /// By channel id: a scene channel, and the last sequence number.
     channels: Vec<(bool, u32)>,
+    /// By channel id: the message encoding.
+    encodings: Vec<Encoding>,
+    /// Message encoding of the data channels added from now on.
+    data_encoding: Encoding,
     chunk_size: usize,
     chunk_interval: Duration,
     /// Messages since the last look at the clock.
@@ -173,6 +178,8 @@ impl<W: Write + Send + 'static> LogWriter<W> {
             schema_ids: BTreeMap::new(),
             channel_ids: BTreeMap::new(),
             channels: Vec::new(),
+            encodings: Vec::new(),
+            data_encoding: Encoding::Msgpack,
             chunk_size,
             chunk_interval: opts.chunk_interval,
             unchecked: 0,
@@ -239,29 +246,42 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         Ok(id)
     }
 
+    /// The message encoding of the data channels added from now on
+    /// (MessagePack unless set; `log.encoding`).
+    pub fn set_data_encoding(&mut self, enc: Encoding) {
+        self.data_encoding = enc;
+    }
+
     /// Register a channel whose messages follow the named schema of `schemas/`
-    /// (`foxglove.SceneUpdate` channels are JSON, the others MessagePack).
-    /// The same topic and schema again give the same channel.
+    /// (`foxglove.SceneUpdate` channels are JSON, the others in the data
+    /// encoding, see [`LogWriter::set_data_encoding`]). The same topic and
+    /// schema again give the same channel.
     pub fn add_channel(&mut self, topic: &str, schema: &'static str) -> Result<Channel, LogError> {
         let schema_id = self.schema(schema)?;
         if let Some(&id) = self.channel_ids.get(&(topic.to_string(), schema_id)) {
             return Ok(Channel(id));
         }
         let scene = schema == SCHEMA_SCENE;
-        let encoding = if scene { JSON } else { MSGPACK };
+        let enc = if scene {
+            Encoding::Json
+        } else {
+            self.data_encoding
+        };
+        let encoding = enc.name();
         let id = u16::try_from(self.channels.len()).map_err(|_| LogError::TooManyChannels)?;
         self.send(Op::Channel(id, schema_id, topic.to_string(), encoding))?;
         self.channel_ids.insert((topic.to_string(), schema_id), id);
         self.channels.push((scene, 0));
+        self.encodings.push(enc);
         Ok(Channel(id))
     }
 
-    /// Frame a message of channel `ch` at simulated time `t` (s) whose data
+    /// Frame a message of channel `ch` at log time `time` (ns) whose data
     /// `encode` appends; on an encoding error drop its partial bytes.
     fn message<E>(
         &mut self,
         ch: Channel,
-        t: f64,
+        time: u64,
         encode: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
     ) -> Result<(), LogError>
     where
@@ -271,7 +291,6 @@ impl<W: Write + Send + 'static> LogWriter<W> {
             return Err(LogError::Closed);
         };
         let seq = seq.wrapping_add(1);
-        let time = time_to_nanos(t);
         let chunk_size = self.chunk_size;
         let chunk = self.open_chunk(scene);
         let first = chunk.is_empty();
@@ -312,14 +331,31 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         Ok(())
     }
 
-    /// Write a message as a MessagePack map at simulated time `t` (s).
-    pub fn write_msgpack<T: Serialize>(
+    /// Write a data message at simulated time `t` (s) in its channel's
+    /// encoding.
+    pub fn write<M: Encode + ?Sized>(
         &mut self,
         ch: Channel,
         t: f64,
-        msg: &T,
+        msg: &M,
     ) -> Result<(), LogError> {
-        self.message(ch, t, |out| rmp_serde::encode::write_named(out, msg))
+        self.write_at(ch, time_to_nanos(t), msg)
+    }
+
+    /// Write a data message at log time `log_time` (ns) in its channel's
+    /// encoding.
+    pub fn write_at<M: Encode + ?Sized>(
+        &mut self,
+        ch: Channel,
+        log_time: u64,
+        msg: &M,
+    ) -> Result<(), LogError> {
+        let enc = self
+            .encodings
+            .get(ch.0 as usize)
+            .copied()
+            .ok_or(LogError::Closed)?;
+        self.message(ch, log_time, |out| msg.encode(enc, out))
     }
 
     /// Write a message as JSON at simulated time `t` (s).
@@ -329,7 +365,7 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         t: f64,
         msg: &T,
     ) -> Result<(), LogError> {
-        self.message(ch, t, |out| serde_json::to_writer(out, msg))
+        self.message(ch, time_to_nanos(t), |out| serde_json::to_writer(out, msg))
     }
 
     /// Write a message that `encode` appends, already encoded for its
@@ -340,7 +376,18 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         t: f64,
         encode: impl FnOnce(&mut Vec<u8>),
     ) -> Result<(), LogError> {
-        self.message(ch, t, |out| {
+        self.write_encoded_at(ch, time_to_nanos(t), encode)
+    }
+
+    /// Write a message that `encode` appends, already encoded for its
+    /// channel, at log time `log_time` (ns).
+    pub fn write_encoded_at(
+        &mut self,
+        ch: Channel,
+        log_time: u64,
+        encode: impl FnOnce(&mut Vec<u8>),
+    ) -> Result<(), LogError> {
+        self.message(ch, log_time, |out| {
             encode(out);
             Ok::<(), LogError>(())
         })

@@ -1,0 +1,90 @@
+//! `bedload convert IN -o OUT`: transcode a recorded log without rerunning
+//! it (see [`crate::log::convert`]): another data encoding, one stage, a
+//! range of log time, some topics, without the scene channels.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use crate::config::Config;
+use crate::log::convert::{convert, ConvertOptions};
+use crate::log::encoding::Encoding;
+use crate::log::topics::Stage;
+
+/// A stage on the command line.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum StageArg {
+    /// Single-particle tracing.
+    Spt,
+    /// Multiple-particle tracing.
+    Mpt,
+}
+
+/// Arguments of `bedload convert`.
+#[derive(Debug, clap::Args)]
+pub struct ConvertArgs {
+    /// The recorded log (never modified).
+    pub log: PathBuf,
+    /// The log to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Message encoding of the output's data channels (`json` opens in
+    /// Foxglove and Lichtblick).
+    #[arg(long, value_enum, default_value = "json")]
+    pub encoding: Encoding,
+    /// Keep only this stage's channels and metadata (its time axis is then
+    /// the whole timeline).
+    #[arg(long, value_enum)]
+    pub stage: Option<StageArg>,
+    /// Keep messages from this log time on, s.
+    #[arg(long, value_name = "T")]
+    pub from: Option<f64>,
+    /// Keep messages up to this log time, s (inclusive).
+    #[arg(long, value_name = "T")]
+    pub to: Option<f64>,
+    /// Keep only these topics (comma-separated or repeated), e.g.
+    /// `/mpt/state,/mpt/bed`.
+    #[arg(long, value_delimiter = ',', num_args = 1..)]
+    pub topics: Option<Vec<String>>,
+    /// Drop the scene (viewer) channels.
+    #[arg(long)]
+    pub no_scene: bool,
+    /// Overwrite the output file if it exists (never the input).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// Runs `bedload convert`: exit 0 when the output was written, 1 on error.
+pub fn run(args: &ConvertArgs) -> anyhow::Result<ExitCode> {
+    let writer = Config::preset("paper")?.log.writer_options();
+    let o = ConvertOptions {
+        encoding: args.encoding,
+        stage: args.stage.map(|s| match s {
+            StageArg::Spt => Stage::Spt,
+            StageArg::Mpt => Stage::Mpt,
+        }),
+        from: args.from,
+        to: args.to,
+        topics: args.topics.clone(),
+        scene: !args.no_scene,
+        force: args.force,
+        writer,
+    };
+    let rep = convert(&args.log, &args.output, &o)?;
+    println!(
+        "input   {}: {} messages",
+        args.log.display(),
+        rep.messages_in
+    );
+    for (topic, n) in &rep.topics {
+        println!("  {topic:<24} {n} messages");
+    }
+    println!(
+        "output  {} ({:.1} MB): {} messages, {} metadata records, {} data channels",
+        args.output.display(),
+        rep.output_len as f64 / 1e6,
+        rep.messages_out(),
+        rep.metadata,
+        args.encoding.name()
+    );
+    Ok(ExitCode::SUCCESS)
+}

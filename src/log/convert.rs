@@ -96,22 +96,10 @@ pub enum ConvertError {
         /// Where it ends.
         what: String,
     },
-    /// A message that does not decode as its schema and encoding.
-    #[error("{path}: message on {topic} at log time {log_time} ns does not decode as {encoding} {schema}: {what}")]
-    Decode {
-        /// The input.
-        path: String,
-        /// Topic.
-        topic: String,
-        /// Log time, ns.
-        log_time: u64,
-        /// Channel encoding.
-        encoding: String,
-        /// Schema name.
-        schema: String,
-        /// The decoder's complaint.
-        what: String,
-    },
+    /// A message that does not decode as its schema and encoding (the
+    /// input, topic, log time, encoding, schema and the decoder's complaint).
+    #[error("{0}")]
+    Decode(String),
     /// A channel whose schema or encoding this version does not know.
     #[error("{path}: channel {topic} has schema `{schema}` in encoding `{encoding}`, which this version cannot convert")]
     Unsupported {
@@ -403,14 +391,10 @@ fn copy<W: std::io::Write + Send + 'static>(
                 } else if let Err(what) =
                     transcode(log, ch, &c.schema_name, enc, log_time, msg.data).map_err(out_err)?
                 {
-                    return Err(ConvertError::Decode {
-                        path: path.to_string(),
-                        topic: c.topic.clone(),
-                        log_time: msg.log_time,
-                        encoding: c.message_encoding.clone(),
-                        schema: c.schema_name.clone(),
-                        what,
-                    });
+                    return Err(ConvertError::Decode(format!(
+                        "{path}: message on {} at log time {} ns does not decode as {} {}: {what}",
+                        c.topic, msg.log_time, c.message_encoding, c.schema_name
+                    )));
                 }
                 *rep.topics.entry(c.topic.clone()).or_default() += 1;
             }

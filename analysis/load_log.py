@@ -5,7 +5,9 @@
 
 A worked example of reading a log (LOG-FORMAT.md, format 1) from Python with
 nothing but the `mcap`, `msgpack` and `polars` packages; the built-in analyser
-(`bedload` itself) computes this and much more. It
+(`bedload` itself) computes this and much more. Data channels are MessagePack
+(`msgpack`, the default) or JSON (`json`, `log.encoding`), the same fields
+either way; each message is decoded by its channel's `message_encoding`. It
 
 1. reads `/STAGE/state` (default `/mpt/state`) into a DataFrame with one row
    per particle sample: columns t, step, id, x, xu, y, u, v (SI units: s, m,
@@ -48,12 +50,21 @@ def read_diameter(path: Path) -> float:
     raise SystemExit(f"{path}: no bedload.run metadata record")
 
 
+def decode(encoding: str, data: bytes) -> dict:
+    """A data message as a dict, by its channel's encoding (`msgpack` or `json`)."""
+    if encoding == "msgpack":
+        return msgpack.unpackb(data, raw=False)
+    if encoding == "json":
+        return json.loads(data)
+    raise SystemExit(f"unknown message encoding {encoding!r}")
+
+
 def load_states(path: Path, stage: str = "mpt", skip: float = 0.0) -> pl.DataFrame:
     """One row per particle sample of `/STAGE/state`; step 0 and t < skip left out."""
     cols: dict[str, list] = {name: [] for name in COLUMNS}
     with open(path, "rb") as f:
-        for _schema, _channel, message in make_reader(f).iter_messages(topics=[f"/{stage}/state"]):
-            s = msgpack.unpackb(message.data, raw=False)
+        for _schema, channel, message in make_reader(f).iter_messages(topics=[f"/{stage}/state"]):
+            s = decode(channel.message_encoding, message.data)
             if s["step"] == 0 or s["t"] < skip:
                 continue
             n = len(s["id"])

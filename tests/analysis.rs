@@ -933,10 +933,24 @@ mod cli {
     /// when they are missing.
     #[test]
     fn python_example_agrees_with_the_rust_profile() {
+        for enc in ["msgpack", "json"] {
+            python_example_agrees_on(enc);
+        }
+    }
+
+    /// The Python example against the Rust profile, data channels in `enc`.
+    fn python_example_agrees_on(enc: &str) {
         let dir = tmp();
         let log = dir.path().join("short.mcap");
         let o = bedload()
-            .args(["record", "--quiet", "-o", log.to_str().unwrap()])
+            .args([
+                "record",
+                "--quiet",
+                "--encoding",
+                enc,
+                "-o",
+                log.to_str().unwrap(),
+            ])
             .args(["--set", "spt.duration=4", "--set", "mpt.duration=6"])
             .output()
             .unwrap();

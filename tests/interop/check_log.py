@@ -26,11 +26,12 @@ What is checked:
 - Channels and schemas: every channel has a Schema record (schema_id != 0) of
   encoding `jsonschema`, the schema named for its topic, whose data is
   byte-identical to `schemas/<name>.json` and is a valid JSON Schema; data
-  channels use message encoding `msgpack`, scene channels `json`.
-- Messages: log_time == publish_time; for msgpack messages
+  channels use message encoding `msgpack` or `json` (`log.encoding`), scene
+  channels `json`.
+- Messages: log_time == publish_time; for data messages
   log_time == round(t * 1e9) (half away from zero, as Rust rounds); log_time
-  non-decreasing within each topic in file order. Every msgpack message is
-  decoded with `msgpack.unpackb(raw=False)` and type-checked field by field
+  non-decreasing within each topic in file order. Every data message is
+  decoded with `msgpack.unpackb(raw=False)` or `json.loads` and type-checked field by field
   (Python `float` for f64, `int` for integers, `bool` for bool, lists of
   those, every State list as long as `id`, floats finite). JSON Schema
   validation (jsonschema, against the schema in the message's Schema record)
@@ -88,14 +89,16 @@ MSGPACK, JSON, JSONSCHEMA = "msgpack", "json", "jsonschema"
 SCENE = "foxglove.SceneUpdate"
 STAGES = ("spt", "mpt")
 
-# topic suffix -> (schema name, message encoding)
+DATA = (MSGPACK, JSON)  # log.encoding: the data channels are one or the other
+
+# topic suffix -> (schema name, message encodings allowed)
 TOPICS = {
-    "state": ("bedload.State", MSGPACK),
-    "bed": ("bedload.BedCollision", MSGPACK),
-    "pickup": ("bedload.Pickup", MSGPACK),
-    "collision": ("bedload.ParticleCollision", MSGPACK),  # /mpt only
-    "scene/particles": (SCENE, JSON),
-    "scene/bed": (SCENE, JSON),
+    "state": ("bedload.State", DATA),
+    "bed": ("bedload.BedCollision", DATA),
+    "pickup": ("bedload.Pickup", DATA),
+    "collision": ("bedload.ParticleCollision", DATA),  # /mpt only
+    "scene/particles": (SCENE, (JSON,)),
+    "scene/bed": (SCENE, (JSON,)),
 }
 
 F, I, B, LF, LI = "f64", "int", "bool", "[f64]", "[int]"
@@ -516,7 +519,7 @@ def check_channel(f: Failures, ch, sc, schema_files: dict, schemas_dir: Path, to
         return
     want_schema, want_enc = TOPICS[parsed[1]]
     topic_info[ch.topic] = (want_schema, ch.message_encoding)
-    f.check(ch.message_encoding == want_enc, "channels", f"{where}: message encoding {ch.message_encoding!r}, expected {want_enc!r}")
+    f.check(ch.message_encoding in want_enc, "channels", f"{where}: message encoding {ch.message_encoding!r}, expected one of {want_enc!r}")
     if not f.check(ch.schema_id != 0, "channels", f"{where}: no Schema record (schema_id 0)"):
         return
     if not f.check(sc is not None, "channels", f"{where}: schema id {ch.schema_id} not in the {source}"):
@@ -666,7 +669,7 @@ def main(argv=None) -> int:
                     if kind == "scene/bed":
                         f.check(n == 0 and lt == 0, "scene", f"{where}: /STAGE/scene/bed has one message, at t = 0 (log_time {lt})")
                     continue
-                if enc != MSGPACK or schema_name not in FIELDS:
+                if enc not in DATA or schema_name not in FIELDS:
                     continue
                 errs = type_errors(obj, schema_name)
                 for e in errs:

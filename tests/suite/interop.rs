@@ -60,6 +60,11 @@ fn python_mcap_reads_and_validates_a_recorded_log() {
 }
 
 #[test]
+fn python_mcap_reads_and_validates_a_json_log() {
+    record_and_check(&["spt.duration=10", "mpt.duration=5", "log.encoding=json"]);
+}
+
+#[test]
 fn python_mcap_reads_a_geometric_log_without_scenes() {
     record_and_check(&[
         "spt.duration=5",

@@ -1,6 +1,7 @@
 mod broad_phase;
 mod cli;
 mod common;
+mod convert;
 mod interop;
 mod pin;
 mod properties;
@@ -8,3 +9,4 @@ mod record_log;
 mod robustness;
 mod sweep;
 mod vectors;
+mod viewer;

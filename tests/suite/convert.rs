@@ -1,0 +1,316 @@
+//! Data encodings (`log.encoding`) and `bedload convert` (issue 11): the same
+//! run in msgpack and in json analyses to the same statistics; convert writes
+//! a valid log whose messages are what the recorder writes in that encoding,
+//! and whose analysis over the kept range is the original's; bad input is
+//! refused with a clear message.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use bedload::analysis::{analyse_log, summary, LogResult, Options};
+use bedload::config::Config;
+use serde_json::Value;
+use tempfile::TempDir;
+
+use super::common::{record_to_bytes, run_in, short_config};
+use super::pin::physics_digest;
+
+/// `cfg`'s durations and seed with more `--set` overrides.
+fn with(cfg: &Config, sets: &[&str]) -> Config {
+    let mut all = vec![
+        format!("spt.duration={}", cfg.spt.duration),
+        format!("mpt.duration={}", cfg.mpt.duration),
+        format!("seed={}", cfg.seed),
+    ];
+    all.extend(sets.iter().map(|s| s.to_string()));
+    Config::build("paper", None, &all).unwrap()
+}
+
+fn opts(skip: f64) -> Options {
+    Options {
+        skip,
+        ..Options::default()
+    }
+}
+
+/// Every statistic of each stage, as JSON (the stage summaries).
+fn stats(r: &LogResult, o: &Options) -> BTreeMap<&'static str, Value> {
+    r.stages
+        .iter()
+        .map(|s| {
+            let sm = summary::stage_summary(s, o, r.sizing_f64("q_b"), None);
+            (s.stage.name(), serde_json::to_value(sm).unwrap())
+        })
+        .collect()
+}
+
+/// Two JSON trees equal, numbers to `tol` relative.
+fn assert_close(a: &Value, b: &Value, tol: f64, path: &str) {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let kx: Vec<_> = x.keys().collect();
+            let ky: Vec<_> = y.keys().collect();
+            assert_eq!(kx, ky, "{path}: keys");
+            for (k, v) in x {
+                assert_close(v, &y[k], tol, &format!("{path}/{k}"));
+            }
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{path}: length");
+            for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                assert_close(p, q, tol, &format!("{path}[{i}]"));
+            }
+        }
+        (Value::Number(p), Value::Number(q)) => {
+            let (p, q) = (p.as_f64().unwrap(), q.as_f64().unwrap());
+            assert!(
+                (p - q).abs() <= tol * p.abs().max(q.abs()).max(1e-300),
+                "{path}: {p} vs {q}"
+            );
+        }
+        _ => assert_eq!(a, b, "{path}"),
+    }
+}
+
+fn analyse(path: &Path, o: &Options) -> LogResult {
+    analyse_log(path, 0, o, false).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Messages per topic: (log_time, data), scene channels left out.
+fn data_messages(bytes: &[u8]) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
+    let mut m: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    for msg in mcap::MessageStream::new(bytes).unwrap() {
+        let msg = msg.unwrap();
+        m.entry(msg.channel.topic.clone())
+            .or_default()
+            .push((msg.log_time, msg.data.to_vec()));
+    }
+    m
+}
+
+fn encodings(bytes: &[u8]) -> BTreeMap<String, String> {
+    let s = mcap::Summary::read(bytes).unwrap().expect("summary");
+    s.channels
+        .values()
+        .map(|c| (c.topic.clone(), c.message_encoding.clone()))
+        .collect()
+}
+
+#[test]
+fn msgpack_and_json_logs_of_one_run_analyse_alike() {
+    let base = short_config(10.0, 10.0, 3);
+    let (_, mp) = record_to_bytes(&base);
+    let (_, js) = record_to_bytes(&with(&base, &["log.encoding=json"]));
+    for (topic, enc) in encodings(&js) {
+        assert_eq!(enc, "json", "{topic}");
+    }
+    assert_eq!(encodings(&mp)["/mpt/state"], "msgpack");
+    // the decoded values are the same, message for message
+    assert_eq!(physics_digest(&mp), physics_digest(&js));
+    let dir = TempDir::new().unwrap();
+    let (a, b) = (dir.path().join("m.mcap"), dir.path().join("j.mcap"));
+    std::fs::write(&a, &mp).unwrap();
+    std::fs::write(&b, &js).unwrap();
+    for skip in [0.0, 2.0] {
+        let o = opts(skip);
+        let (ra, rb) = (analyse(&a, &o), analyse(&b, &o));
+        let (sa, sb) = (stats(&ra, &o), stats(&rb, &o));
+        assert_eq!(sa.len(), 2);
+        assert!(ra.stages.iter().all(|s| s.steps > 1000));
+        for (stage, v) in &sa {
+            assert_close(v, &sb[stage], 1e-12, stage);
+        }
+        assert_eq!(rb.run.config["log"]["encoding"], "json");
+    }
+}
+
+fn convert_ok(dir: &Path, args: &[&str]) -> String {
+    let mut all = vec!["convert"];
+    all.extend_from_slice(args);
+    let out = run_in(dir, &all);
+    assert!(
+        out.status.success(),
+        "convert {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn converted_log_holds_what_the_recorder_writes_in_that_encoding() {
+    let base = short_config(6.0, 6.0, 5);
+    let (_, mp) = record_to_bytes(&base);
+    let (_, js) = record_to_bytes(&with(&base, &["log.encoding=json"]));
+    let dir = TempDir::new().unwrap();
+    std::fs::write(dir.path().join("m.mcap"), &mp).unwrap();
+    convert_ok(dir.path(), &["m.mcap", "-o", "j.mcap"]);
+    let conv = std::fs::read(dir.path().join("j.mcap")).unwrap();
+    // every message, data and scene, byte for byte the recorder's JSON log
+    assert!(data_messages(&conv) == data_messages(&js));
+    assert_eq!(encodings(&conv), encodings(&js));
+    // metadata kept, in order, plus the convert record after bedload.run
+    let names = |b: &[u8]| -> Vec<String> {
+        let s = mcap::Summary::read(b).unwrap().unwrap();
+        s.metadata_indexes.iter().map(|m| m.name.clone()).collect()
+    };
+    let mut want = names(&js);
+    want.insert(1, "bedload.convert".into());
+    assert_eq!(names(&conv), want);
+    let s = mcap::Summary::read(&conv).unwrap().unwrap();
+    let idx = s
+        .metadata_indexes
+        .iter()
+        .find(|m| m.name == "bedload.convert")
+        .unwrap();
+    let md = mcap::read::metadata(&conv, idx).unwrap().metadata;
+    assert_eq!(md["source"], "m.mcap");
+    assert_eq!(md["encoding"], "json");
+    let run = s
+        .metadata_indexes
+        .iter()
+        .find(|m| m.name == "bedload.run")
+        .unwrap();
+    assert_eq!(
+        mcap::read::metadata(&conv, run).unwrap().metadata["encoding"],
+        "json"
+    );
+    // and back: the msgpack messages again
+    convert_ok(
+        dir.path(),
+        &["j.mcap", "--encoding", "msgpack", "-o", "m2.mcap"],
+    );
+    let back = std::fs::read(dir.path().join("m2.mcap")).unwrap();
+    assert!(data_messages(&back) == data_messages(&mp));
+}
+
+#[test]
+fn converted_ranges_analyse_as_the_original_over_that_range() {
+    let base = short_config(6.0, 8.0, 9);
+    let (_, full) = record_to_bytes(&base);
+    let (_, short) = record_to_bytes(&with(&base, &["mpt.duration=5"]));
+    let dir = TempDir::new().unwrap();
+    let p = |n: &str| dir.path().join(n);
+    std::fs::write(p("full.mcap"), &full).unwrap();
+    std::fs::write(p("short.mcap"), &short).unwrap();
+
+    // --stage mpt --to 5: the MPT stage of a run of 5 s
+    convert_ok(
+        dir.path(),
+        &[
+            "full.mcap",
+            "--stage",
+            "mpt",
+            "--to",
+            "5",
+            "-o",
+            "mpt5.mcap",
+        ],
+    );
+    let conv = std::fs::read(p("mpt5.mcap")).unwrap();
+    let topics: Vec<String> = encodings(&conv).into_keys().collect();
+    assert!(topics.iter().all(|t| t.starts_with("/mpt/")), "{topics:?}");
+    let stats_of = |path: &Path, o: &Options| {
+        let r = analyse(path, o);
+        stats(&r, o).remove("mpt").expect("mpt stage")
+    };
+    let o = Options {
+        stages: vec!["mpt"],
+        ..opts(1.0)
+    };
+    assert_close(
+        &stats_of(&p("mpt5.mcap"), &o),
+        &stats_of(&p("short.mcap"), &o),
+        1e-12,
+        "mpt to 5 s",
+    );
+    let r = analyse(&p("mpt5.mcap"), &o);
+    assert!(r.stage_meta.contains_key("mpt") && !r.stage_meta.contains_key("spt"));
+
+    // --from 3: both stages from 3 s on, analysed with --skip 3
+    convert_ok(
+        dir.path(),
+        &["full.mcap", "--from", "3", "-o", "from3.mcap"],
+    );
+    let o = opts(3.0);
+    let (a, b) = (analyse(&p("from3.mcap"), &o), analyse(&p("full.mcap"), &o));
+    let (sa, sb) = (stats(&a, &o), stats(&b, &o));
+    assert_eq!(sa.len(), 2);
+    for (stage, v) in &sa {
+        assert_close(v, &sb[stage], 1e-12, stage);
+    }
+    let first = data_messages(&std::fs::read(p("from3.mcap")).unwrap());
+    for (topic, msgs) in &first {
+        assert!(
+            msgs.iter().all(|m| m.0 >= 3_000_000_000),
+            "{topic} before 3 s"
+        );
+    }
+    assert_eq!(first["/mpt/scene/bed"].len(), 1, "the bed is kept");
+
+    // --topics and --no-scene
+    convert_ok(
+        dir.path(),
+        &[
+            "full.mcap",
+            "--topics",
+            "/mpt/state,/mpt/bed,/mpt/scene/particles",
+            "--no-scene",
+            "-o",
+            "few.mcap",
+        ],
+    );
+    let few: Vec<String> = encodings(&std::fs::read(p("few.mcap")).unwrap())
+        .into_keys()
+        .collect();
+    assert_eq!(few, ["/mpt/bed", "/mpt/state"]);
+}
+
+#[test]
+fn convert_refuses_damaged_input_and_existing_output() {
+    let (_, bytes) = record_to_bytes(&short_config(3.0, 3.0, 1));
+    let dir = TempDir::new().unwrap();
+    let p = |n: &str| dir.path().join(n);
+    std::fs::write(p("in.mcap"), &bytes).unwrap();
+    std::fs::write(p("taken.mcap"), b"keep me").unwrap();
+    let err = |args: &[&str]| {
+        let mut all = vec!["convert"];
+        all.extend_from_slice(args);
+        let o = run_in(dir.path(), &all);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = err(&["in.mcap", "-o", "taken.mcap"]);
+    assert!(e.contains("--force"), "{e}");
+    assert_eq!(std::fs::read(p("taken.mcap")).unwrap(), b"keep me");
+    convert_ok(dir.path(), &["in.mcap", "-o", "taken.mcap", "--force"]);
+    assert!(
+        mcap::Summary::read(&std::fs::read(p("taken.mcap")).unwrap())
+            .unwrap()
+            .is_some()
+    );
+
+    // a flipped byte inside a chunk: a CRC error naming the chunk's offset
+    let s = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let c = &s.chunk_indexes[s.chunk_indexes.len() / 2];
+    let mut bad = bytes.clone();
+    bad[(c.chunk_start_offset + c.chunk_length / 2) as usize] ^= 0x55;
+    std::fs::write(p("bad.mcap"), &bad).unwrap();
+    let e = err(&["bad.mcap", "-o", "out.mcap"]);
+    assert!(e.contains("bad.mcap") && e.contains("chunk at byte"), "{e}");
+    // a cut file: says so and points to repair
+    std::fs::write(p("cut.mcap"), &bytes[..bytes.len() / 2]).unwrap();
+    let e = err(&["cut.mcap", "-o", "out.mcap"]);
+    assert!(
+        e.contains("truncated") && e.contains("bedload repair"),
+        "{e}"
+    );
+    let e = err(&["in.mcap", "--from", "5", "--to", "2", "-o", "out.mcap"]);
+    assert!(e.contains("--from"), "{e}");
+    // nothing left behind: no output, no temporary file
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.contains("out"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

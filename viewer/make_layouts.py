@@ -75,6 +75,9 @@ def layout(stage):
                                 [f"{s}/state.u[{i}]" for i in grains]),
         "Plot!events": plot("events: " + ", ".join(events), events, lines=False),
         "Table!state": {"topicPath": f"{s}/state", "foxglovePanelTitle": f"{s}/state"},
+        "RawMessages!state": {"topicPath": f"{s}/state", "diffEnabled": False,
+                              "diffMethod": "custom", "diffTopicPath": "",
+                              "showFullMessageForDiff": False, "expansion": "all"},
         "SourceInfo!info": {},
     }
     return {
@@ -97,8 +100,10 @@ def layout(stage):
                                "first": "Plot!velocities", "second": "Plot!events"},
                 },
             },
-            "second": {"direction": "column", "splitPercentage": 70,
-                       "first": "Table!state", "second": "SourceInfo!info"},
+            "second": {"direction": "column", "splitPercentage": 25,
+                       "first": "Table!state",
+                       "second": {"direction": "column", "splitPercentage": 60,
+                                  "first": "RawMessages!state", "second": "SourceInfo!info"}},
         },
     }
 

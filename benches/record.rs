@@ -8,7 +8,11 @@
 //! on a shared machine the load changes between criterion's groups, but
 //! hardly within a round. `BEDLOAD_BENCH_ROUNDS` (15) sets the rounds,
 //! `BEDLOAD_BENCH_DIR` the directory of the file (the system's temporary
-//! directory; e.g. `/dev/shm` to leave the disk out).
+//! directory; e.g. `/dev/shm` to leave the disk out). The rounds record to
+//! a file in both data encodings (`log.encoding` msgpack and json).
+//! `BEDLOAD_BENCH_SET` (comma-separated `--set` overrides of the paper
+//! preset, e.g. `sizing.n_particles=10000,mpt.duration=5`) changes the run
+//! of the paired rounds; `BEDLOAD_BENCH_PAIRED_ONLY=1` skips criterion.
 //!
 //! `cargo bench --bench record`
 
@@ -41,8 +45,8 @@ fn simulate(cfg: &Config) -> u64 {
         &p,
         r.mean_u,
         cfg.sizing.nominal_length,
-        None,
-        None,
+        cfg.sizing.n_particles,
+        cfg.sizing.length,
     )
     .unwrap();
     let grains = place_grains(z.n_particles, z.length, p.diameter, &r.pool, &mut rng).unwrap();
@@ -142,9 +146,18 @@ fn paired() {
         .ok()
         .and_then(|r| r.parse().ok())
         .unwrap_or(15);
-    let with_scene = Config::paper();
-    let mut no_scene = Config::paper();
+    let sets: Vec<String> = std::env::var("BEDLOAD_BENCH_SET")
+        .map(|s| s.split(',').map(str::to_string).collect())
+        .unwrap_or_default();
+    let with_scene = Config::build("paper", None, &sets).unwrap();
+    let mut no_scene = with_scene.clone();
     no_scene.log.scene = false;
+    let json = |c: &Config| {
+        let mut c = c.clone();
+        c.log.encoding = bedload::log::encoding::Encoding::Json;
+        c
+    };
+    let (json_scene, json_plain) = (json(&with_scene), json(&no_scene));
     let dir = match std::env::var_os("BEDLOAD_BENCH_DIR") {
         Some(d) => tempfile::tempdir_in(d),
         None => tempfile::tempdir(),
@@ -157,7 +170,7 @@ fn paired() {
         t.elapsed().as_secs_f64()
     };
     type Variant<'a> = (&'a str, Box<dyn Fn() + 'a>);
-    let variants: [Variant; 4] = [
+    let variants: [Variant; 6] = [
         (
             "in memory, no scene",
             Box::new(|| {
@@ -180,6 +193,18 @@ fn paired() {
             "to a file, with scene",
             Box::new(|| {
                 std::hint::black_box(record_file(&with_scene, &path));
+            }),
+        ),
+        (
+            "json, file, no scene",
+            Box::new(|| {
+                std::hint::black_box(record_file(&json_plain, &path));
+            }),
+        ),
+        (
+            "json, file, with scene",
+            Box::new(|| {
+                std::hint::black_box(record_file(&json_scene, &path));
             }),
         ),
     ];
@@ -232,6 +257,9 @@ criterion_group! {
 fn main() {
     if !std::env::args().any(|a| a == "--list") {
         paired();
+    }
+    if std::env::var_os("BEDLOAD_BENCH_PAIRED_ONLY").is_some() {
+        return;
     }
     benches();
     Criterion::default().configure_from_args().final_summary();

@@ -314,3 +314,27 @@ fn convert_refuses_damaged_input_and_existing_output() {
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+#[test]
+fn info_and_repair_read_json_logs() {
+    let cfg = with(&short_config(3.0, 3.0, 2), &["log.encoding=json"]);
+    let (_, bytes) = record_to_bytes(&cfg);
+    let dir = TempDir::new().unwrap();
+    std::fs::write(dir.path().join("j.mcap"), &bytes).unwrap();
+    let o = run_in(dir.path(), &["info", "j.mcap"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.lines()
+            .any(|l| l.contains("/mpt/state") && l.contains("json")),
+        "{text}"
+    );
+    // a killed recorder's file, repaired, analyses as far as it goes
+    std::fs::write(dir.path().join("cut.mcap"), &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let o = run_in(dir.path(), &["repair", "cut.mcap", "-o", "fixed.mcap"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let fixed = std::fs::read(dir.path().join("fixed.mcap")).unwrap();
+    assert!(encodings(&fixed).iter().all(|(_, e)| e == "json"));
+    let r = analyse(&dir.path().join("fixed.mcap"), &opts(0.0));
+    assert!(r.stages.iter().map(|s| s.steps).sum::<u64>() > 500);
+}

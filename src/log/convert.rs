@@ -22,11 +22,12 @@ use std::path::Path;
 
 use super::encoding::{Encode, Encoding};
 use super::messages::{BedCollision, ParticleCollision, Pickup, State};
-use super::reader::{Item, LogReader, ReadError, TopicKind};
+use super::reader::{Item, LogReader, ReadError};
 use super::repair::tempfile_in;
 use super::schemas;
 use super::topics::{
-    Stage, META_RUN, SCHEMA_BED, SCHEMA_COLLISION, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE,
+    Stage, TopicKind, META_END, META_RUN, META_STAGE_PREFIX, SCHEMA_BED, SCHEMA_COLLISION,
+    SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE,
 };
 use super::writer::{Channel, LogError, LogWriter, WriterOptions};
 
@@ -162,10 +163,10 @@ fn keep_metadata(
     let Some(keep) = stage else {
         return true;
     };
-    if let Some(s) = name.strip_prefix("bedload.stage.") {
+    if let Some(s) = name.strip_prefix(META_STAGE_PREFIX) {
         return Stage::from_name(s) == Some(keep);
     }
-    if name == super::repair::META_END {
+    if name == META_END {
         map.retain(|k, _| match k.split_once('.') {
             Some((s, _)) => Stage::from_name(s).is_none_or(|s| s == keep),
             None => true,

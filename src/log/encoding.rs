@@ -8,7 +8,7 @@
 //! new field is one line in the struct, for both encodings); `State`, written
 //! every step, has a hand-written encoder whose fields are listed once in
 //! [`State::write_fields`](crate::log::messages::State) for both encodings.
-//! JSON numbers are serde_json's (ryu's shortest form, which parses back to
+//! JSON numbers are serde_json's (its zmij shortest form, which parses back to
 //! the same f64); a non-finite value, which JSON cannot hold, is an error
 //! naming the field, never a silent `null`.
 
@@ -211,13 +211,13 @@ impl MapSink for MsgpackMap<'_> {
 }
 
 /// Compact JSON, byte for byte what `serde_json::to_vec` writes (keys in
-/// field order, floats in ryu's shortest form, integers in decimal).
+/// field order, floats in their shortest form (zmij, as serde_json), integers in decimal).
 pub struct JsonMap<'a> {
     out: &'a mut Vec<u8>,
     first: bool,
     /// The first field that held a non-finite number.
     bad: Option<&'static str>,
-    ryu: ryu::Buffer,
+    zmij: zmij::Buffer,
     itoa: itoa::Buffer,
 }
 
@@ -228,7 +228,7 @@ impl<'a> JsonMap<'a> {
             out,
             first: true,
             bad: None,
-            ryu: ryu::Buffer::new(),
+            zmij: zmij::Buffer::new(),
             itoa: itoa::Buffer::new(),
         }
     }
@@ -248,7 +248,7 @@ impl<'a> JsonMap<'a> {
     fn f64_value(&mut self, key: &'static str, x: f64) {
         if x.is_finite() {
             self.out
-                .extend_from_slice(self.ryu.format_finite(x).as_bytes());
+                .extend_from_slice(self.zmij.format_finite(x).as_bytes());
         } else {
             self.bad.get_or_insert(key);
             self.out.push(b'0');

@@ -279,7 +279,7 @@ mod tests {
         let s = State {
             t: 0.30000000000000004,
             step: u64::MAX,
-            id: (0..n as u32).map(|i| i * 1_000_000_000).collect(),
+            id: (0..n as u32).map(|i| i * 500_000_000).collect(),
             x: xs.clone(),
             xu: xs.clone(),
             y: xs.clone(),

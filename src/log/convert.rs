@@ -298,6 +298,15 @@ pub fn convert(
                 what: t.describe(),
             });
         }
+        let known: Vec<&str> = reader.channels().iter().map(|c| c.topic.as_str()).collect();
+        for t in o.topics.iter().flatten() {
+            if !known.contains(&t.as_str()) {
+                return Err(ConvertError::Options(format!(
+                    "--topics: {path} has no topic {t} (its topics: {})",
+                    known.join(", ")
+                )));
+            }
+        }
         let f = log.finish().map_err(out_err)?;
         let f = f
             .into_inner()

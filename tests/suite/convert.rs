@@ -306,6 +306,8 @@ fn convert_refuses_damaged_input_and_existing_output() {
     );
     let e = err(&["in.mcap", "--from", "5", "--to", "2", "-o", "out.mcap"]);
     assert!(e.contains("--from"), "{e}");
+    let e = err(&["in.mcap", "--topics", "/mpt/stat", "-o", "out.mcap"]);
+    assert!(e.contains("/mpt/stat ") && e.contains("/mpt/state"), "{e}");
     // nothing left behind: no output, no temporary file
     let left: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()

@@ -340,3 +340,38 @@ fn info_and_repair_read_json_logs() {
     let r = analyse(&dir.path().join("fixed.mcap"), &opts(0.0));
     assert!(r.stages.iter().map(|s| s.steps).sum::<u64>() > 500);
 }
+
+#[test]
+fn record_names_the_command_that_opens_its_log_in_a_viewer() {
+    let dir = TempDir::new().unwrap();
+    for (enc, want) in [
+        (
+            "msgpack",
+            "viewer:  bedload convert m.mcap --encoding json -o m.json.mcap",
+        ),
+        ("json", "viewer:  open m.mcap in Foxglove or Lichtblick"),
+    ] {
+        let o = run_in(
+            dir.path(),
+            &[
+                "record",
+                "--quiet",
+                "--force",
+                "--encoding",
+                enc,
+                "--set",
+                "spt.duration=1",
+                "--set",
+                "mpt.duration=1",
+                "-o",
+                "m.mcap",
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(out.lines().any(|l| l.starts_with(want)), "{enc}: {out}");
+        assert!(out.contains("viewer/bedload-mpt.json"), "{out}");
+        let bytes = std::fs::read(dir.path().join("m.mcap")).unwrap();
+        assert_eq!(encodings(&bytes)["/mpt/state"], enc);
+    }
+}

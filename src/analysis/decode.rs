@@ -36,6 +36,10 @@ pub struct StateBuf {
     pub v: Vec<f64>,
     /// Particles in more than one event this step.
     pub multi: u32,
+    /// Turbulent fluctuations `u'` (empty when the message has none), m/s.
+    pub uf: Vec<f64>,
+    /// Turbulent fluctuations `v'` (empty when the message has none), m/s.
+    pub vf: Vec<f64>,
 }
 
 /// A MessagePack decoding error, with the byte position inside the message.
@@ -305,6 +309,8 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
     let mut r = Rd { b: data, p: 0 };
     let n = r.map_len()?;
     let mut seen = 0u16;
+    out.uf.clear();
+    out.vf.clear();
     for _ in 0..n {
         let k = r.str()?;
         let bit = match k {
@@ -340,6 +346,14 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
                 r.f64_array(&mut out.v)?;
                 128
             }
+            b"uf" => {
+                r.f64_array(&mut out.uf)?;
+                0
+            }
+            b"vf" => {
+                r.f64_array(&mut out.vf)?;
+                0
+            }
             b"multi" => {
                 let m = r.uint()?;
                 if m > u32::MAX as u64 {
@@ -374,6 +388,11 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
         ("v", out.v.len()),
     ] {
         if l != len {
+            return r.err(format!("`{name}` has {l} entries, `id` has {len}"));
+        }
+    }
+    for (name, l) in [("uf", out.uf.len()), ("vf", out.vf.len())] {
+        if l != 0 && l != len {
             return r.err(format!("`{name}` has {l} entries, `id` has {len}"));
         }
     }
@@ -575,6 +594,14 @@ pub fn decode_state_as(enc: Encoding, data: &[u8], out: &mut StateBuf) -> Result
                     });
                 }
             }
+            for (name, l) in [("uf", s.uf.len()), ("vf", s.vf.len())] {
+                if l != 0 && l != len {
+                    return Err(DecodeError {
+                        pos: 0,
+                        what: format!("`{name}` has {l} entries, `id` has {len}"),
+                    });
+                }
+            }
             *out = StateBuf {
                 t: s.t,
                 step: s.step,
@@ -585,6 +612,8 @@ pub fn decode_state_as(enc: Encoding, data: &[u8], out: &mut StateBuf) -> Result
                 u: s.u,
                 v: s.v,
                 multi: s.multi,
+                uf: s.uf,
+                vf: s.vf,
             };
             Ok(())
         }
@@ -604,12 +633,17 @@ pub fn decode_event_as<T: DeserializeOwned>(
     }
 }
 
-/// Decodes a `bedload.Pickup` MessagePack message (`rmp_serde`).
-pub fn decode_pickup(data: &[u8]) -> Result<Pickup, DecodeError> {
+/// Decodes any MessagePack message with `rmp_serde`.
+pub fn decode_msgpack<T: DeserializeOwned>(data: &[u8]) -> Result<T, DecodeError> {
     rmp_serde::from_slice(data).map_err(|e| DecodeError {
         pos: 0,
         what: e.to_string(),
     })
+}
+
+/// Decodes a `bedload.Pickup` MessagePack message (`rmp_serde`).
+pub fn decode_pickup(data: &[u8]) -> Result<Pickup, DecodeError> {
+    decode_msgpack(data)
 }
 
 #[cfg(test)]
@@ -634,6 +668,7 @@ mod tests {
                         u: f[3 * n..4 * n].to_vec(),
                         v: f[4 * n..5 * n].to_vec(),
                         multi,
+                        ..State::default()
                     })
             },
         )

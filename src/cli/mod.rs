@@ -10,6 +10,7 @@ pub mod convert;
 pub mod info;
 pub mod record;
 pub mod repair;
+pub mod signals;
 pub mod sweep;
 
 /// Simulate the bed-load layer (MPT model of Gotoh, Tsujimoto & Nakagawa),

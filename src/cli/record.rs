@@ -4,14 +4,13 @@ use std::fs::OpenOptions;
 use std::io::BufWriter;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::config::ConfigSource;
+use super::signals::StopSignal;
 use crate::config::Config;
 use crate::log::encoding::Encoding;
 use crate::log::topics::Stage;
@@ -40,10 +39,10 @@ pub struct RecordArgs {
     pub encoding: Option<Encoding>,
 }
 
-/// Progress bars and Ctrl-C.
+/// Progress bars, and stopping on SIGINT, SIGTERM or SIGHUP.
 struct Progress {
     quiet: bool,
-    interrupted: Arc<AtomicBool>,
+    stop: StopSignal,
     bar: Option<ProgressBar>,
     dt: f64,
     started: Instant,
@@ -79,7 +78,7 @@ impl RecordHooks for Progress {
                 ));
             }
         }
-        if self.interrupted.load(Ordering::Relaxed) {
+        if self.stop.requested() {
             self.stopped_at = Some((stage, sys.time()));
             return false;
         }
@@ -131,15 +130,9 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
     let log = LogWriter::new(BufWriter::with_capacity(1 << 20, file), &opts)
         .with_context(|| format!("cannot start the log {}", args.output.display()))?;
 
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        // a second handler cannot be installed in one process (tests): ignore
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
-    }
     let mut progress = Progress {
         quiet: args.quiet,
-        interrupted,
+        stop: StopSignal::install()?,
         bar: None,
         dt: cfg.time.dt,
         started: Instant::now(),
@@ -154,11 +147,12 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
     print_summary(&cfg, &summary, args, size, wall.elapsed());
     if let Some((stage, t)) = progress.stopped_at {
         eprintln!(
-            "interrupted: stopped in the {} stage at t = {t} s; {} is finished and readable up to there",
+            "interrupted by {}: stopped in the {} stage at t = {t} s; {} is finished and readable up to there",
+            progress.stop.name(),
             stage.name().to_uppercase(),
             args.output.display()
         );
-        return Ok(ExitCode::from(130));
+        return Ok(progress.stop.exit_code());
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -212,6 +206,28 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
     stage_line("SPT", &s.spt);
     if let Some(m) = &s.mpt {
         stage_line("MPT", m);
+    }
+    for (name, c) in [("SPT", Some(&s.spt)), ("MPT", s.mpt.as_ref())] {
+        let Some(c) = c else { continue };
+        if let Some(f) = &c.flow {
+            // MODEL §12: fluid-borne + grain-borne shares of ρu*²
+            println!(
+                "flow:    {name} stress partition over {} column updates after t = {} s: fluid (τ_w) {:.3}, grains (drag) {:.3}, sum {:.3} of ρu*² = {:.3} Pa",
+                f.updates,
+                f.from_t,
+                f.fluid_share(),
+                f.grain_share(),
+                f.fluid_share() + f.grain_share(),
+                f.bed_stress
+            );
+        }
+        if let Some(t) = &c.fluctuations {
+            // MODEL §13
+            println!(
+                "turb.:   {name} rms of the fluctuations seen: u' {:.4} m/s, v' {:.4} m/s ({} grain-steps)",
+                t.rms_u, t.rms_v, t.samples
+            );
+        }
     }
     for c in cfg.consistency_checks() {
         println!(

@@ -21,13 +21,13 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::encoding::{Encode, Encoding};
-use super::messages::{BedCollision, ParticleCollision, Pickup, State};
+use super::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
 use super::reader::{Item, LogReader, ReadError};
 use super::repair::tempfile_in;
 use super::schemas;
 use super::topics::{
     Stage, TopicKind, META_END, META_RUN, META_STAGE_PREFIX, SCHEMA_BED, SCHEMA_COLLISION,
-    SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE,
+    SCHEMA_FLOW, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE,
 };
 use super::writer::{Channel, LogError, LogWriter, WriterOptions};
 
@@ -250,6 +250,7 @@ fn transcode<W: std::io::Write + Send + 'static>(
         SCHEMA_BED => put(log, ch, log_time, decode::<BedCollision>(enc, data)),
         SCHEMA_PICKUP => put(log, ch, log_time, decode::<Pickup>(enc, data)),
         SCHEMA_COLLISION => put(log, ch, log_time, decode::<ParticleCollision>(enc, data)),
+        SCHEMA_FLOW => put(log, ch, log_time, decode::<FlowProfile>(enc, data)),
         _ => Ok(Err(format!("no message type for schema {schema}"))),
     }
 }

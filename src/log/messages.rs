@@ -32,6 +32,33 @@ pub struct State {
     pub v: Vec<f64>,
     /// Particles that took part in more than one event in this step.
     pub multi: u32,
+    /// Turbulent fluctuation `u'` of the step, m/s (MODEL.md §13; only
+    /// with `flow.turbulence = "langevin"`, else absent).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub uf: Vec<f64>,
+    /// Turbulent fluctuation `v'` of the step, m/s (as `uf`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vf: Vec<f64>,
+}
+
+/// `bedload.FlowProfile`: the coupled fluid column (MODEL.md §12), every
+/// `log.flow_every` steps on `/mpt/flow`, plus one at step 0.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FlowProfile {
+    /// Time, s.
+    pub t: f64,
+    /// Step index of the update.
+    pub step: u64,
+    /// Cell-centre heights above the bed-sphere centres, m.
+    pub y: Vec<f64>,
+    /// `U_seen` at the centres, m/s.
+    pub u: Vec<f64>,
+    /// The grains' drag per unit volume of the last update, `ρ·F_j`, N/m³.
+    pub f: Vec<f64>,
+    /// Fluid stress on the bed `τ_w`, Pa.
+    pub tau_wall: f64,
+    /// Grain-borne stress `ρ·Σ F_j·Δy`, Pa.
+    pub drag: f64,
 }
 
 /// `bedload.BedCollision`: one contact with the bed.
@@ -130,7 +157,7 @@ impl State {
     /// paper's size). A new field is one more line here.
     #[inline(always)]
     pub fn write_fields<S: MapSink>(&self, s: &mut S) -> Result<(), EncodeError> {
-        s.begin(9);
+        s.begin(9 + u8::from(!self.uf.is_empty()) + u8::from(!self.vf.is_empty()));
         s.f64("t", self.t);
         s.uint("step", self.step);
         s.u32s("id", &self.id);
@@ -140,6 +167,13 @@ impl State {
         s.f64s("u", &self.u);
         s.f64s("v", &self.v);
         s.uint("multi", u64::from(self.multi));
+        // the fluctuations (MODEL.md §13), each only when not empty
+        if !self.uf.is_empty() {
+            s.f64s("uf", &self.uf);
+        }
+        if !self.vf.is_empty() {
+            s.f64s("vf", &self.vf);
+        }
         s.end()
     }
 
@@ -177,6 +211,7 @@ impl Encode for State {
 impl Encode for BedCollision {}
 impl Encode for Pickup {}
 impl Encode for ParticleCollision {}
+impl Encode for FlowProfile {}
 
 #[cfg(test)]
 mod tests {
@@ -188,6 +223,7 @@ mod tests {
             t in proptest::num::f64::ANY,
             step in proptest::num::u64::ANY,
             multi in proptest::num::u32::ANY,
+            turbulent in proptest::bool::ANY,
             grains in proptest::collection::vec(
                 (proptest::num::u32::ANY, proptest::num::f64::ANY, -1e4..1e4f64, 0.0..1.0f64, -3.0..3.0f64, -3.0..3.0f64),
                 0..40,
@@ -203,6 +239,8 @@ mod tests {
                 u: grains.iter().map(|g| g.4).collect(),
                 v: grains.iter().map(|g| g.5).collect(),
                 multi,
+                uf: if turbulent { grains.iter().map(|g| g.4 * 0.1).collect() } else { Vec::new() },
+                vf: if turbulent { grains.iter().map(|g| g.5 * 0.1).collect() } else { Vec::new() },
             };
             let mut fast = Vec::new();
             s.write_msgpack(&mut fast);
@@ -238,6 +276,8 @@ mod tests {
                 u: vec![1.0; n],
                 v: vec![-0.1; n],
                 multi: 3,
+                uf: vec![0.01; n],
+                vf: vec![-0.02; n],
             };
             let mut fast = vec![7u8]; // appends after what is there
             s.write_msgpack(&mut fast);
@@ -284,8 +324,10 @@ mod tests {
             xu: xs.clone(),
             y: xs.clone(),
             u: xs.clone(),
-            v: xs,
+            v: xs.clone(),
             multi: u32::MAX,
+            uf: xs,
+            vf: Vec::new(),
         };
         let mut json = Vec::new();
         s.write_json(&mut json).unwrap();

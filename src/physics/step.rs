@@ -24,7 +24,7 @@ use rand::{Rng, RngExt};
 use super::bed::{bed_contact_on_segment, geometric_rebound, stochastic_rebound, Rebound};
 use super::boundary::{minimum_image, wrap};
 use super::collision::{collision_response, pair_contact_on_segments, tangent_angle, PairContact};
-use super::flow::Flow;
+use super::flow::FluidSeen;
 use super::free_flight::{rk4_step, Kinematics};
 use super::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use super::params::{BroadPhase, Params, ReboundModel};
@@ -267,7 +267,7 @@ impl Stepper {
 
     /// Advance `sys` by one step `sys.dt` (stages 1–4 of the module doc),
     /// reporting every event and the end state to `obs`.
-    pub fn step<F: Flow, R: Rng + ?Sized, O: Observer>(
+    pub fn step<F: FluidSeen, R: Rng + ?Sized, O: Observer>(
         &mut self,
         sys: &mut System,
         p: &Params,
@@ -286,15 +286,15 @@ impl Stepper {
 
     /// 1. Free flight (§3): every grain's tentative segment, its RK4 end
     ///    state over the step; per-grain counters reset.
-    fn free_flight<F: Flow>(&mut self, sys: &System, p: &Params, flow: &F) {
+    fn free_flight<F: FluidSeen>(&mut self, sys: &System, p: &Params, flow: &F) {
         let n = sys.grains.len();
         self.segments.clear();
         self.step_start_x.clear();
-        for g in &sys.grains {
+        for (i, g) in sys.grains.iter().enumerate() {
             self.segments.push(Segment {
                 a: 0.0,
                 start: g.kin,
-                end: rk4_step(p, flow, &g.kin, sys.dt),
+                end: rk4_step(p, &flow.seen_by(i), &g.kin, sys.dt),
             });
             self.step_start_x.push(g.kin.x);
         }
@@ -333,7 +333,7 @@ impl Stepper {
     ///    resolved, the grains it changed are searched again from its
     ///    instant, until the queue is empty; a grain at the per-grain event
     ///    cap has its further events of the step dropped.
-    fn resolve_events<F: Flow, R: Rng + ?Sized, O: Observer>(
+    fn resolve_events<F: FluidSeen, R: Rng + ?Sized, O: Observer>(
         &mut self,
         sys: &System,
         p: &Params,
@@ -469,16 +469,23 @@ impl Stepper {
 
     /// Give grain `i` a new state at step fraction `r` and carry it through
     /// the rest of the step by RK4.
-    fn restart_segment<F: Flow>(&mut self, p: &Params, flow: &F, i: usize, r: f64, k: Kinematics) {
+    fn restart_segment<F: FluidSeen>(
+        &mut self,
+        p: &Params,
+        flow: &F,
+        i: usize,
+        r: f64,
+        k: Kinematics,
+    ) {
         self.segments[i] = Segment {
             a: r,
             start: k,
-            end: rk4_step(p, flow, &k, (1.0 - r) * self.dt),
+            end: rk4_step(p, &flow.seen_by(i), &k, (1.0 - r) * self.dt),
         };
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn resolve_bed_contact<F: Flow, R: Rng + ?Sized, O: Observer>(
+    fn resolve_bed_contact<F: FluidSeen, R: Rng + ?Sized, O: Observer>(
         &mut self,
         sys: &System,
         p: &Params,
@@ -588,7 +595,7 @@ impl Stepper {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn resolve_collision<F: Flow, O: Observer>(
+    fn resolve_collision<F: FluidSeen, O: Observer>(
         &mut self,
         sys: &System,
         p: &Params,
@@ -720,9 +727,15 @@ mod tests {
 
     /// Still fluid.
     struct Still;
-    impl Flow for Still {
+    impl crate::physics::flow::Flow for Still {
         fn velocity(&self, _: f64) -> f64 {
             0.0
+        }
+    }
+    impl FluidSeen for Still {
+        type Seen<'a> = &'a Still;
+        fn seen_by(&self, _: usize) -> &Still {
+            self
         }
     }
 

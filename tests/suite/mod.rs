@@ -1,6 +1,7 @@
 mod analysis;
 mod broad_phase;
 mod cli;
+mod combined;
 mod common;
 mod convert;
 mod interop;
@@ -8,6 +9,8 @@ mod pin;
 mod properties;
 mod record_log;
 mod robustness;
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+mod slurm;
 mod sweep;
 mod vectors;
 mod viewer;

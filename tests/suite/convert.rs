@@ -124,6 +124,40 @@ fn msgpack_and_json_logs_of_one_run_analyse_alike() {
     }
 }
 
+/// A coupled run with turbulence (`/mpt/flow`, `uf` and `vf` in State):
+/// json and msgpack analyse alike, and convert turns one into the other.
+#[test]
+fn coupled_turbulent_runs_in_both_encodings() {
+    let base = with(
+        &short_config(4.0, 4.0, 4),
+        &["flow.coupling=two-way", "flow.turbulence=langevin"],
+    );
+    let (_, mp) = record_to_bytes(&base);
+    let (_, js) = record_to_bytes(&with(
+        &base,
+        &[
+            "flow.coupling=two-way",
+            "flow.turbulence=langevin",
+            "log.encoding=json",
+        ],
+    ));
+    assert_eq!(encodings(&js)["/mpt/flow"], "json");
+    let states = &data_messages(&js)["/mpt/state"];
+    assert!(String::from_utf8_lossy(&states[1].1).contains("\"uf\":["));
+    let dir = TempDir::new().unwrap();
+    let (a, b) = (dir.path().join("m.mcap"), dir.path().join("j.mcap"));
+    std::fs::write(&a, &mp).unwrap();
+    std::fs::write(&b, &js).unwrap();
+    let o = opts(1.0);
+    let (sa, sb) = (stats(&analyse(&a, &o), &o), stats(&analyse(&b, &o), &o));
+    for (stage, v) in &sa {
+        assert_close(v, &sb[stage], 1e-12, stage);
+    }
+    convert_ok(dir.path(), &["m.mcap", "-o", "c.mcap"]);
+    let conv = std::fs::read(dir.path().join("c.mcap")).unwrap();
+    assert!(data_messages(&conv) == data_messages(&js));
+}
+
 fn convert_ok(dir: &Path, args: &[&str]) -> String {
     let mut all = vec!["convert"];
     all.extend_from_slice(args);

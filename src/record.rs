@@ -624,7 +624,7 @@ pub fn simulate_only(cfg: &Config) -> Result<u64, RecordError> {
     };
     let r = run_spt(&mut spt, &p, &mut fluid, &mut rng, &mut (), n_spt, &mut ()).map_err(never)?;
     let z = size_control_volume(
-        cfg.formula(),
+        cfg.sizing.formula,
         cfg.sizing.tau_star,
         &p,
         r.mean_u,
@@ -708,7 +708,7 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
 
     // Sizing (§8.2)
     let sizing = size_control_volume(
-        cfg.formula(),
+        cfg.sizing.formula,
         cfg.sizing.tau_star,
         &p,
         spt.mean_u,

@@ -173,7 +173,7 @@ impl Coupling {
                 * d
                 * d
                 * d
-                * p.drag_factor
+                * p.motion.drag_factor
                 * drag_coefficient_times_speed(p, speed)
                 * wu;
             let zc = k.y - self.profile.log_law.zero_level;

@@ -1062,24 +1062,11 @@ fn flow_figure<DB: DrawingBackend>(
         let pts: Vec<&&crate::analysis::flow::FlowRow> =
             shown.iter().filter(|r| r.log == *label).collect();
         if pooled {
-            let band: Vec<(f64, f64)> = pts
-                .iter()
-                .map(|r| {
-                    (
-                        (r.u_mean_m_s - r.u_sd_m_s) / r.u_mean_m_s * r.u_over_u_star,
-                        r.y_over_d,
-                    )
-                })
-                .chain(pts.iter().rev().map(|r| {
-                    (
-                        (r.u_mean_m_s + r.u_sd_m_s) / r.u_mean_m_s * r.u_over_u_star,
-                        r.y_over_d,
-                    )
-                }))
-                .filter(|p| p.0.is_finite())
-                .collect();
             chart
-                .draw_series(std::iter::once(Polygon::new(band, col.mix(0.2).filled())))
+                .draw_series(std::iter::once(Polygon::new(
+                    flow_band(&pts),
+                    col.mix(0.2).filled(),
+                )))
                 .s()?;
         }
         let line: Vec<(f64, f64)> = pts.iter().map(|r| (r.u_over_u_star, r.y_over_d)).collect();
@@ -1095,6 +1082,22 @@ fn flow_figure<DB: DrawingBackend>(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
     }
     legend(&mut chart)
+}
+
+/// The ±1 sd band between logs around a pooled flow profile, in `U/u*`
+/// against `y/d`, as a closed polygon.
+fn flow_band(pts: &[&&crate::analysis::flow::FlowRow]) -> Vec<(f64, f64)> {
+    let at = |r: &crate::analysis::flow::FlowRow, sign: f64| {
+        (
+            (r.u_mean_m_s + sign * r.u_sd_m_s) / r.u_mean_m_s * r.u_over_u_star,
+            r.y_over_d,
+        )
+    };
+    pts.iter()
+        .map(|r| at(r, -1.0))
+        .chain(pts.iter().rev().map(|r| at(r, 1.0)))
+        .filter(|p| p.0.is_finite())
+        .collect()
 }
 
 /// rms of the logged fluctuations by height against MODEL.md §13's targets.

@@ -326,99 +326,11 @@ fn definitions() -> BTreeMap<&'static str, &'static str> {
 
 /// Builds the summary.
 pub fn build(logs: &[LogResult], pooled: &[Pooled<'_>], o: &Options) -> Summary {
-    let log_summaries = logs
-        .iter()
-        .map(|l| LogSummary {
-            label: l.label.clone(),
-            path: l.path.display().to_string(),
-            file_bytes: l.file_len,
-            library: l.library.clone(),
-            format: l.run.format.clone(),
-            software: l.run.software.clone(),
-            seed: l.run.seed.clone(),
-            preset: l.run.preset.clone(),
-            config: l.run.config.clone(),
-            sizing: l.sizing.clone(),
-            stage_metadata: l.stage_meta.clone(),
-            partial: l.truncation.is_some(),
-            truncation: l.truncation.as_ref().map(|t| {
-                serde_json::json!({
-                    "offset": t.offset,
-                    "file_bytes": t.file_len,
-                    "what": t.what,
-                    "last_time_s": t.last_log_time.iter().map(|(k, v)| (k.to_string(), *v as f64 * 1e-9)).collect::<BTreeMap<_, _>>(),
-                })
-            }),
-            warnings: l.warnings.clone(),
-            stages: l
-                .stages
-                .iter()
-                .map(|r| {
-                    (
-                        r.stage.name(),
-                        stage_summary(r, o, l.sizing_f64("q_b"), None),
-                    )
-                })
-                .collect(),
-        })
-        .collect::<Vec<_>>();
+    let log_summaries: Vec<LogSummary> = logs.iter().map(|l| log_summary(l, o)).collect();
     let mut pooled_map = BTreeMap::new();
     if logs.len() > 1 {
         for p in pooled {
-            let per_log: Vec<&StageSummary> = log_summaries
-                .iter()
-                .filter_map(|l| l.stages.get(p.stage.name()))
-                .collect();
-            let spread = |f: &dyn Fn(&StageSummary) -> Option<f64>| {
-                let (m, sd, n) = mean_sd(per_log.iter().filter_map(|s| f(s)));
-                Spread {
-                    mean: num(m),
-                    sd: num(sd),
-                    n,
-                }
-            };
-            let q_mean = spread(&|s| s.q).mean;
-            let q_b = spread(&|s| s.q_b_sizing).mean;
-            let mut between = BTreeMap::new();
-            between.insert("mean_u", spread(&|s| s.mean_u));
-            between.insert("u_ref", spread(&|s| s.u_ref));
-            between.insert("q", spread(&|s| s.q));
-            between.insert("mean_height_d", spread(&|s| s.mean_height_d));
-            between.insert(
-                "impacts_per_particle_per_s",
-                spread(&|s| s.impacts_per_particle_per_s),
-            );
-            between.insert("stop_fraction", spread(&|s| s.stop_fraction));
-            between.insert(
-                "collisions_per_particle_per_s",
-                spread(&|s| s.collisions_per_particle_per_s),
-            );
-            between.insert(
-                "saltation_length_mean_d",
-                spread(&|s| s.saltation_length_d.mean),
-            );
-            between.insert(
-                "saltation_height_mean_d",
-                spread(&|s| s.saltation_height_d.mean),
-            );
-            between.insert("fraction_steps_multi", spread(&|s| s.fraction_steps_multi));
-            if per_log.iter().any(|s| s.flow.is_some()) {
-                // MODEL §14: the stress partition between logs
-                let share = |f: fn(&crate::analysis::flow::FlowSummary) -> Option<f64>| {
-                    move |s: &StageSummary| s.flow.as_ref().and_then(f)
-                };
-                between.insert("tau_wall_share", spread(&share(|f| f.tau_wall_share)));
-                between.insert("drag_share", spread(&share(|f| f.drag_share)));
-                between.insert("stress_sum", spread(&share(|f| f.sum)));
-            }
-            pooled_map.insert(
-                p.stage.name(),
-                PooledSummary {
-                    logs: p.logs.len(),
-                    pooled: stage_summary(&p.merged, o, q_b, q_mean),
-                    between_logs: between,
-                },
-            );
+            pooled_map.insert(p.stage.name(), pooled_summary(p, &log_summaries, o));
         }
     }
     Summary {
@@ -429,5 +341,94 @@ pub fn build(logs: &[LogResult], pooled: &[Pooled<'_>], o: &Options) -> Summary 
         logs: log_summaries,
         pooled: pooled_map,
         definitions: definitions(),
+    }
+}
+
+/// One log: provenance, truncation, warnings and each stage's scalars.
+fn log_summary(l: &LogResult, o: &Options) -> LogSummary {
+    LogSummary {
+        label: l.label.clone(),
+        path: l.path.display().to_string(),
+        file_bytes: l.file_len,
+        library: l.library.clone(),
+        format: l.run.format.clone(),
+        software: l.run.software.clone(),
+        seed: l.run.seed.clone(),
+        preset: l.run.preset.clone(),
+        config: l.run.config.clone(),
+        sizing: l.sizing.clone(),
+        stage_metadata: l.stage_meta.clone(),
+        partial: l.truncation.is_some(),
+        truncation: l.truncation.as_ref().map(|t| {
+            serde_json::json!({
+                "offset": t.offset,
+                "file_bytes": t.file_len,
+                "what": t.what,
+                "last_time_s": t.last_log_time.iter().map(|(k, v)| (k.to_string(), *v as f64 * 1e-9)).collect::<BTreeMap<_, _>>(),
+            })
+        }),
+        warnings: l.warnings.clone(),
+        stages: l
+            .stages
+            .iter()
+            .map(|r| {
+                (
+                    r.stage.name(),
+                    stage_summary(r, o, l.sizing_f64("q_b"), None),
+                )
+            })
+            .collect(),
+    }
+}
+
+/// A pooled stage: its scalars over every log's samples, and the spread of
+/// the per-log scalars between logs.
+fn pooled_summary(p: &Pooled<'_>, logs: &[LogSummary], o: &Options) -> PooledSummary {
+    let per_log: Vec<&StageSummary> = logs
+        .iter()
+        .filter_map(|l| l.stages.get(p.stage.name()))
+        .collect();
+    let spread = |f: &dyn Fn(&StageSummary) -> Option<f64>| {
+        let (m, sd, n) = mean_sd(per_log.iter().filter_map(|s| f(s)));
+        Spread {
+            mean: num(m),
+            sd: num(sd),
+            n,
+        }
+    };
+    let q_mean = spread(&|s| s.q).mean;
+    let q_b = spread(&|s| s.q_b_sizing).mean;
+    type Of = dyn Fn(&StageSummary) -> Option<f64>;
+    let scalars: [(&'static str, &Of); 10] = [
+        ("mean_u", &|s| s.mean_u),
+        ("u_ref", &|s| s.u_ref),
+        ("q", &|s| s.q),
+        ("mean_height_d", &|s| s.mean_height_d),
+        ("impacts_per_particle_per_s", &|s| {
+            s.impacts_per_particle_per_s
+        }),
+        ("stop_fraction", &|s| s.stop_fraction),
+        ("collisions_per_particle_per_s", &|s| {
+            s.collisions_per_particle_per_s
+        }),
+        ("saltation_length_mean_d", &|s| s.saltation_length_d.mean),
+        ("saltation_height_mean_d", &|s| s.saltation_height_d.mean),
+        ("fraction_steps_multi", &|s| s.fraction_steps_multi),
+    ];
+    let mut between: BTreeMap<&'static str, Spread> =
+        scalars.iter().map(|(k, f)| (*k, spread(*f))).collect();
+    if per_log.iter().any(|s| s.flow.is_some()) {
+        // MODEL §14: the stress partition between logs
+        let share = |f: fn(&crate::analysis::flow::FlowSummary) -> Option<f64>| {
+            move |s: &StageSummary| s.flow.as_ref().and_then(f)
+        };
+        between.insert("tau_wall_share", spread(&share(|f| f.tau_wall_share)));
+        between.insert("drag_share", spread(&share(|f| f.drag_share)));
+        between.insert("stress_sum", spread(&share(|f| f.sum)));
+    }
+    PooledSummary {
+        logs: p.logs.len(),
+        pooled: stage_summary(&p.merged, o, q_b, q_mean),
+        between_logs: between,
     }
 }

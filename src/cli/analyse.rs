@@ -221,23 +221,7 @@ fn analyse_group(
     let figs = args.plots != PlotFormat::None;
     let mut logs: Vec<analysis::LogResult> = Vec::new();
     for (k, p) in inputs.iter().enumerate() {
-        let mut r = analysis::analyse_log(p, k, &o, figs && k == 0)
-            .map_err(|e| {
-                // name the record a format or config error is in
-                let bad_run = matches!(
-                    &e,
-                    analysis::AnalysisError::Run(
-                        RunError::UnknownFormat(_) | RunError::BadConfig(_)
-                    )
-                );
-                let e = anyhow::Error::from(e);
-                if bad_run {
-                    e.context("in its bedload.run metadata record")
-                } else {
-                    e
-                }
-            })
-            .with_context(|| format!("analysing {}", p.display()))?;
+        let mut r = analyse_one(p, k, &o, figs && k == 0)?;
         for w in &r.warnings {
             eprintln!("warning: {}: {w}", p.display());
         }
@@ -259,48 +243,9 @@ fn analyse_group(
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&s)?;
     std::fs::write(&path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
-
     for l in &s.logs {
         for (stage, st) in &l.stages {
-            println!(
-                "{} {}: {} samples over {:.3} s, mean u {} m/s, q {} m²/s, {} saltations{}",
-                l.label,
-                stage,
-                st.samples,
-                st.duration_s.unwrap_or(0.0),
-                fmt_opt(st.mean_u),
-                fmt_opt(st.q),
-                st.saltations,
-                if l.partial { " (PARTIAL)" } else { "" }
-            );
-            if let Some(f) = &st.flow {
-                // MODEL §14
-                println!(
-                    "{} {stage}: stress partition over {} flow messages: fluid (τ_w) {} + grains (drag) {} = {} of ρu*²; 1 − U/U_log at y/d {}",
-                    l.label,
-                    f.messages,
-                    fmt_opt(f.tau_wall_share),
-                    fmt_opt(f.drag_share),
-                    fmt_opt(f.sum),
-                    f.reduction_at
-                        .iter()
-                        .map(|(h, r)| format!("{h}: {}", r.map_or("n/a".into(), |r| format!("{:.3}", r))))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                );
-            }
-            if let Some(t) = &st.turbulence {
-                println!(
-                    "{} {stage}: fluctuations rms u' {} m/s, v' {} m/s; below 5 d rms/target u' {}, v' {}, correlation {} (target {})",
-                    l.label,
-                    fmt_opt(t.rms_uf),
-                    fmt_opt(t.rms_vf),
-                    fmt_opt(t.rms_uf_over_target_below_5d),
-                    fmt_opt(t.rms_vf_over_target_below_5d),
-                    fmt_opt(t.correlation_below_5d),
-                    fmt_opt(t.target_r_below_5d),
-                );
-            }
+            print_stage(&l.label, stage, st, l.partial);
         }
     }
     println!(
@@ -311,6 +256,69 @@ fn analyse_group(
         started.elapsed().as_secs_f64()
     );
     Ok(s.partial)
+}
+
+/// Analyses log `k` of the group, naming the record a format or config
+/// error is in.
+fn analyse_one(
+    p: &Path,
+    k: usize,
+    o: &Options,
+    figures: bool,
+) -> anyhow::Result<analysis::LogResult> {
+    analysis::analyse_log(p, k, o, figures)
+        .map_err(|e| {
+            let bad_run = matches!(
+                &e,
+                analysis::AnalysisError::Run(RunError::UnknownFormat(_) | RunError::BadConfig(_))
+            );
+            let e = anyhow::Error::from(e);
+            if bad_run {
+                e.context("in its bedload.run metadata record")
+            } else {
+                e
+            }
+        })
+        .with_context(|| format!("analysing {}", p.display()))
+}
+
+/// The printed lines of one stage of one log: its scalars, and with a
+/// coupled column or turbulence their MODEL §14 summaries.
+fn print_stage(label: &str, stage: &str, st: &summary::StageSummary, partial: bool) {
+    println!(
+        "{label} {stage}: {} samples over {:.3} s, mean u {} m/s, q {} m²/s, {} saltations{}",
+        st.samples,
+        st.duration_s.unwrap_or(0.0),
+        fmt_opt(st.mean_u),
+        fmt_opt(st.q),
+        st.saltations,
+        if partial { " (PARTIAL)" } else { "" }
+    );
+    if let Some(f) = &st.flow {
+        println!(
+            "{label} {stage}: stress partition over {} flow messages: fluid (τ_w) {} + grains (drag) {} = {} of ρu*²; 1 − U/U_log at y/d {}",
+            f.messages,
+            fmt_opt(f.tau_wall_share),
+            fmt_opt(f.drag_share),
+            fmt_opt(f.sum),
+            f.reduction_at
+                .iter()
+                .map(|(h, r)| format!("{h}: {}", r.map_or("n/a".into(), |r| format!("{:.3}", r))))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    if let Some(t) = &st.turbulence {
+        println!(
+            "{label} {stage}: fluctuations rms u' {} m/s, v' {} m/s; below 5 d rms/target u' {}, v' {}, correlation {} (target {})",
+            fmt_opt(t.rms_uf),
+            fmt_opt(t.rms_vf),
+            fmt_opt(t.rms_uf_over_target_below_5d),
+            fmt_opt(t.rms_vf_over_target_below_5d),
+            fmt_opt(t.correlation_below_5d),
+            fmt_opt(t.target_r_below_5d),
+        );
+    }
 }
 
 fn fmt_opt(x: Option<f64>) -> String {

@@ -153,75 +153,104 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
 fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wall: Duration) {
     let d = cfg.particle.diameter;
     if let Some(z) = &s.sizing {
-        println!(
-            "sizing:  q_B = {:.4e} m²/s (q* = {:.4}, τ* = {}, {}), mean SPT velocity ū_p = {:.4} m/s",
-            z.q_b,
-            z.q_star,
-            z.tau_star,
-            match cfg.sizing.formula {
-                TransportFormula::MeyerPeterMuller => "Meyer-Peter–Müller",
-                TransportFormula::WongParker => "Wong & Parker",
-            },
-            z.mean_u_spt
-        );
-        println!(
-            "         N = {} grains, L = {} m = {} d (n_b = {}), implied q = {:.4e} m²/s",
-            z.n_particles, z.length, z.n_bed, z.n_bed, z.implied_q_b
-        );
+        print_sizing(cfg, z);
     }
-    let stage_line = |name: &str, c: &StageCounts| {
-        println!(
-            "{name}:     {} steps, t = {} s{}; {} bed contacts ({} stops, {} pick-ups), {} particle collisions, {} steps with multiple events, {} event-cap hits, {} segment corrections",
-            c.totals.steps,
-            c.t_end,
-            if c.completed { "" } else { " (stopped early)" },
-            c.totals.bed_contacts,
-            c.stops,
-            c.pickups,
-            c.totals.collisions,
-            c.totals.multi_steps,
-            c.totals.cap_hits,
-            c.totals.segment_corrections,
-        );
-        if c.totals.cap_hits > 0 {
-            println!(
-                "warning: the event cap ({} per grain and step) was hit in {} steps: reduce time.dt",
-                cfg.collision.max_events_per_grain, c.totals.cap_hits
-            );
-        }
-        if c.totals.multi_steps > 0 && name == "MPT" {
-            println!(
-                "note:    {} of {} steps had a grain in more than one event (the paper chose Δt to avoid this; they are resolved in time order)",
-                c.totals.multi_steps, c.totals.steps
-            );
-        }
-    };
-    stage_line("SPT", &s.spt);
+    print_stage_counts(cfg, "SPT", &s.spt);
     if let Some(m) = &s.mpt {
-        stage_line("MPT", m);
+        print_stage_counts(cfg, "MPT", m);
     }
     for (name, c) in [("SPT", Some(&s.spt)), ("MPT", s.mpt.as_ref())] {
-        let Some(c) = c else { continue };
-        if let Some(f) = &c.flow {
-            // MODEL §12: fluid-borne + grain-borne shares of ρu*²
-            println!(
-                "flow:    {name} stress partition over {} column updates after t = {} s: fluid (τ_w) {:.3}, grains (drag) {:.3}, sum {:.3} of ρu*² = {:.3} Pa",
-                f.updates,
-                f.from_t,
-                f.fluid_share(),
-                f.grain_share(),
-                f.fluid_share() + f.grain_share(),
-                f.bed_stress
-            );
-        }
-        if let Some(t) = &c.fluctuations {
-            // MODEL §13
-            println!(
-                "turb.:   {name} rms of the fluctuations seen: u' {:.4} m/s, v' {:.4} m/s ({} grain-steps)",
-                t.rms_u, t.rms_v, t.samples
-            );
+        if let Some(c) = c {
+            print_flow(name, c);
         }
     }
+    print_checks(cfg);
+    println!(
+        "log-law zero level: {} d below the crests (y0 = {} m); d = {d} m",
+        cfg.flow.zero_level,
+        0.5 * d - cfg.flow.zero_level * d
+    );
+    println!(
+        "output:  {} ({:.1} MB) in {:.2} s wall",
+        args.output.display(),
+        size as f64 / 1e6,
+        wall.as_secs_f64()
+    );
+}
+
+/// The sizing of MODEL.md §8.2.
+fn print_sizing(cfg: &Config, z: &crate::physics::stages::Sizing) {
+    println!(
+        "sizing:  q_B = {:.4e} m²/s (q* = {:.4}, τ* = {}, {}), mean SPT velocity ū_p = {:.4} m/s",
+        z.q_b,
+        z.q_star,
+        z.tau_star,
+        match cfg.sizing.formula {
+            TransportFormula::MeyerPeterMuller => "Meyer-Peter–Müller",
+            TransportFormula::WongParker => "Wong & Parker",
+        },
+        z.mean_u_spt
+    );
+    println!(
+        "         N = {} grains, L = {} m = {} d (n_b = {}), implied q = {:.4e} m²/s",
+        z.n_particles, z.length, z.n_bed, z.n_bed, z.implied_q_b
+    );
+}
+
+/// A stage's event counts, with a warning for event-cap hits and a note on
+/// steps with more than one event per grain.
+fn print_stage_counts(cfg: &Config, name: &str, c: &StageCounts) {
+    println!(
+        "{name}:     {} steps, t = {} s{}; {} bed contacts ({} stops, {} pick-ups), {} particle collisions, {} steps with multiple events, {} event-cap hits, {} segment corrections",
+        c.totals.steps,
+        c.t_end,
+        if c.completed { "" } else { " (stopped early)" },
+        c.totals.bed_contacts,
+        c.stops,
+        c.pickups,
+        c.totals.collisions,
+        c.totals.multi_steps,
+        c.totals.cap_hits,
+        c.totals.segment_corrections,
+    );
+    if c.totals.cap_hits > 0 {
+        println!(
+            "warning: the event cap ({} per grain and step) was hit in {} steps: reduce time.dt",
+            cfg.collision.max_events_per_grain, c.totals.cap_hits
+        );
+    }
+    if c.totals.multi_steps > 0 && name == "MPT" {
+        println!(
+            "note:    {} of {} steps had a grain in more than one event (the paper chose Δt to avoid this; they are resolved in time order)",
+            c.totals.multi_steps, c.totals.steps
+        );
+    }
+}
+
+/// The stress partition of a coupled stage (MODEL §12) and the rms of the
+/// fluctuations of a turbulent one (§13).
+fn print_flow(name: &str, c: &StageCounts) {
+    if let Some(f) = &c.flow {
+        println!(
+            "flow:    {name} stress partition over {} column updates after t = {} s: fluid (τ_w) {:.3}, grains (drag) {:.3}, sum {:.3} of ρu*² = {:.3} Pa",
+            f.updates,
+            f.from_t,
+            f.fluid_share(),
+            f.grain_share(),
+            f.fluid_share() + f.grain_share(),
+            f.bed_stress
+        );
+    }
+    if let Some(t) = &c.fluctuations {
+        println!(
+            "turb.:   {name} rms of the fluctuations seen: u' {:.4} m/s, v' {:.4} m/s ({} grain-steps)",
+            t.rms_u, t.rms_v, t.samples
+        );
+    }
+}
+
+/// The Table 1 consistency checks (MODEL.md §9).
+fn print_checks(cfg: &Config) {
     for c in cfg.consistency_checks() {
         println!(
             "check:   {} = {} {} vs {} = {:.4} {}{}",
@@ -238,15 +267,4 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
             }
         );
     }
-    println!(
-        "log-law zero level: {} d below the crests (y0 = {} m); d = {d} m",
-        cfg.flow.zero_level,
-        0.5 * d - cfg.flow.zero_level * d
-    );
-    println!(
-        "output:  {} ({:.1} MB) in {:.2} s wall",
-        args.output.display(),
-        size as f64 / 1e6,
-        wall.as_secs_f64()
-    );
 }

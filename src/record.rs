@@ -19,9 +19,10 @@ use crate::log::topics::{
 use crate::log::writer::{Channel, LogError, LogWriter};
 use crate::physics::coupling::{Coupling, FlowUpdate};
 use crate::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
+use crate::physics::params::Params;
 use crate::physics::stages::{
     place_grains, run_spt, run_stage, size_control_volume, spt_system, steps_in, Fluid,
-    PlacementError, Sizing, SizingError, StageControl, StageTotals,
+    PlacementError, Sizing, SizingError, SptResult, StageControl, StageTotals,
 };
 use crate::physics::step::StepError;
 use crate::physics::system::System;
@@ -655,52 +656,10 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     summary: &mut RunSummary,
 ) -> Result<(), RecordError> {
     let p = cfg.params();
-    let d = cfg.particle.diameter;
     let mut rng = Pcg64::seed_from_u64(cfg.seed);
-
-    let config_json = serde_json::to_string(cfg).map_err(LogError::Json)?;
-    log.write_metadata(
-        META_RUN,
-        BTreeMap::from([
-            ("format".to_string(), FORMAT_VERSION.to_string()),
-            ("software".to_string(), software()),
-            ("seed".to_string(), cfg.seed.to_string()),
-            ("preset".to_string(), preset.to_string()),
-            ("config".to_string(), config_json),
-        ]),
-    )?;
-
-    // SPT stage (§8.1)
-    let mut sys = spt_system(&p, cfg.spt_length(), cfg.time.dt);
-    let spt_steps = steps_in(cfg.spt.duration, cfg.time.dt);
+    write_run_metadata(cfg, preset, log)?;
     // MODEL §13: one generator of its own, SPT then MPT; "none" draws nothing
-    let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &sys));
-    let mut rec = open_stage(
-        log,
-        cfg,
-        Stage::Spt,
-        &sys,
-        &fluid,
-        cfg.spt.duration,
-        spt_steps,
-    )?;
-    hooks.stage_started(Stage::Spt, spt_steps);
-    let mut control = HookControl {
-        hooks,
-        stage: Stage::Spt,
-    };
-    let spt = run_spt(
-        &mut sys,
-        &p,
-        &mut fluid,
-        &mut rng,
-        &mut rec,
-        spt_steps,
-        &mut control,
-    )
-    .map_err(|e| stage_error(Stage::Spt, e))?;
-    summary.spt = rec.counts(cfg, spt.outcome.totals, sys.time(), spt.outcome.completed);
-    hooks.stage_finished(Stage::Spt, &summary.spt);
+    let (spt, turbulence) = record_spt(cfg, &p, &mut rng, log, hooks, summary)?;
     if !spt.outcome.completed {
         return Ok(());
     }
@@ -717,44 +676,91 @@ fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     )?;
     log.write_metadata(META_SIZING, sizing_metadata(&sizing))?;
     summary.sizing = Some(sizing);
+    record_mpt(
+        cfg, &p, &mut rng, log, hooks, summary, &sizing, &spt.pool, turbulence,
+    )
+}
 
-    // MPT stage (§8.3)
-    let grains = place_grains(sizing.n_particles, sizing.length, d, &spt.pool, &mut rng)?;
+/// `bedload.run`: format, software, seed, preset and the full config.
+fn write_run_metadata<W: Write + Seek + Send + 'static>(
+    cfg: &Config,
+    preset: &str,
+    log: &mut LogWriter<W>,
+) -> Result<(), RecordError> {
+    let config_json = serde_json::to_string(cfg).map_err(LogError::Json)?;
+    log.write_metadata(
+        META_RUN,
+        BTreeMap::from([
+            ("format".to_string(), FORMAT_VERSION.to_string()),
+            ("software".to_string(), software()),
+            ("seed".to_string(), cfg.seed.to_string()),
+            ("preset".to_string(), preset.to_string()),
+            ("config".to_string(), config_json),
+        ]),
+    )?;
+    Ok(())
+}
+
+/// The SPT stage (§8.1), recorded; its result and the turbulence state the
+/// MPT stage continues from.
+fn record_spt<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
+    cfg: &Config,
+    p: &Params,
+    rng: &mut Pcg64,
+    log: &mut LogWriter<W>,
+    hooks: &mut H,
+    summary: &mut RunSummary,
+) -> Result<(SptResult, Option<Langevin>), RecordError> {
+    let mut sys = spt_system(p, cfg.spt_length(), cfg.time.dt);
+    let steps = steps_in(cfg.spt.duration, cfg.time.dt);
+    let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &sys));
+    let mut rec = open_stage(log, cfg, Stage::Spt, &sys, &fluid, cfg.spt.duration, steps)?;
+    hooks.stage_started(Stage::Spt, steps);
+    let mut control = HookControl {
+        hooks,
+        stage: Stage::Spt,
+    };
+    let spt = run_spt(&mut sys, p, &mut fluid, rng, &mut rec, steps, &mut control)
+        .map_err(|e| stage_error(Stage::Spt, e))?;
+    summary.spt = rec.counts(cfg, spt.outcome.totals, sys.time(), spt.outcome.completed);
+    control.hooks.stage_finished(Stage::Spt, &summary.spt);
+    Ok((spt, fluid.turbulence.take()))
+}
+
+/// The MPT stage (§8.3), recorded: grains placed from the SPT pool in the
+/// sized control volume.
+#[allow(clippy::too_many_arguments)]
+fn record_mpt<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
+    cfg: &Config,
+    p: &Params,
+    rng: &mut Pcg64,
+    log: &mut LogWriter<W>,
+    hooks: &mut H,
+    summary: &mut RunSummary,
+    sizing: &Sizing,
+    pool: &[[f64; 3]],
+    turbulence: Option<Langevin>,
+) -> Result<(), RecordError> {
+    let grains = place_grains(sizing.n_particles, sizing.length, p.diameter, pool, rng)?;
     let mut sys = System {
         step: 0,
         dt: cfg.time.dt,
         length: sizing.length,
         grains,
     };
-    let mpt_steps = steps_in(cfg.mpt.duration, cfg.time.dt);
-    let turbulence = restart_turbulence(fluid.turbulence.take(), &sys);
+    let steps = steps_in(cfg.mpt.duration, cfg.time.dt);
+    let turbulence = restart_turbulence(turbulence, &sys);
     let mut fluid = stage_fluid(cfg, Stage::Mpt, turbulence);
-    let mut rec = open_stage(
-        log,
-        cfg,
-        Stage::Mpt,
-        &sys,
-        &fluid,
-        cfg.mpt.duration,
-        mpt_steps,
-    )?;
-    hooks.stage_started(Stage::Mpt, mpt_steps);
+    let mut rec = open_stage(log, cfg, Stage::Mpt, &sys, &fluid, cfg.mpt.duration, steps)?;
+    hooks.stage_started(Stage::Mpt, steps);
     let mut control = HookControl {
         hooks,
         stage: Stage::Mpt,
     };
-    let outcome = run_stage(
-        &mut sys,
-        &p,
-        &mut fluid,
-        &mut rng,
-        &mut rec,
-        mpt_steps,
-        &mut control,
-    )
-    .map_err(|e| stage_error(Stage::Mpt, e))?;
-    let mpt_counts = rec.counts(cfg, outcome.totals, sys.time(), outcome.completed);
-    hooks.stage_finished(Stage::Mpt, &mpt_counts);
-    summary.mpt = Some(mpt_counts);
+    let outcome = run_stage(&mut sys, p, &mut fluid, rng, &mut rec, steps, &mut control)
+        .map_err(|e| stage_error(Stage::Mpt, e))?;
+    let counts = rec.counts(cfg, outcome.totals, sys.time(), outcome.completed);
+    control.hooks.stage_finished(Stage::Mpt, &counts);
+    summary.mpt = Some(counts);
     Ok(())
 }

@@ -15,32 +15,10 @@ use serde::de::DeserializeOwned;
 use crate::log::encoding::Encoding;
 use crate::log::messages::{BedCollision, ParticleCollision, Pickup, State};
 
-/// A decoded `bedload.State`, reused from message to message.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct StateBuf {
-    /// Time, s.
-    pub t: f64,
-    /// Step index.
-    pub step: u64,
-    /// Particle ids.
-    pub id: Vec<u32>,
-    /// Wrapped x, m.
-    pub x: Vec<f64>,
-    /// Unwrapped x, m.
-    pub xu: Vec<f64>,
-    /// Height above bed-sphere centres, m.
-    pub y: Vec<f64>,
-    /// Velocity, m/s.
-    pub u: Vec<f64>,
-    /// Velocity, m/s.
-    pub v: Vec<f64>,
-    /// Particles in more than one event this step.
-    pub multi: u32,
-    /// Turbulent fluctuations `u'` (empty when the message has none), m/s.
-    pub uf: Vec<f64>,
-    /// Turbulent fluctuations `v'` (empty when the message has none), m/s.
-    pub vf: Vec<f64>,
-}
+/// A decoded `bedload.State`, reused from message to message: the log
+/// format's own message type (one definition of its fields), whose vectors
+/// the decoder refills without allocating.
+pub type StateBuf = State;
 
 /// A MessagePack decoding error, with the byte position inside the message.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -313,65 +291,10 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
     out.vf.clear();
     for _ in 0..n {
         let k = r.str()?;
-        let bit = match k {
-            b"t" => {
-                out.t = r.f64()?;
-                1
-            }
-            b"step" => {
-                out.step = r.uint()?;
-                2
-            }
-            b"id" => {
-                r.u32_array(&mut out.id)?;
-                4
-            }
-            b"x" => {
-                r.f64_array(&mut out.x)?;
-                8
-            }
-            b"xu" => {
-                r.f64_array(&mut out.xu)?;
-                16
-            }
-            b"y" => {
-                r.f64_array(&mut out.y)?;
-                32
-            }
-            b"u" => {
-                r.f64_array(&mut out.u)?;
-                64
-            }
-            b"v" => {
-                r.f64_array(&mut out.v)?;
-                128
-            }
-            b"uf" => {
-                r.f64_array(&mut out.uf)?;
-                0
-            }
-            b"vf" => {
-                r.f64_array(&mut out.vf)?;
-                0
-            }
-            b"multi" => {
-                let m = r.uint()?;
-                if m > u32::MAX as u64 {
-                    return r.err("multi does not fit in u32");
-                }
-                out.multi = m as u32;
-                256
-            }
-            _ => {
-                r.skip_value(0)?;
-                0
-            }
-        };
-        seen |= bit;
+        seen |= state_field(&mut r, k, out)?;
     }
-    if seen != 511 {
-        let names = ["t", "step", "id", "x", "xu", "y", "u", "v", "multi"];
-        let missing: Vec<&str> = names
+    if seen != STATE_REQUIRED {
+        let missing: Vec<&str> = STATE_FIELDS
             .iter()
             .enumerate()
             .filter(|(i, _)| seen & (1 << i) == 0)
@@ -379,24 +302,91 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
             .collect();
         return r.err(format!("missing field(s) {}", missing.join(", ")));
     }
-    let len = out.id.len();
-    for (name, l) in [
-        ("x", out.x.len()),
-        ("xu", out.xu.len()),
-        ("y", out.y.len()),
-        ("u", out.u.len()),
-        ("v", out.v.len()),
-    ] {
-        if l != len {
-            return r.err(format!("`{name}` has {l} entries, `id` has {len}"));
+    check_lengths(out).or_else(|what| r.err(what))
+}
+
+/// The required fields of `bedload.State`, bit `i` for field `i`.
+const STATE_FIELDS: [&str; 9] = ["t", "step", "id", "x", "xu", "y", "u", "v", "multi"];
+const STATE_REQUIRED: u16 = (1 << STATE_FIELDS.len()) - 1;
+
+/// Reads the value of field `k` into `out`; its bit in [`STATE_FIELDS`]
+/// (0 for the optional `uf`, `vf` and for unknown keys, which are skipped).
+fn state_field(r: &mut Rd<'_>, k: &[u8], out: &mut StateBuf) -> Result<u16, DecodeError> {
+    Ok(match k {
+        b"t" => {
+            out.t = r.f64()?;
+            1
         }
-    }
-    for (name, l) in [("uf", out.uf.len()), ("vf", out.vf.len())] {
-        if l != 0 && l != len {
-            return r.err(format!("`{name}` has {l} entries, `id` has {len}"));
+        b"step" => {
+            out.step = r.uint()?;
+            1 << 1
         }
+        b"id" => {
+            r.u32_array(&mut out.id)?;
+            1 << 2
+        }
+        b"x" => {
+            r.f64_array(&mut out.x)?;
+            1 << 3
+        }
+        b"xu" => {
+            r.f64_array(&mut out.xu)?;
+            1 << 4
+        }
+        b"y" => {
+            r.f64_array(&mut out.y)?;
+            1 << 5
+        }
+        b"u" => {
+            r.f64_array(&mut out.u)?;
+            1 << 6
+        }
+        b"v" => {
+            r.f64_array(&mut out.v)?;
+            1 << 7
+        }
+        b"multi" => {
+            let m = r.uint()?;
+            if m > u32::MAX as u64 {
+                return r.err("multi does not fit in u32");
+            }
+            out.multi = m as u32;
+            1 << 8
+        }
+        b"uf" => {
+            r.f64_array(&mut out.uf)?;
+            0
+        }
+        b"vf" => {
+            r.f64_array(&mut out.vf)?;
+            0
+        }
+        _ => {
+            r.skip_value(0)?;
+            0
+        }
+    })
+}
+
+/// Every array of a state has one entry per particle (`uf`, `vf`: or none).
+fn check_lengths(s: &State) -> Result<(), String> {
+    let len = s.id.len();
+    let required = [
+        ("x", s.x.len()),
+        ("xu", s.xu.len()),
+        ("y", s.y.len()),
+        ("u", s.u.len()),
+        ("v", s.v.len()),
+    ];
+    let optional = [("uf", s.uf.len()), ("vf", s.vf.len())];
+    let bad = required
+        .iter()
+        .find(|(_, l)| *l != len)
+        .or_else(|| optional.iter().find(|(_, l)| *l != 0 && *l != len));
+    match bad {
+        Some((name, l)) => Err(format!("`{name}` has {l} entries, `id` has {len}")),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// The kinds of scalar fields of an event message.
@@ -579,42 +569,8 @@ pub fn decode_state_as(enc: Encoding, data: &[u8], out: &mut StateBuf) -> Result
         Encoding::Msgpack => decode_state(data, out),
         Encoding::Json => {
             let s: State = serde_json::from_slice(data).map_err(json_err)?;
-            let len = s.id.len();
-            for (name, l) in [
-                ("x", s.x.len()),
-                ("xu", s.xu.len()),
-                ("y", s.y.len()),
-                ("u", s.u.len()),
-                ("v", s.v.len()),
-            ] {
-                if l != len {
-                    return Err(DecodeError {
-                        pos: 0,
-                        what: format!("`{name}` has {l} entries, `id` has {len}"),
-                    });
-                }
-            }
-            for (name, l) in [("uf", s.uf.len()), ("vf", s.vf.len())] {
-                if l != 0 && l != len {
-                    return Err(DecodeError {
-                        pos: 0,
-                        what: format!("`{name}` has {l} entries, `id` has {len}"),
-                    });
-                }
-            }
-            *out = StateBuf {
-                t: s.t,
-                step: s.step,
-                id: s.id,
-                x: s.x,
-                xu: s.xu,
-                y: s.y,
-                u: s.u,
-                v: s.v,
-                multi: s.multi,
-                uf: s.uf,
-                vf: s.vf,
-            };
+            check_lengths(&s).map_err(|what| DecodeError { pos: 0, what })?;
+            *out = s;
             Ok(())
         }
     }

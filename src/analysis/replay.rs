@@ -14,7 +14,7 @@ use std::path::Path;
 use crate::analysis::accumulate::{Bins, Profile, Windows};
 use crate::analysis::decode::{
     decode_bed, decode_collision, decode_event_as, decode_msgpack, decode_pickup, decode_state_as,
-    StateBuf,
+    DecodeError, StateBuf,
 };
 use crate::analysis::events::{BedStats, CollisionStats};
 use crate::analysis::flow::{FlowAcc, FlowParams, TurbAcc};
@@ -22,7 +22,7 @@ use crate::analysis::saltation::{SaltationTracker, Saltations};
 use crate::analysis::{AnalysisError, LogResult, Options, RunParams};
 use crate::log::encoding::Encoding;
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup};
-use crate::log::reader::{Item, LogReader};
+use crate::log::reader::{Item, LogReader, MessageRef};
 use crate::log::run::check_run;
 use crate::log::topics::{self, Stage, TopicKind};
 
@@ -214,9 +214,41 @@ impl StageAcc {
     }
 
     fn state(&mut self, s: &StateBuf) {
-        if self.want_traj && s.step <= self.traj_to && self.r.trajectories.is_empty() {
-            // Every grain (up to 64) is followed; Fig. 9 picks those with
-            // the most collisions in the span.
+        if self.want_traj {
+            self.follow_trajectories(s);
+        }
+        if s.step == 0 || s.step < self.k0 {
+            return;
+        }
+        self.count_step(s);
+        self.add_samples(s);
+        if self.tracker.any_open() {
+            for i in 0..s.id.len() {
+                self.tracker.sample(s.id[i], s.y[i]);
+            }
+        }
+        if self.r.length.is_none() {
+            for i in 0..s.id.len() {
+                let w = (s.xu[i] - s.x[i]).abs();
+                if w > 1e-9 && w < self.wrap_l {
+                    self.wrap_l = w;
+                }
+            }
+        }
+        if self.snap_steps.contains(&s.step) {
+            self.r.snapshots.push(Snapshot {
+                t: s.t,
+                id: s.id.clone(),
+                x: s.x.clone(),
+                y: s.y.clone(),
+            });
+        }
+    }
+
+    /// Fig. 9: every grain (up to 64) is followed over the trajectory span;
+    /// the figure picks those with the most collisions in it.
+    fn follow_trajectories(&mut self, s: &StateBuf) {
+        if s.step <= self.traj_to && self.r.trajectories.is_empty() {
             self.r.trajectories =
                 s.id.iter()
                     .take(64)
@@ -226,20 +258,19 @@ impl StageAcc {
                     })
                     .collect();
         }
-        if self.want_traj {
-            for tr in &mut self.r.trajectories {
-                if let Some(i) = s.id.iter().position(|&x| x == tr.id) {
-                    tr.last_x = s.x[i];
-                    tr.last_xu = s.xu[i];
-                    if s.step >= self.traj_from && s.step <= self.traj_to {
-                        tr.points.push((s.xu[i], s.y[i]));
-                    }
+        for tr in &mut self.r.trajectories {
+            if let Some(i) = s.id.iter().position(|&x| x == tr.id) {
+                tr.last_x = s.x[i];
+                tr.last_xu = s.xu[i];
+                if s.step >= self.traj_from && s.step <= self.traj_to {
+                    tr.points.push((s.xu[i], s.y[i]));
                 }
             }
         }
-        if s.step == 0 || s.step < self.k0 {
-            return;
-        }
+    }
+
+    /// The step's counters: gaps, times, particle-seconds, multi-event steps.
+    fn count_step(&mut self, s: &StateBuf) {
         if let Some(last) = self.last_step {
             if s.step > last + 1 {
                 self.r.step_gaps += s.step - last - 1;
@@ -257,6 +288,11 @@ impl StageAcc {
             self.r.coll.steps_multi += 1;
             self.r.coll.max_multi = self.r.coll.max_multi.max(s.multi);
         }
+    }
+
+    /// Every grain's sample into the profile and its window, and with
+    /// turbulence its fluctuations by height bin (MODEL §14).
+    fn add_samples(&mut self, s: &StateBuf) {
         let win = self.r.windows.step(s.step - self.k0);
         let (inv_d, off) = (self.inv_d, self.offset);
         let turb = match (&self.flow_params, s.uf.is_empty() || s.vf.is_empty()) {
@@ -282,27 +318,6 @@ impl StageAcc {
                     t.add(fp, at, s.y[i], s.uf[i], s.vf[i]);
                 }
             }
-        }
-        if self.tracker.any_open() {
-            for i in 0..s.id.len() {
-                self.tracker.sample(s.id[i], s.y[i]);
-            }
-        }
-        if self.r.length.is_none() {
-            for i in 0..s.id.len() {
-                let w = (s.xu[i] - s.x[i]).abs();
-                if w > 1e-9 && w < self.wrap_l {
-                    self.wrap_l = w;
-                }
-            }
-        }
-        if self.snap_steps.contains(&s.step) {
-            self.r.snapshots.push(Snapshot {
-                t: s.t,
-                id: s.id.clone(),
-                x: s.x.clone(),
-                y: s.y.clone(),
-            });
         }
     }
 
@@ -403,160 +418,30 @@ pub fn analyse_log(
     o: &Options,
     figures: bool,
 ) -> Result<LogResult, AnalysisError> {
-    let bins = o.validate()?;
-    let wanted = o.stage_list();
     let mut reader = LogReader::open(path)?;
     // the analysis never reads viewer frames
     reader.skip_scene_chunks(true);
-    let mut run = None;
-    let mut params = None;
-    let mut flow_params = None;
-    let mut sizing = None;
-    let mut stage_meta: BTreeMap<&'static str, BTreeMap<String, String>> = BTreeMap::new();
-    let mut acc: [Option<StageAcc>; 2] = [None, None];
-    let mut buf = StateBuf::default();
-    let mut warnings = Vec::new();
-
-    loop {
-        let item = match reader.next_item()? {
-            None => break,
-            Some(i) => i,
-        };
+    let mut replay = Replay::new(o, figures)?;
+    while let Some(item) = reader.next_item()? {
         match item {
-            Item::Metadata(m) => {
-                if m.name == topics::META_RUN && run.is_none() {
-                    let r = check_run(Some(&m.map))?;
-                    params = Some(RunParams::from_config(&r.config)?);
-                    flow_params = FlowParams::from_config(&r.config);
-                    run = Some(r);
-                } else if m.name == topics::META_SIZING {
-                    sizing = Some(m.map);
-                } else if let Some(s) = Stage::from_metadata_name(&m.name) {
-                    stage_meta.insert(s.name(), m.map);
-                }
-            }
-            Item::Message(msg) => {
-                let ch = msg.channel;
-                let (Some(stage), kind) = (ch.stage, ch.kind) else {
-                    continue;
-                };
-                if matches!(kind, TopicKind::Scene | TopicKind::Other) || !wanted.contains(&stage) {
-                    continue;
-                }
-                let Some(p) = params else {
-                    return Err(AnalysisError::MessageBeforeRun(ch.topic.clone()));
-                };
-                let Some(enc) = Encoding::from_name(&ch.message_encoding) else {
-                    return Err(decode_err(
-                        &ch.topic,
-                        msg.log_time,
-                        format!(
-                            "message encoding `{}`, expected msgpack or json",
-                            ch.message_encoding
-                        ),
-                    ));
-                };
-                let slot = &mut acc[stage as usize];
-                if slot.is_none() {
-                    *slot = Some(StageAcc::new(stage, bins, o, &p, flow_params, figures)?);
-                }
-                let a = slot.as_mut().expect("stage accumulator just created");
-                match kind {
-                    TopicKind::State => {
-                        decode_state_as(enc, msg.data, &mut buf)
-                            .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
-                        a.state(&buf);
-                    }
-                    TopicKind::Bed => {
-                        let b = decode_event_as(enc, msg.data, decode_bed)
-                            .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
-                        a.bed(&b, p.u_star);
-                    }
-                    TopicKind::Pickup => {
-                        let k: Pickup = decode_event_as(enc, msg.data, decode_pickup)
-                            .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
-                        if k.step >= a.k0 {
-                            a.r.bed.pickups += 1;
-                        }
-                    }
-                    TopicKind::Collision => {
-                        let c = decode_event_as(enc, msg.data, decode_collision)
-                            .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
-                        a.collision(&c);
-                    }
-                    TopicKind::Flow => {
-                        let m: FlowProfile = decode_event_as(enc, msg.data, decode_msgpack)
-                            .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
-                        a.flow(&m)
-                            .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
-                    }
-                    TopicKind::Scene | TopicKind::Other => {}
-                }
-            }
+            Item::Metadata(m) => replay.metadata(m)?,
+            Item::Message(msg) => replay.message(&msg)?,
         }
     }
-
     let truncation = reader.truncation().cloned();
-    let run = match run {
-        Some(r) => r,
-        None => {
-            let why = match &truncation {
-                Some(t) => format!(" (the file is cut at byte {} of {})", t.offset, t.file_len),
-                None => String::new(),
-            };
-            return Err(crate::log::run::RunError::NotBedload(why).into());
-        }
+    let Some(run) = replay.run.take() else {
+        let why = match &truncation {
+            Some(t) => format!(" (the file is cut at byte {} of {})", t.offset, t.file_len),
+            None => String::new(),
+        };
+        return Err(crate::log::run::RunError::NotBedload(why).into());
     };
-    let params = params.expect("params are set with run");
+    let params = replay.params.expect("params are set with run");
+    let mut warnings = Vec::new();
     if let Some(t) = &truncation {
         warnings.push(t.describe());
     }
-
-    let mut stages = Vec::new();
-    for s in Stage::ALL {
-        let Some(mut a) = acc[s as usize].take() else {
-            if wanted.contains(&s) {
-                warnings.push(format!("stage {} has no messages in this log", s.name()));
-            }
-            continue;
-        };
-        let l = stage_meta
-            .get(s.name())
-            .and_then(meta_length)
-            .map(|l| (l, s.metadata_name()))
-            .or_else(|| {
-                (s == Stage::Mpt)
-                    .then(|| sizing.as_ref().and_then(meta_length))
-                    .flatten()
-                    .map(|l| (l, topics::META_SIZING.to_string()))
-            });
-        if l.is_some() {
-            a.r.length = l;
-        }
-        let r = a.finish(log_index)?;
-        if r.length.is_none() {
-            warnings.push(format!(
-                "stage {}: L unknown (no stage metadata, no wrap seen): q not computed",
-                s.name()
-            ));
-        }
-        if r.step_gaps > 0 {
-            warnings.push(format!(
-                "stage {}: {} steps missing between states",
-                s.name(),
-                r.step_gaps
-            ));
-        }
-        if r.steps == 0 {
-            warnings.push(format!(
-                "stage {}: no samples after --skip {} s",
-                s.name(),
-                o.skip
-            ));
-        }
-        stages.push(r);
-    }
-
+    let stages = replay.finish_stages(log_index, &mut warnings)?;
     let label = path
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
@@ -568,11 +453,169 @@ pub fn analyse_log(
         library: reader.library().map(str::to_string),
         run,
         params,
-        flow_params,
-        sizing,
-        stage_meta,
+        flow_params: replay.flow_params,
+        sizing: replay.sizing,
+        stage_meta: replay.stage_meta,
         truncation,
         stages,
         warnings,
     })
+}
+
+/// What a replay has read so far: the run's records and a stage
+/// accumulator per stage met.
+struct Replay<'o> {
+    o: &'o Options,
+    bins: Bins,
+    wanted: Vec<Stage>,
+    figures: bool,
+    run: Option<crate::log::run::RunInfo>,
+    params: Option<RunParams>,
+    flow_params: Option<FlowParams>,
+    sizing: Option<BTreeMap<String, String>>,
+    stage_meta: BTreeMap<&'static str, BTreeMap<String, String>>,
+    acc: [Option<StageAcc>; 2],
+    buf: StateBuf,
+}
+
+impl<'o> Replay<'o> {
+    fn new(o: &'o Options, figures: bool) -> Result<Self, AnalysisError> {
+        Ok(Replay {
+            o,
+            bins: o.validate()?,
+            wanted: o.stage_list(),
+            figures,
+            run: None,
+            params: None,
+            flow_params: None,
+            sizing: None,
+            stage_meta: BTreeMap::new(),
+            acc: [None, None],
+            buf: StateBuf::default(),
+        })
+    }
+
+    /// `bedload.run` (the first one), `bedload.sizing`, `bedload.stage.*`.
+    fn metadata(&mut self, m: crate::log::reader::Metadata) -> Result<(), AnalysisError> {
+        if m.name == topics::META_RUN && self.run.is_none() {
+            let r = check_run(Some(&m.map))?;
+            self.params = Some(RunParams::from_config(&r.config)?);
+            self.flow_params = FlowParams::from_config(&r.config);
+            self.run = Some(r);
+        } else if m.name == topics::META_SIZING {
+            self.sizing = Some(m.map);
+        } else if let Some(s) = Stage::from_metadata_name(&m.name) {
+            self.stage_meta.insert(s.name(), m.map);
+        }
+        Ok(())
+    }
+
+    /// A data message of a wanted stage, decoded by its channel's encoding
+    /// into the stage's accumulator; viewer frames and other topics are
+    /// passed over.
+    fn message(&mut self, msg: &MessageRef<'_>) -> Result<(), AnalysisError> {
+        let ch = msg.channel;
+        let (Some(stage), kind) = (ch.stage, ch.kind) else {
+            return Ok(());
+        };
+        if matches!(kind, TopicKind::Scene | TopicKind::Other) || !self.wanted.contains(&stage) {
+            return Ok(());
+        }
+        let Some(p) = self.params else {
+            return Err(AnalysisError::MessageBeforeRun(ch.topic.clone()));
+        };
+        let bad = |e: DecodeError| decode_err(&ch.topic, msg.log_time, e);
+        let Some(enc) = Encoding::from_name(&ch.message_encoding) else {
+            let what = format!(
+                "message encoding `{}`, expected msgpack or json",
+                ch.message_encoding
+            );
+            return Err(decode_err(&ch.topic, msg.log_time, what));
+        };
+        let slot = &mut self.acc[stage as usize];
+        if slot.is_none() {
+            let acc = StageAcc::new(stage, self.bins, self.o, &p, self.flow_params, self.figures)?;
+            *slot = Some(acc);
+        }
+        let a = slot.as_mut().expect("stage accumulator just created");
+        match kind {
+            TopicKind::State => {
+                decode_state_as(enc, msg.data, &mut self.buf).map_err(bad)?;
+                a.state(&self.buf);
+            }
+            TopicKind::Bed => a.bed(
+                &decode_event_as(enc, msg.data, decode_bed).map_err(bad)?,
+                p.u_star,
+            ),
+            TopicKind::Pickup => {
+                let k: Pickup = decode_event_as(enc, msg.data, decode_pickup).map_err(bad)?;
+                if k.step >= a.k0 {
+                    a.r.bed.pickups += 1;
+                }
+            }
+            TopicKind::Collision => {
+                a.collision(&decode_event_as(enc, msg.data, decode_collision).map_err(bad)?)
+            }
+            TopicKind::Flow => {
+                let m: FlowProfile = decode_event_as(enc, msg.data, decode_msgpack).map_err(bad)?;
+                a.flow(&m)
+                    .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
+            }
+            TopicKind::Scene | TopicKind::Other => {}
+        }
+        Ok(())
+    }
+
+    /// Each stage's result, with `L` from its stage metadata (or, for MPT,
+    /// the sizing) and a warning for what is missing.
+    fn finish_stages(
+        &mut self,
+        log_index: usize,
+        warnings: &mut Vec<String>,
+    ) -> Result<Vec<StageResult>, AnalysisError> {
+        let mut stages = Vec::new();
+        for s in Stage::ALL {
+            let Some(mut a) = self.acc[s as usize].take() else {
+                if self.wanted.contains(&s) {
+                    warnings.push(format!("stage {} has no messages in this log", s.name()));
+                }
+                continue;
+            };
+            let l = self
+                .stage_meta
+                .get(s.name())
+                .and_then(meta_length)
+                .map(|l| (l, s.metadata_name()))
+                .or_else(|| {
+                    (s == Stage::Mpt)
+                        .then(|| self.sizing.as_ref().and_then(meta_length))
+                        .flatten()
+                        .map(|l| (l, topics::META_SIZING.to_string()))
+                });
+            if l.is_some() {
+                a.r.length = l;
+            }
+            let r = a.finish(log_index)?;
+            let name = s.name();
+            if r.length.is_none() {
+                warnings.push(format!(
+                    "stage {name}: L unknown (no stage metadata, no wrap seen): q not computed"
+                ));
+            }
+            if r.step_gaps > 0 {
+                warnings.push(format!(
+                    "stage {name}: {} steps missing between states",
+                    r.step_gaps
+                ));
+            }
+            if r.steps == 0 {
+                warnings.push(format!(
+                    "stage {name}: no samples after --skip {} s",
+                    self.o.skip
+                ));
+            }
+            stages.push(r);
+        }
+        Ok(stages)
+    }
 }

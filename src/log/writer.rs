@@ -612,28 +612,66 @@ impl<W: Write> FileWriter<W> {
         self.crc = crc32fast::Hasher::new();
 
         let summary_start = self.pos;
+        type Group<W> = fn(&mut FileWriter<W>) -> Result<(), LogError>;
+        let sections: [(u8, Group<W>); 5] = [
+            (op::SCHEMA, Self::summary_schemas),
+            (op::CHANNEL, Self::summary_channels),
+            (op::STATISTICS, Self::summary_statistics),
+            (op::CHUNK_INDEX, Self::summary_chunk_indexes),
+            (op::METADATA_INDEX, Self::summary_metadata_indexes),
+        ];
         let mut groups: Vec<(u8, u64, u64)> = Vec::new();
-        let mut group = |w: &mut Self, opcode: u8, start: u64| {
-            if w.pos > start {
-                groups.push((opcode, start, w.pos - start));
+        for (opcode, write) in sections {
+            let start = self.pos;
+            write(self)?;
+            if self.pos > start {
+                groups.push((opcode, start, self.pos - start));
             }
-        };
-        let start = self.pos;
+        }
+
+        let offsets_start = self.pos;
+        for &(opcode, start, length) in &groups {
+            let mut r = Rec::begin(&mut self.rec, op::SUMMARY_OFFSET);
+            r.u8(opcode).u64(start).u64(length);
+            r.end();
+            self.put_rec()?;
+        }
+        // the summary CRC covers the summary and the footer up to itself
+        let mut footer = vec![op::FOOTER];
+        footer.extend_from_slice(&20u64.to_le_bytes());
+        footer.extend_from_slice(&summary_start.to_le_bytes());
+        footer.extend_from_slice(&offsets_start.to_le_bytes());
+        self.put(&footer)?;
+        let summary_crc = std::mem::take(&mut self.crc).finalize();
+        self.put(&summary_crc.to_le_bytes())?;
+        self.put(&MAGIC)?;
+        self.out.flush()?;
+        Ok(())
+    }
+
+    /// The summary's copy of every schema record.
+    fn summary_schemas(&mut self) -> Result<(), LogError> {
         for i in 0..self.schemas.len() {
             let (id, name, data) = self.schemas[i];
             Self::schema_record(&mut self.rec, id, name, data);
             self.put_rec()?;
         }
-        group(self, op::SCHEMA, start);
-        let start = self.pos;
+        Ok(())
+    }
+
+    /// The summary's copy of every channel record.
+    fn summary_channels(&mut self) -> Result<(), LogError> {
         for i in 0..self.channels.len() {
             let (id, schema, ref topic, enc) = self.channels[i];
             let topic = topic.clone();
             Self::channel_record(&mut self.rec, id, schema, &topic, enc);
             self.put_rec()?;
         }
-        group(self, op::CHANNEL, start);
-        let start = self.pos;
+        Ok(())
+    }
+
+    /// The Statistics record: counts and the log-time range of the chunks.
+    fn summary_statistics(&mut self) -> Result<(), LogError> {
         let first = self.chunks.iter().map(|c| c.start).min().unwrap_or(0);
         let last = self.chunks.iter().map(|c| c.end).max().unwrap_or(0);
         let counts = std::mem::take(&mut self.counts);
@@ -655,8 +693,11 @@ impl<W: Write> FileWriter<W> {
             });
         r.end();
         self.put_rec()?;
-        group(self, op::STATISTICS, start);
-        let start = self.pos;
+        Ok(())
+    }
+
+    /// One Chunk Index record per chunk written.
+    fn summary_chunk_indexes(&mut self) -> Result<(), LogError> {
         let chunks = std::mem::take(&mut self.chunks);
         for c in &chunks {
             let mut r = Rec::begin(&mut self.rec, op::CHUNK_INDEX);
@@ -676,8 +717,11 @@ impl<W: Write> FileWriter<W> {
             r.end();
             self.put_rec()?;
         }
-        group(self, op::CHUNK_INDEX, start);
-        let start = self.pos;
+        Ok(())
+    }
+
+    /// One Metadata Index record per metadata record.
+    fn summary_metadata_indexes(&mut self) -> Result<(), LogError> {
         let metadata = std::mem::take(&mut self.metadata);
         for (at, len, name) in &metadata {
             let mut r = Rec::begin(&mut self.rec, op::METADATA_INDEX);
@@ -685,25 +729,6 @@ impl<W: Write> FileWriter<W> {
             r.end();
             self.put_rec()?;
         }
-        group(self, op::METADATA_INDEX, start);
-
-        let offsets_start = self.pos;
-        for &(opcode, start, length) in &groups {
-            let mut r = Rec::begin(&mut self.rec, op::SUMMARY_OFFSET);
-            r.u8(opcode).u64(start).u64(length);
-            r.end();
-            self.put_rec()?;
-        }
-        // the summary CRC covers the summary and the footer up to itself
-        let mut footer = vec![op::FOOTER];
-        footer.extend_from_slice(&20u64.to_le_bytes());
-        footer.extend_from_slice(&summary_start.to_le_bytes());
-        footer.extend_from_slice(&offsets_start.to_le_bytes());
-        self.put(&footer)?;
-        let summary_crc = std::mem::take(&mut self.crc).finalize();
-        self.put(&summary_crc.to_le_bytes())?;
-        self.put(&MAGIC)?;
-        self.out.flush()?;
         Ok(())
     }
 }

@@ -12,9 +12,17 @@
 //! a file in both data encodings (`log.encoding` msgpack and json).
 //! `BEDLOAD_BENCH_SET` (comma-separated `--set` overrides of the paper
 //! preset, e.g. `sizing.n_particles=10000,mpt.duration=5`) changes the run
-//! of the paired rounds; `BEDLOAD_BENCH_PAIRED_ONLY=1` skips criterion.
+//! of the paired rounds; `BEDLOAD_BENCH_PAIRED_ONLY=1` skips criterion,
+//! `BEDLOAD_BENCH_ROUNDS=0` the paired rounds.
 //!
-//! `cargo bench --bench record`
+//! The group `writers` keeps the hand-written writer honest: the paper
+//! run's messages, ready-encoded, written into memory by our `LogWriter`
+//! (hand-framed chunks, each compressed whole on its writer thread) and by
+//! the `mcap` crate's `Writer` (single-threaded, `compression_threads(0)`),
+//! both at zstd level 1 (the crate takes no negative level), and ours at
+//! the recorder's default level -3.
+//!
+//! `cargo bench --bench record` (`-- writers` for that group alone)
 
 use std::io::Cursor;
 use std::path::Path;
@@ -23,7 +31,8 @@ use std::time::{Duration, Instant};
 use criterion::{criterion_group, BatchSize, Criterion, Throughput};
 
 use bedload::config::Config;
-use bedload::log::writer::LogWriter;
+use bedload::log::schemas;
+use bedload::log::writer::{LogWriter, WriterOptions};
 use bedload::record::{record, simulate_only};
 
 /// SPT, sizing and MPT with no observer: the simulation alone.
@@ -46,6 +55,113 @@ fn record_file(cfg: &Config, path: &Path) -> u64 {
     let log = LogWriter::create(path, &cfg.log.writer_options()).unwrap();
     record(cfg, "paper", log, &mut ()).unwrap();
     std::fs::metadata(path).unwrap().len()
+}
+
+/// The paper run's messages as recorded, ready-encoded, in file order.
+struct Messages {
+    /// (topic, schema name, message encoding) of each channel.
+    channels: Vec<(String, &'static str, String)>,
+    /// (channel index, log time, data).
+    messages: Vec<(usize, u64, Vec<u8>)>,
+}
+
+fn paper_messages() -> Messages {
+    let bytes = {
+        let cfg = Config::paper();
+        let log = LogWriter::new(Cursor::new(Vec::new()), &cfg.log.writer_options()).unwrap();
+        record(&cfg, "paper", log, &mut ()).unwrap().1.into_inner()
+    };
+    let mut m = Messages {
+        channels: Vec::new(),
+        messages: Vec::new(),
+    };
+    let mut index = std::collections::HashMap::new();
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        let c = &msg.channel;
+        let k = *index.entry(c.id).or_insert_with(|| {
+            let name = c
+                .schema
+                .as_ref()
+                .map(|s| s.name.clone())
+                .unwrap_or_default();
+            // the writer names schemas of schemas/ by 'static name
+            let name: &'static str = Box::leak(name.into_boxed_str());
+            m.channels
+                .push((c.topic.clone(), name, c.message_encoding.clone()));
+            m.channels.len() - 1
+        });
+        m.messages.push((k, msg.log_time, msg.data.into_owned()));
+    }
+    m
+}
+
+/// The messages through our writer at zstd `level`; the file's length.
+fn write_ours(m: &Messages, level: i32) -> usize {
+    let opts = WriterOptions {
+        compression_level: level,
+        ..Config::paper().log.writer_options()
+    };
+    let mut w = LogWriter::new(Cursor::new(Vec::with_capacity(64 << 20)), &opts).unwrap();
+    let channels: Vec<_> = m
+        .channels
+        .iter()
+        .map(|(topic, schema, _)| w.add_channel(topic, schema).unwrap())
+        .collect();
+    for (k, t, data) in &m.messages {
+        w.write_encoded_at(channels[*k], *t, |out| out.extend_from_slice(data))
+            .unwrap();
+    }
+    w.finish().unwrap().into_inner().len()
+}
+
+/// The messages through the `mcap` crate's writer (zstd level 1, 1 MiB
+/// chunks, one thread); the file's length.
+fn write_crate(m: &Messages) -> usize {
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_level(1)
+        .compression_threads(0)
+        .chunk_size(Some(1 << 20))
+        .create(Cursor::new(Vec::with_capacity(64 << 20)))
+        .unwrap();
+    let mut ids = Vec::new();
+    for (topic, schema, enc) in &m.channels {
+        let data = schemas::by_name(schema).unwrap();
+        let s = w.add_schema(schema, "jsonschema", data).unwrap();
+        ids.push(w.add_channel(s, topic, enc, &Default::default()).unwrap());
+    }
+    let mut seq = vec![0u32; ids.len()];
+    for (k, t, data) in &m.messages {
+        seq[*k] += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id: ids[*k],
+            sequence: seq[*k],
+            log_time: *t,
+            publish_time: *t,
+        };
+        w.write_to_known_channel(&header, data).unwrap();
+    }
+    w.finish().unwrap();
+    w.into_inner().into_inner().len()
+}
+
+fn writers(c: &mut Criterion) {
+    let m = paper_messages();
+    let bytes: usize = m.messages.iter().map(|x| x.2.len()).sum();
+    eprintln!(
+        "paper run: {} messages, {bytes} bytes of message data; files: ours {} B (level 1), {} B (level -3), crate {} B",
+        m.messages.len(),
+        write_ours(&m, 1),
+        write_ours(&m, -3),
+        write_crate(&m)
+    );
+    let mut g = c.benchmark_group("writers");
+    g.throughput(Throughput::Bytes(bytes as u64));
+    g.bench_function("ours_level_1", |b| b.iter(|| write_ours(&m, 1)));
+    g.bench_function("ours_level_-3", |b| b.iter(|| write_ours(&m, -3)));
+    g.bench_function("mcap_crate_level_1", |b| b.iter(|| write_crate(&m)));
+    g.finish();
 }
 
 fn bench(c: &mut Criterion) {
@@ -221,11 +337,12 @@ fn paired() {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10).measurement_time(Duration::from_secs(8));
-    targets = bench
+    targets = bench, writers
 }
 
 fn main() {
-    if !std::env::args().any(|a| a == "--list") {
+    let rounds = std::env::var("BEDLOAD_BENCH_ROUNDS").ok();
+    if !std::env::args().any(|a| a == "--list") && rounds.as_deref() != Some("0") {
         paired();
     }
     if std::env::var_os("BEDLOAD_BENCH_PAIRED_ONLY").is_some() {

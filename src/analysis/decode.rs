@@ -1,5 +1,6 @@
 //! Fast decoding of `bedload.State` messages (MessagePack maps, `LOG-FORMAT.md`)
-//! into reused buffers.
+//! into reused buffers, and of the data messages of `json` channels
+//! (serde_json), chosen by the channel's message encoding.
 //!
 //! The state is decoded on every step of a replay, so it gets a small
 //! hand-written MessagePack reader that fills [`StateBuf`] without allocating
@@ -9,34 +10,15 @@
 //! `rmp_serde::from_slice::<State>` (tested). Events, which are rare, are
 //! decoded with `rmp_serde` into the message structs of `log::messages`.
 
-use crate::log::messages::{BedCollision, ParticleCollision};
+use serde::de::DeserializeOwned;
 
-/// A decoded `bedload.State`, reused from message to message.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct StateBuf {
-    /// Time, s.
-    pub t: f64,
-    /// Step index.
-    pub step: u64,
-    /// Particle ids.
-    pub id: Vec<u32>,
-    /// Wrapped x, m.
-    pub x: Vec<f64>,
-    /// Unwrapped x, m.
-    pub xu: Vec<f64>,
-    /// Height above bed-sphere centres, m.
-    pub y: Vec<f64>,
-    /// Velocity, m/s.
-    pub u: Vec<f64>,
-    /// Velocity, m/s.
-    pub v: Vec<f64>,
-    /// Particles in more than one event this step.
-    pub multi: u32,
-    /// Turbulent fluctuations `u'` (empty when the message has none), m/s.
-    pub uf: Vec<f64>,
-    /// Turbulent fluctuations `v'` (empty when the message has none), m/s.
-    pub vf: Vec<f64>,
-}
+use crate::log::encoding::Encoding;
+use crate::log::messages::{BedCollision, ParticleCollision, Pickup, State};
+
+/// A decoded `bedload.State`, reused from message to message: the log
+/// format's own message type (one definition of its fields), whose vectors
+/// the decoder refills without allocating.
+pub type StateBuf = State;
 
 /// A MessagePack decoding error, with the byte position inside the message.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -309,65 +291,10 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
     out.vf.clear();
     for _ in 0..n {
         let k = r.str()?;
-        let bit = match k {
-            b"t" => {
-                out.t = r.f64()?;
-                1
-            }
-            b"step" => {
-                out.step = r.uint()?;
-                2
-            }
-            b"id" => {
-                r.u32_array(&mut out.id)?;
-                4
-            }
-            b"x" => {
-                r.f64_array(&mut out.x)?;
-                8
-            }
-            b"xu" => {
-                r.f64_array(&mut out.xu)?;
-                16
-            }
-            b"y" => {
-                r.f64_array(&mut out.y)?;
-                32
-            }
-            b"u" => {
-                r.f64_array(&mut out.u)?;
-                64
-            }
-            b"v" => {
-                r.f64_array(&mut out.v)?;
-                128
-            }
-            b"uf" => {
-                r.f64_array(&mut out.uf)?;
-                0
-            }
-            b"vf" => {
-                r.f64_array(&mut out.vf)?;
-                0
-            }
-            b"multi" => {
-                let m = r.uint()?;
-                if m > u32::MAX as u64 {
-                    return r.err("multi does not fit in u32");
-                }
-                out.multi = m as u32;
-                256
-            }
-            _ => {
-                r.skip_value(0)?;
-                0
-            }
-        };
-        seen |= bit;
+        seen |= state_field(&mut r, k, out)?;
     }
-    if seen != 511 {
-        let names = ["t", "step", "id", "x", "xu", "y", "u", "v", "multi"];
-        let missing: Vec<&str> = names
+    if seen != STATE_REQUIRED {
+        let missing: Vec<&str> = STATE_FIELDS
             .iter()
             .enumerate()
             .filter(|(i, _)| seen & (1 << i) == 0)
@@ -375,24 +302,91 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
             .collect();
         return r.err(format!("missing field(s) {}", missing.join(", ")));
     }
-    let len = out.id.len();
-    for (name, l) in [
-        ("x", out.x.len()),
-        ("xu", out.xu.len()),
-        ("y", out.y.len()),
-        ("u", out.u.len()),
-        ("v", out.v.len()),
-    ] {
-        if l != len {
-            return r.err(format!("`{name}` has {l} entries, `id` has {len}"));
+    check_lengths(out).or_else(|what| r.err(what))
+}
+
+/// The required fields of `bedload.State`, bit `i` for field `i`.
+const STATE_FIELDS: [&str; 9] = ["t", "step", "id", "x", "xu", "y", "u", "v", "multi"];
+const STATE_REQUIRED: u16 = (1 << STATE_FIELDS.len()) - 1;
+
+/// Reads the value of field `k` into `out`; its bit in [`STATE_FIELDS`]
+/// (0 for the optional `uf`, `vf` and for unknown keys, which are skipped).
+fn state_field(r: &mut Rd<'_>, k: &[u8], out: &mut StateBuf) -> Result<u16, DecodeError> {
+    Ok(match k {
+        b"t" => {
+            out.t = r.f64()?;
+            1
         }
-    }
-    for (name, l) in [("uf", out.uf.len()), ("vf", out.vf.len())] {
-        if l != 0 && l != len {
-            return r.err(format!("`{name}` has {l} entries, `id` has {len}"));
+        b"step" => {
+            out.step = r.uint()?;
+            1 << 1
         }
+        b"id" => {
+            r.u32_array(&mut out.id)?;
+            1 << 2
+        }
+        b"x" => {
+            r.f64_array(&mut out.x)?;
+            1 << 3
+        }
+        b"xu" => {
+            r.f64_array(&mut out.xu)?;
+            1 << 4
+        }
+        b"y" => {
+            r.f64_array(&mut out.y)?;
+            1 << 5
+        }
+        b"u" => {
+            r.f64_array(&mut out.u)?;
+            1 << 6
+        }
+        b"v" => {
+            r.f64_array(&mut out.v)?;
+            1 << 7
+        }
+        b"multi" => {
+            let m = r.uint()?;
+            if m > u32::MAX as u64 {
+                return r.err("multi does not fit in u32");
+            }
+            out.multi = m as u32;
+            1 << 8
+        }
+        b"uf" => {
+            r.f64_array(&mut out.uf)?;
+            0
+        }
+        b"vf" => {
+            r.f64_array(&mut out.vf)?;
+            0
+        }
+        _ => {
+            r.skip_value(0)?;
+            0
+        }
+    })
+}
+
+/// Every array of a state has one entry per particle (`uf`, `vf`: or none).
+fn check_lengths(s: &State) -> Result<(), String> {
+    let len = s.id.len();
+    let required = [
+        ("x", s.x.len()),
+        ("xu", s.xu.len()),
+        ("y", s.y.len()),
+        ("u", s.u.len()),
+        ("v", s.v.len()),
+    ];
+    let optional = [("uf", s.uf.len()), ("vf", s.vf.len())];
+    let bad = required
+        .iter()
+        .find(|(_, l)| *l != len)
+        .or_else(|| optional.iter().find(|(_, l)| *l != 0 && *l != len));
+    match bad {
+        Some((name, l)) => Err(format!("`{name}` has {l} entries, `id` has {len}")),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// The kinds of scalar fields of an event message.
@@ -559,10 +553,58 @@ pub fn decode_collision(data: &[u8]) -> Result<ParticleCollision, DecodeError> {
     })
 }
 
+/// A serde_json error as a decoding error (its column as the position).
+fn json_err(e: serde_json::Error) -> DecodeError {
+    DecodeError {
+        pos: e.column().saturating_sub(1),
+        what: format!("JSON: {e}"),
+    }
+}
+
+/// Decodes a `bedload.State` message of either encoding into `out` (JSON
+/// through serde_json, whose `float_roundtrip` parsing gives back the f64
+/// that was written; the same checks of the array lengths).
+pub fn decode_state_as(enc: Encoding, data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> {
+    match enc {
+        Encoding::Msgpack => decode_state(data, out),
+        Encoding::Json => {
+            let s: State = serde_json::from_slice(data).map_err(json_err)?;
+            check_lengths(&s).map_err(|what| DecodeError { pos: 0, what })?;
+            *out = s;
+            Ok(())
+        }
+    }
+}
+
+/// Decodes an event message of either encoding (MessagePack through `fast`,
+/// the hand-written decoder; JSON through serde_json).
+pub fn decode_event_as<T: DeserializeOwned>(
+    enc: Encoding,
+    data: &[u8],
+    fast: fn(&[u8]) -> Result<T, DecodeError>,
+) -> Result<T, DecodeError> {
+    match enc {
+        Encoding::Msgpack => fast(data),
+        Encoding::Json => serde_json::from_slice(data).map_err(json_err),
+    }
+}
+
+/// Decodes any MessagePack message with `rmp_serde`.
+pub fn decode_msgpack<T: DeserializeOwned>(data: &[u8]) -> Result<T, DecodeError> {
+    rmp_serde::from_slice(data).map_err(|e| DecodeError {
+        pos: 0,
+        what: e.to_string(),
+    })
+}
+
+/// Decodes a `bedload.Pickup` MessagePack message (`rmp_serde`).
+pub fn decode_pickup(data: &[u8]) -> Result<Pickup, DecodeError> {
+    decode_msgpack(data)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::log::messages::State;
     use proptest::prelude::*;
 
     fn state_strategy() -> impl Strategy<Value = State> {
@@ -637,6 +679,19 @@ mod tests {
             prop_assert_eq!(&b.u, &back.u);
             prop_assert_eq!(&b.v, &back.v);
             prop_assert_eq!(b.multi, back.multi);
+        }
+
+        #[test]
+        fn json_state_decodes_to_the_same_values(s in state_strategy()) {
+            let mut json = Vec::new();
+            s.write_json(&mut json).unwrap();
+            let (mut a, mut b) = (StateBuf::default(), StateBuf::default());
+            decode_state_as(Encoding::Json, &json, &mut a).unwrap();
+            decode_state_as(Encoding::Msgpack, &rmp_serde::to_vec_named(&s).unwrap(), &mut b).unwrap();
+            prop_assert_eq!(a, b);
+            for cut in [0, 1, json.len() / 2, json.len() - 1] {
+                prop_assert!(decode_state_as(Encoding::Json, &json[..cut], &mut StateBuf::default()).is_err());
+            }
         }
 
         #[test]

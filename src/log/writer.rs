@@ -14,10 +14,11 @@ use std::thread::JoinHandle;
 
 use serde::Serialize;
 
+use super::encoding::{Encode, EncodeError, Encoding};
 use super::reader::MAGIC;
 use super::records::{self, op, Rec};
 use super::schemas;
-use super::topics::{time_to_nanos, JSON, JSONSCHEMA, MSGPACK, SCHEMA_SCENE};
+use super::topics::{time_to_nanos, JSONSCHEMA, SCHEMA_SCENE};
 
 /// What can go wrong writing a log.
 #[derive(Debug, thiserror::Error)]
@@ -25,10 +26,10 @@ pub enum LogError {
     /// I/O.
     #[error("writing the log failed")]
     Io(#[from] std::io::Error),
-    /// MessagePack encoding.
-    #[error("encoding a message as MessagePack failed")]
-    Msgpack(#[from] rmp_serde::encode::Error),
-    /// JSON encoding.
+    /// Encoding a data message.
+    #[error(transparent)]
+    Encode(#[from] EncodeError),
+    /// JSON encoding of a scene message or metadata.
     #[error("encoding a scene message as JSON failed")]
     Json(#[from] serde_json::Error),
     /// Unknown schema name (a programming error).
@@ -135,6 +136,10 @@ pub struct LogWriter<W: Write + Send + 'static> {
     channel_ids: BTreeMap<(String, u16), u16>,
     /// By channel id: a scene channel, and the last sequence number.
     channels: Vec<(bool, u32)>,
+    /// By channel id: the message encoding.
+    encodings: Vec<Encoding>,
+    /// Message encoding of the data channels added from now on.
+    data_encoding: Encoding,
     chunk_size: usize,
     chunk_span: u64,
 }
@@ -169,6 +174,8 @@ impl<W: Write + Send + 'static> LogWriter<W> {
             schema_ids: BTreeMap::new(),
             channel_ids: BTreeMap::new(),
             channels: Vec::new(),
+            encodings: Vec::new(),
+            data_encoding: Encoding::Msgpack,
             chunk_size,
             chunk_span: opts.chunk_span,
         })
@@ -234,29 +241,42 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         Ok(id)
     }
 
+    /// The message encoding of the data channels added from now on
+    /// (MessagePack unless set; `log.encoding`).
+    pub fn set_data_encoding(&mut self, enc: Encoding) {
+        self.data_encoding = enc;
+    }
+
     /// Register a channel whose messages follow the named schema of `schemas/`
-    /// (`foxglove.SceneUpdate` channels are JSON, the others MessagePack).
-    /// The same topic and schema again give the same channel.
+    /// (`foxglove.SceneUpdate` channels are JSON, the others in the data
+    /// encoding, see [`LogWriter::set_data_encoding`]). The same topic and
+    /// schema again give the same channel.
     pub fn add_channel(&mut self, topic: &str, schema: &'static str) -> Result<Channel, LogError> {
         let schema_id = self.schema(schema)?;
         if let Some(&id) = self.channel_ids.get(&(topic.to_string(), schema_id)) {
             return Ok(Channel(id));
         }
         let scene = schema == SCHEMA_SCENE;
-        let encoding = if scene { JSON } else { MSGPACK };
+        let enc = if scene {
+            Encoding::Json
+        } else {
+            self.data_encoding
+        };
+        let encoding = enc.name();
         let id = u16::try_from(self.channels.len()).map_err(|_| LogError::TooManyChannels)?;
         self.send(Op::Channel(id, schema_id, topic.to_string(), encoding))?;
         self.channel_ids.insert((topic.to_string(), schema_id), id);
         self.channels.push((scene, 0));
+        self.encodings.push(enc);
         Ok(Channel(id))
     }
 
-    /// Frame a message of channel `ch` at simulated time `t` (s) whose data
+    /// Frame a message of channel `ch` at log time `time` (ns) whose data
     /// `encode` appends; on an encoding error drop its partial bytes.
     fn message<E>(
         &mut self,
         ch: Channel,
-        t: f64,
+        time: u64,
         encode: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
     ) -> Result<(), LogError>
     where
@@ -266,7 +286,6 @@ impl<W: Write + Send + 'static> LogWriter<W> {
             return Err(LogError::Closed);
         };
         let seq = seq.wrapping_add(1);
-        let time = time_to_nanos(t);
         let span = self.chunk_span;
         let open = self.open_chunk(scene);
         if !open.is_empty() && time.saturating_sub(open.start) >= span {
@@ -295,14 +314,31 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         Ok(())
     }
 
-    /// Write a message as a MessagePack map at simulated time `t` (s).
-    pub fn write_msgpack<T: Serialize>(
+    /// Write a data message at simulated time `t` (s) in its channel's
+    /// encoding.
+    pub fn write<M: Encode + ?Sized>(
         &mut self,
         ch: Channel,
         t: f64,
-        msg: &T,
+        msg: &M,
     ) -> Result<(), LogError> {
-        self.message(ch, t, |out| rmp_serde::encode::write_named(out, msg))
+        self.write_at(ch, time_to_nanos(t), msg)
+    }
+
+    /// Write a data message at log time `log_time` (ns) in its channel's
+    /// encoding.
+    pub fn write_at<M: Encode + ?Sized>(
+        &mut self,
+        ch: Channel,
+        log_time: u64,
+        msg: &M,
+    ) -> Result<(), LogError> {
+        let enc = self
+            .encodings
+            .get(ch.0 as usize)
+            .copied()
+            .ok_or(LogError::Closed)?;
+        self.message(ch, log_time, |out| msg.encode(enc, out))
     }
 
     /// Write a message as JSON at simulated time `t` (s).
@@ -312,7 +348,7 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         t: f64,
         msg: &T,
     ) -> Result<(), LogError> {
-        self.message(ch, t, |out| serde_json::to_writer(out, msg))
+        self.message(ch, time_to_nanos(t), |out| serde_json::to_writer(out, msg))
     }
 
     /// Write a message that `encode` appends, already encoded for its
@@ -323,7 +359,18 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         t: f64,
         encode: impl FnOnce(&mut Vec<u8>),
     ) -> Result<(), LogError> {
-        self.message(ch, t, |out| {
+        self.write_encoded_at(ch, time_to_nanos(t), encode)
+    }
+
+    /// Write a message that `encode` appends, already encoded for its
+    /// channel, at log time `log_time` (ns).
+    pub fn write_encoded_at(
+        &mut self,
+        ch: Channel,
+        log_time: u64,
+        encode: impl FnOnce(&mut Vec<u8>),
+    ) -> Result<(), LogError> {
+        self.message(ch, log_time, |out| {
             encode(out);
             Ok::<(), LogError>(())
         })
@@ -565,28 +612,66 @@ impl<W: Write> FileWriter<W> {
         self.crc = crc32fast::Hasher::new();
 
         let summary_start = self.pos;
+        type Group<W> = fn(&mut FileWriter<W>) -> Result<(), LogError>;
+        let sections: [(u8, Group<W>); 5] = [
+            (op::SCHEMA, Self::summary_schemas),
+            (op::CHANNEL, Self::summary_channels),
+            (op::STATISTICS, Self::summary_statistics),
+            (op::CHUNK_INDEX, Self::summary_chunk_indexes),
+            (op::METADATA_INDEX, Self::summary_metadata_indexes),
+        ];
         let mut groups: Vec<(u8, u64, u64)> = Vec::new();
-        let mut group = |w: &mut Self, opcode: u8, start: u64| {
-            if w.pos > start {
-                groups.push((opcode, start, w.pos - start));
+        for (opcode, write) in sections {
+            let start = self.pos;
+            write(self)?;
+            if self.pos > start {
+                groups.push((opcode, start, self.pos - start));
             }
-        };
-        let start = self.pos;
+        }
+
+        let offsets_start = self.pos;
+        for &(opcode, start, length) in &groups {
+            let mut r = Rec::begin(&mut self.rec, op::SUMMARY_OFFSET);
+            r.u8(opcode).u64(start).u64(length);
+            r.end();
+            self.put_rec()?;
+        }
+        // the summary CRC covers the summary and the footer up to itself
+        let mut footer = vec![op::FOOTER];
+        footer.extend_from_slice(&20u64.to_le_bytes());
+        footer.extend_from_slice(&summary_start.to_le_bytes());
+        footer.extend_from_slice(&offsets_start.to_le_bytes());
+        self.put(&footer)?;
+        let summary_crc = std::mem::take(&mut self.crc).finalize();
+        self.put(&summary_crc.to_le_bytes())?;
+        self.put(&MAGIC)?;
+        self.out.flush()?;
+        Ok(())
+    }
+
+    /// The summary's copy of every schema record.
+    fn summary_schemas(&mut self) -> Result<(), LogError> {
         for i in 0..self.schemas.len() {
             let (id, name, data) = self.schemas[i];
             Self::schema_record(&mut self.rec, id, name, data);
             self.put_rec()?;
         }
-        group(self, op::SCHEMA, start);
-        let start = self.pos;
+        Ok(())
+    }
+
+    /// The summary's copy of every channel record.
+    fn summary_channels(&mut self) -> Result<(), LogError> {
         for i in 0..self.channels.len() {
             let (id, schema, ref topic, enc) = self.channels[i];
             let topic = topic.clone();
             Self::channel_record(&mut self.rec, id, schema, &topic, enc);
             self.put_rec()?;
         }
-        group(self, op::CHANNEL, start);
-        let start = self.pos;
+        Ok(())
+    }
+
+    /// The Statistics record: counts and the log-time range of the chunks.
+    fn summary_statistics(&mut self) -> Result<(), LogError> {
         let first = self.chunks.iter().map(|c| c.start).min().unwrap_or(0);
         let last = self.chunks.iter().map(|c| c.end).max().unwrap_or(0);
         let counts = std::mem::take(&mut self.counts);
@@ -608,8 +693,11 @@ impl<W: Write> FileWriter<W> {
             });
         r.end();
         self.put_rec()?;
-        group(self, op::STATISTICS, start);
-        let start = self.pos;
+        Ok(())
+    }
+
+    /// One Chunk Index record per chunk written.
+    fn summary_chunk_indexes(&mut self) -> Result<(), LogError> {
         let chunks = std::mem::take(&mut self.chunks);
         for c in &chunks {
             let mut r = Rec::begin(&mut self.rec, op::CHUNK_INDEX);
@@ -629,8 +717,11 @@ impl<W: Write> FileWriter<W> {
             r.end();
             self.put_rec()?;
         }
-        group(self, op::CHUNK_INDEX, start);
-        let start = self.pos;
+        Ok(())
+    }
+
+    /// One Metadata Index record per metadata record.
+    fn summary_metadata_indexes(&mut self) -> Result<(), LogError> {
         let metadata = std::mem::take(&mut self.metadata);
         for (at, len, name) in &metadata {
             let mut r = Rec::begin(&mut self.rec, op::METADATA_INDEX);
@@ -638,25 +729,6 @@ impl<W: Write> FileWriter<W> {
             r.end();
             self.put_rec()?;
         }
-        group(self, op::METADATA_INDEX, start);
-
-        let offsets_start = self.pos;
-        for &(opcode, start, length) in &groups {
-            let mut r = Rec::begin(&mut self.rec, op::SUMMARY_OFFSET);
-            r.u8(opcode).u64(start).u64(length);
-            r.end();
-            self.put_rec()?;
-        }
-        // the summary CRC covers the summary and the footer up to itself
-        let mut footer = vec![op::FOOTER];
-        footer.extend_from_slice(&20u64.to_le_bytes());
-        footer.extend_from_slice(&summary_start.to_le_bytes());
-        footer.extend_from_slice(&offsets_start.to_le_bytes());
-        self.put(&footer)?;
-        let summary_crc = std::mem::take(&mut self.crc).finalize();
-        self.put(&summary_crc.to_le_bytes())?;
-        self.put(&MAGIC)?;
-        self.out.flush()?;
         Ok(())
     }
 }

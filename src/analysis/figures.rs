@@ -506,7 +506,9 @@ fn chosen_trajectories(r: &StageResult, n: usize) -> Vec<&crate::analysis::repla
     t
 }
 
-/// Fig. 9, heights `y/d − off` as in [`snapshots_figure`].
+/// Fig. 9, heights `y/d − off` as in [`snapshots_figure`]. (About 80
+/// lines: one chart built, then its series drawn; split, the chart would
+/// have to be passed between functions with its backend's type.)
 fn trajectories_figure<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     trajectories: &[&crate::analysis::replay::Trajectory],
@@ -1001,7 +1003,8 @@ fn snapshot_and_trajectory_figures(
 
 /// Fig. 13 analogue (MODEL.md §14): `U/u*` against `y/d`, the coupled
 /// column's time mean (per log, or pooled with ±1 sd between logs) beside
-/// the clear-water log law.
+/// the clear-water log law. (About 80 lines for the same reason as
+/// [`trajectories_figure`].)
 fn flow_figure<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[crate::analysis::flow::FlowRow],

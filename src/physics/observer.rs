@@ -131,3 +131,34 @@ impl Observer for () {
         Ok(())
     }
 }
+
+/// An observer for unit tests: every event and the count of end states.
+#[cfg(test)]
+#[derive(Debug, Default)]
+pub(crate) struct Recorded {
+    pub bed: Vec<BedContact>,
+    pub pairs: Vec<ParticleContact>,
+    pub pickups: Vec<PickupEvent>,
+    pub states: u32,
+}
+
+#[cfg(test)]
+impl Observer for Recorded {
+    type Error = std::convert::Infallible;
+    fn bed_contact(&mut self, e: &BedContact) -> Result<(), Self::Error> {
+        self.bed.push(*e);
+        Ok(())
+    }
+    fn particle_collision(&mut self, e: &ParticleContact) -> Result<(), Self::Error> {
+        self.pairs.push(*e);
+        Ok(())
+    }
+    fn pickup(&mut self, e: &PickupEvent) -> Result<(), Self::Error> {
+        self.pickups.push(*e);
+        Ok(())
+    }
+    fn state(&mut self, _: &System, _: u32) -> Result<(), Self::Error> {
+        self.states += 1;
+        Ok(())
+    }
+}

@@ -615,29 +615,15 @@ mod tests {
                 sys.step < self.0
             }
         }
-        struct Count(u64);
-        impl Observer for Count {
-            type Error = std::convert::Infallible;
-            fn bed_contact(&mut self, _: &BedContact) -> Result<(), Self::Error> {
-                Ok(())
-            }
-            fn particle_collision(&mut self, _: &ParticleContact) -> Result<(), Self::Error> {
-                Ok(())
-            }
-            fn pickup(&mut self, _: &PickupEvent) -> Result<(), Self::Error> {
-                Ok(())
-            }
-            fn state(&mut self, _: &System, _: u32) -> Result<(), Self::Error> {
-                self.0 += 1;
-                Ok(())
-            }
-        }
         let p = params();
         let mut flow = Fluid::clear(crate::physics::flow::LogLaw::new(
             0.09, 0.4, 8.5, D, D, 0.25, 0.05,
         ));
         let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
-        let (mut sys, mut obs) = (spt_system(&p, 50.0 * D, 0.002), Count(0));
+        let (mut sys, mut obs) = (
+            spt_system(&p, 50.0 * D, 0.002),
+            crate::physics::observer::Recorded::default(),
+        );
         let out = run_stage(
             &mut sys,
             &p,
@@ -649,7 +635,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(
-            (out.completed, out.totals.steps, sys.step, obs.0),
+            (out.completed, out.totals.steps, sys.step, obs.states),
             (false, 7, 7, 8)
         );
         let out = run_stage(&mut sys, &p, &mut flow, &mut rng, &mut obs, 5, &mut ()).unwrap();

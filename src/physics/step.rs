@@ -739,33 +739,7 @@ mod tests {
         }
     }
 
-    /// Every event and end state the stepper reports.
-    #[derive(Default)]
-    struct Log {
-        bed: Vec<BedContact>,
-        pairs: Vec<ParticleContact>,
-        pickups: Vec<PickupEvent>,
-        states: u32,
-    }
-    impl Observer for Log {
-        type Error = std::convert::Infallible;
-        fn bed_contact(&mut self, e: &BedContact) -> Result<(), Self::Error> {
-            self.bed.push(*e);
-            Ok(())
-        }
-        fn particle_collision(&mut self, e: &ParticleContact) -> Result<(), Self::Error> {
-            self.pairs.push(*e);
-            Ok(())
-        }
-        fn pickup(&mut self, e: &PickupEvent) -> Result<(), Self::Error> {
-            self.pickups.push(*e);
-            Ok(())
-        }
-        fn state(&mut self, _: &System, _: u32) -> Result<(), Self::Error> {
-            self.states += 1;
-            Ok(())
-        }
-    }
+    use crate::physics::observer::Recorded as Log;
 
     /// Ballistic grains (no drag, no gravity), every coefficient the tests
     /// depend on set here.

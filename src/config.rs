@@ -326,6 +326,14 @@ pub const PRESETS: &[(&str, &str)] = &[
     ),
 ];
 
+/// Keys of earlier versions, with what replaced them: named in the error so an
+/// old config is mended in one edit.
+const RENAMED: &[(&str, &str)] = &[(
+    "log.chunk_interval",
+    "replaced by `log.chunk_span`, in seconds of simulated time, so that chunks \
+     no longer depend on the machine's speed",
+)];
+
 impl Config {
     /// The paper's case, MODEL.md §9.
     pub fn paper() -> Config {
@@ -518,10 +526,12 @@ impl Config {
         check_finite("", &toml::Value::Table(table.clone()))?;
         let config: Config =
             serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-                ConfigError::Field {
-                    field: e.path().to_string(),
-                    message: e.inner().to_string(),
+                let field = e.path().to_string();
+                let mut message = e.inner().to_string();
+                if let Some((_, hint)) = RENAMED.iter().find(|(old, _)| *old == field) {
+                    message = format!("{message} ({hint})");
                 }
+                ConfigError::Field { field, message }
             })?;
         config.validate()?;
         Ok(config)
@@ -1071,6 +1081,24 @@ mod tests {
                 text.contains(&format!("\n{key} = ")) || text.contains(&format!("# {key} = ")),
                 "{k} missing from bedload config"
             );
+        }
+    }
+
+    #[test]
+    fn a_renamed_key_is_named_with_what_replaced_it() {
+        let old = "[log]\nchunk_interval = 2.0\n";
+        match Config::build("paper", Some(("old.toml", old)), &[]) {
+            Err(ConfigError::Field { field, message }) => {
+                assert_eq!(field, "log.chunk_interval");
+                assert!(message.contains("unknown field"), "{message}");
+                assert!(message.contains("`log.chunk_span`"), "{message}");
+            }
+            other => panic!("expected a field error, got {other:?}"),
+        }
+        // an unknown key that was never ours gets no hint
+        match Config::build("paper", None, &["log.chunk_spam=1".to_string()]) {
+            Err(ConfigError::Field { message, .. }) => assert!(!message.contains("replaced")),
+            other => panic!("expected a field error, got {other:?}"),
         }
     }
 

@@ -487,43 +487,60 @@ def conclusions(base: dict, sp: list[dict], mp: list[dict], out_dir: Path, case:
     return out
 
 
-def window_slopes(rows: list[dict]) -> list[tuple[float, float]]:
-    """du/dy (m/s per d) by least squares in 1 d windows from 1.25 d to 7.25 d."""
+def window_slopes(rows: list[dict]) -> list[tuple[float, float, float]]:
+    """du/dy (m/s per d) by least squares in 1 d windows from 1.25 d to 7.25 d, with its spread: the
+    between-seed sd of each bin's mean u carried through the least-squares weights (bins independent)."""
     out = []
     for k in range(6):
         lo, hi = 1.25 + k, 2.25 + k
-        pts = [(r["bin_centre_d"], r["mean_u_m_s"]) for r in rows
+        pts = [(r["bin_centre_d"], r["mean_u_m_s"], r.get("mean_u_sd_between_logs") or 0.0) for r in rows
                if r["count"] >= MIN_COUNT and lo <= r["bin_centre_d"] <= hi]
         if len(pts) < 3:
             continue
-        my = sum(y for y, _ in pts) / len(pts)
-        mu = sum(u for _, u in pts) / len(pts)
-        slope = sum((y - my) * (u - mu) for y, u in pts) / sum((y - my) ** 2 for y, _ in pts)
-        out.append((0.5 * (lo + hi), slope))
+        my = sum(y for y, _, _ in pts) / len(pts)
+        mu = sum(u for _, u, _ in pts) / len(pts)
+        syy = sum((y - my) ** 2 for y, _, _ in pts)
+        slope = sum((y - my) * (u - mu) for y, u, _ in pts) / syy
+        spread = math.sqrt(sum(((y - my) / syy * sd) ** 2 for y, _, sd in pts))
+        out.append((0.5 * (lo + hi), slope, spread))
     return out
 
 
-def interior_extrema(slopes: list[tuple[float, float]]) -> list[float]:
-    """Window centres where du/dy has a local maximum or minimum: inflections of u(y)."""
-    return [slopes[k][0] for k in range(1, len(slopes) - 1)
-            if (slopes[k][1] - slopes[k - 1][1]) * (slopes[k + 1][1] - slopes[k][1]) < 0]
+def interior_extrema(slopes: list[tuple[float, float, float]]) -> list[tuple[float, bool]]:
+    """Window centres where du/dy has a local maximum or minimum (inflections of u(y)), each with whether
+    the change of du/dy on both sides exceeds the between-seed spread of the two slopes."""
+    out = []
+    for k in range(1, len(slopes) - 1):
+        (_, a, sa), (y, b, sb), (_, c, sc) = slopes[k - 1], slopes[k], slopes[k + 1]
+        if (b - a) * (c - b) < 0:
+            out.append((y, abs(b - a) > math.hypot(sa, sb) and abs(c - b) > math.hypot(sb, sc)))
+    return out
 
 
 def inflection(mp: list[dict], sp: list[dict]) -> str:
     ms, ss = window_slopes(mp), window_slopes(sp)
     mx, sx = interior_extrema(ms), interior_extrema(ss)
-    mid = [y for y in mx if MIDDLE[0] <= y <= MIDDLE[1]]
-    show = lambda sl: ", ".join(f"{fmt(s, 4)} ({y - 0.5:.2f}–{y + 0.5:.2f} d)" for y, s in sl)
-    verdict = "**Reproduced**" if mid else "**Not reproduced**"
+    mid = [(y, real) for y, real in mx if MIDDLE[0] <= y <= MIDDLE[1]]
+    show = lambda sl: ", ".join(f"{fmt(s, 4)} ± {fmt(e, 4)} ({y - 0.5:.2f}–{y + 0.5:.2f} d)" for y, s, e in sl)
+    turns = lambda ex: ", ".join(f"{fmt(y, 2)} d ({'beyond' if real else 'within'} the spread)"
+                                 for y, real in ex) or "none"
+    if any(real for _, real in mid):
+        verdict = (f"**Reproduced**: MPT's du/dy turns in the middle region, by more than the between-seed "
+                   f"spread, at {', '.join(fmt(y, 2) for y, real in mid if real)} d.")
+    elif mid:
+        verdict = (f"**Partly**: MPT's du/dy turns at {', '.join(fmt(y, 2) for y, _ in mid)} d, in the middle "
+                   "region, but by no more than the between-seed spread of the slopes.")
+    else:
+        verdict = ("**Not reproduced**: du/dy of MPT falls with height through the middle region (concave "
+                   "there, like the flow's log law)"
+                   + (f"; its only turns, at {', '.join(fmt(y, 2) for y, _ in mx)} d, lie outside the middle "
+                      "region." if mx else "."))
     return (f"**(4b) MPT's profile has an inflection in the middle region** (the paper: the profile's gradient "
             f"changes in the middle region and is steeper, in y against u, above it). An inflection of u(y) is a local "
-            f"extremum of du/dy. du/dy of the MPT profile by 1 d window: {show(ms)} m/s per d; of the SPT profile: "
-            f"{show(ss)}. Local extrema of du/dy: MPT at {', '.join(fmt(y, 2) + ' d' for y in mx) or 'none'}, SPT at "
-            f"{', '.join(fmt(y, 2) + ' d' for y in sx) or 'none'}. "
-            + (f"{verdict}: MPT's du/dy turns at {', '.join(fmt(y, 2) for y in mid)} d." if mid else
-               f"{verdict}: du/dy of MPT falls with height through the middle region (concave there, like the "
-               "flow's log law)" + (f"; its only turns, at {', '.join(fmt(y, 2) for y in mx)} d, lie outside the "
-               "middle region and are of the size of the scatter between windows." if mx else ".")))
+            f"extremum of du/dy; a turn counts when du/dy changes on both sides by more than the between-seed "
+            f"spread of the two slopes (each bin's sd of mean u between seeds, carried through the least-squares "
+            f"fit). du/dy of the MPT profile by 1 d window: {show(ms)} m/s per d; of the SPT profile: "
+            f"{show(ss)}. Local extrema of du/dy: MPT at {turns(mx)}, SPT at {turns(sx)}. {verdict}")
 
 
 def anchors(base: dict, out: Path) -> str:

@@ -5,7 +5,8 @@
 //! variant's least time against the paper's least time, and the median
 //! ratio within a round (`BEDLOAD_BENCH_ROUNDS`, 15;
 //! `BEDLOAD_BENCH_ONLY=coupled` runs that variant alone, for a profiler, and
-//! its ratios are then meaningless). Then criterion: one
+//! its ratios are then meaningless; `BEDLOAD_BENCH_SET="flow.fluid_every=25"`
+//! sets config keys of the three model variants). Then criterion: one
 //! column update (the tridiagonal solve of §12) at 302, 3,020 and 30,200
 //! cells (20, 200 and 2,000 cells per d), to show it is O(cells).
 //!
@@ -27,7 +28,22 @@ fn paired() {
     let names = ["paper", "coupled", "turbulent", "combined"];
     // BEDLOAD_BENCH_ONLY=coupled runs that variant alone (for a profiler)
     let only = std::env::var("BEDLOAD_BENCH_ONLY").ok();
-    let cfgs: Vec<Config> = names.iter().map(|n| Config::preset(n).unwrap()).collect();
+    // BEDLOAD_BENCH_SET="flow.fluid_every=25 flow.cells_per_d=10" applies
+    // `--set` overrides to the three model variants (not to the paper run),
+    // to price other choices of MODEL.md §12's update
+    let set: Vec<String> = std::env::var("BEDLOAD_BENCH_SET")
+        .map(|s| s.split_whitespace().map(str::to_string).collect())
+        .unwrap_or_default();
+    if !set.is_empty() {
+        eprintln!("model variants with {}", set.join(" "));
+    }
+    let cfgs: Vec<Config> = names
+        .iter()
+        .map(|n| {
+            let extra: &[String] = if *n == "paper" { &[] } else { &set };
+            Config::build(n, None, extra).unwrap()
+        })
+        .collect();
     let mut least = [f64::MAX; 4];
     let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); 4];
     for round in 0..=rounds {

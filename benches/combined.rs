@@ -18,7 +18,7 @@ use criterion::{criterion_group, Criterion, Throughput};
 
 use bedload::config::Config;
 use bedload::physics::column::Column;
-use bedload::record::simulate_only;
+use bedload::physics::sequence::run_sequence;
 
 fn paired() {
     let rounds: usize = std::env::var("BEDLOAD_BENCH_ROUNDS")
@@ -53,7 +53,8 @@ fn paired() {
                 continue;
             }
             let start = Instant::now();
-            std::hint::black_box(simulate_only(c).unwrap());
+            // the run sequence users run, with the null sink
+            std::hint::black_box(run_sequence(&c.run_plan(), &mut ()).unwrap());
             t[k] = start.elapsed().as_secs_f64();
         }
         if round == 0 {

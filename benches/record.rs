@@ -33,11 +33,13 @@ use criterion::{criterion_group, BatchSize, Criterion, Throughput};
 use bedload::config::Config;
 use bedload::log::schemas;
 use bedload::log::writer::{LogWriter, WriterOptions};
-use bedload::record::{record, simulate_only};
+use bedload::physics::sequence::run_sequence;
+use bedload::record::record;
 
-/// SPT, sizing and MPT with no observer: the simulation alone.
+/// SPT, sizing and MPT with no observer (the run sequence users run, with
+/// the null sink): the simulation alone. Returns the steps.
 fn simulate(cfg: &Config) -> u64 {
-    simulate_only(cfg).unwrap()
+    run_sequence(&cfg.run_plan(), &mut ()).unwrap().steps()
 }
 
 fn record_bytes(cfg: &Config) -> usize {

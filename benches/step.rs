@@ -27,7 +27,6 @@ fn spun_up(n: u32) -> (System, Pcg64) {
         &mut rng,
         &mut (),
         steps_in(20.0, cfg.time.dt),
-        &mut (),
     )
     .unwrap()
     .pool;

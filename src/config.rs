@@ -6,11 +6,11 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
+use crate::formulas::{LogLaw, TransportFormula, TurbulenceModel};
 use crate::physics::column::ColumnGrid;
-use crate::physics::flow::LogLaw;
 use crate::physics::params::{BroadPhase, MotionCoefficients, Params, ReboundModel};
-use crate::physics::stages::TransportFormula;
-use crate::physics::turbulence::TurbulenceModel;
+use crate::physics::sequence::{CouplingPlan, RunPlan};
+use crate::physics::stages::SizingRule;
 
 /// Every parameter of MODEL.md. Each field's doc gives its meaning and
 /// unit, [`FIELD_DOCS`] the text `bedload config` prints (with the MODEL.md
@@ -492,6 +492,34 @@ impl Config {
             depth: self.flow.depth,
             zero_level: self.flow().zero_level,
             kappa: self.flow.kappa,
+        }
+    }
+
+    /// What the run sequence needs (MODEL.md §8 with §12–§13's options).
+    pub fn run_plan(&self) -> RunPlan {
+        let sz = &self.sizing;
+        RunPlan {
+            params: self.params(),
+            seed: self.seed,
+            dt: self.time.dt,
+            spt_length: self.spt_length(),
+            spt_duration: self.spt.duration,
+            mpt_duration: self.mpt.duration,
+            sizing: SizingRule {
+                formula: sz.formula,
+                tau_star: sz.tau_star,
+                nominal_length: sz.nominal_length,
+                n_particles: sz.n_particles,
+                length: sz.length,
+            },
+            log_law: self.flow(),
+            coupling: (self.flow.coupling == Coupling::TwoWay).then(|| CouplingPlan {
+                grid: self.column_grid(),
+                fluid_every: u64::from(self.flow.fluid_every),
+                density: self.fluid.density,
+            }),
+            turbulence: (self.flow.turbulence == Turbulence::Langevin)
+                .then(|| self.turbulence_model()),
         }
     }
 

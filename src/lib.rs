@@ -6,7 +6,9 @@ pub mod analysis;
 #[cfg(feature = "analysis")]
 pub mod cli;
 pub mod config;
+pub mod formulas;
 pub mod log;
 pub mod physics;
 pub mod record;
+pub mod stage;
 pub mod sweep;

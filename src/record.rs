@@ -5,10 +5,7 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
-use rand::SeedableRng;
-use rand_pcg::Pcg64;
-
-use crate::config::{Config, Coupling as CouplingMode, Turbulence as TurbulenceMode};
+use crate::config::Config;
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
 use crate::log::scene::{bed_scene, flow_scene, GrainFrames, Time};
 use crate::log::topics::{
@@ -17,16 +14,13 @@ use crate::log::topics::{
     TOPIC_MPT_SCENE_FLOW,
 };
 use crate::log::writer::{Channel, LogError, LogWriter};
-use crate::physics::coupling::{Coupling, FlowUpdate};
+use crate::physics::coupling::FlowUpdate;
 use crate::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
-use crate::physics::params::Params;
+use crate::physics::sequence::{run_sequence, RunError, RunSink, StageSink};
 use crate::physics::stages::{
-    place_grains, run_spt, run_stage, size_control_volume, spt_system, steps_in, Fluid,
-    PlacementError, Sizing, SizingError, SptResult, StageControl, StageTotals,
+    Fluid, PlacementError, Sizing, SizingError, StageOutcome, StageTotals,
 };
-use crate::physics::step::StepError;
 use crate::physics::system::System;
-use crate::physics::turbulence::Langevin;
 
 /// The software name and version written into the header and metadata.
 pub fn software() -> String {
@@ -55,13 +49,17 @@ pub enum RecordError {
     Placement(#[from] PlacementError),
 }
 
-fn stage_error(stage: Stage, e: StepError<LogError>) -> RecordError {
-    match e {
-        StepError::Invariant(v) => RecordError::Invariant {
-            stage: stage.name(),
-            source: v,
-        },
-        StepError::Observer(l) => RecordError::Log(l),
+impl From<RunError<LogError>> for RecordError {
+    fn from(e: RunError<LogError>) -> RecordError {
+        match e {
+            RunError::Invariant { stage, source } => RecordError::Invariant {
+                stage: stage.name(),
+                source,
+            },
+            RunError::Sizing(e) => RecordError::Sizing(e),
+            RunError::Placement(e) => RecordError::Placement(e),
+            RunError::Sink(e) => RecordError::Log(e),
+        }
     }
 }
 
@@ -159,17 +157,6 @@ impl RecordHooks for () {
     fn stage_finished(&mut self, _: Stage, _: &StageCounts) {}
 }
 
-struct HookControl<'a, H: ?Sized> {
-    hooks: &'a mut H,
-    stage: Stage,
-}
-
-impl<H: RecordHooks + ?Sized> StageControl for HookControl<'_, H> {
-    fn keep_going(&mut self, sys: &System) -> bool {
-        self.hooks.keep_going(self.stage, sys)
-    }
-}
-
 /// The channels of one stage.
 struct StageChannels {
     state: Channel,
@@ -181,9 +168,22 @@ struct StageChannels {
     scene_flow: Option<Channel>,
 }
 
-/// Implements the physics observer by writing log messages.
-struct StageRecorder<'a, W: Write + Seek + Send + 'static> {
+/// The run sink of a recording: the log, the caller's hooks, and what the
+/// run produced so far (for `bedload.end`, also when the run fails).
+struct Recorder<'a, W: Write + Seek + Send + 'static, H: ?Sized> {
+    cfg: &'a Config,
     log: &'a mut LogWriter<W>,
+    hooks: &'a mut H,
+    summary: RunSummary,
+}
+
+/// Implements the physics observer of one stage by writing log messages.
+struct StageRecorder<'a, W: Write + Seek + Send + 'static, H: ?Sized> {
+    cfg: &'a Config,
+    log: &'a mut LogWriter<W>,
+    hooks: &'a mut H,
+    summary: &'a mut RunSummary,
+    stage: Stage,
     ch: StageChannels,
     scene_every: u64,
     frames: GrainFrames,
@@ -204,8 +204,14 @@ struct FlowSums {
     drag: f64,
 }
 
-impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
+impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
+    for StageRecorder<'_, W, H>
+{
     type Error = LogError;
+
+    fn keep_going(&mut self, sys: &System) -> bool {
+        self.hooks.keep_going(self.stage, sys)
+    }
 
     fn bed_contact(&mut self, e: &BedContact) -> Result<(), LogError> {
         self.stops += u64::from(e.stopped);
@@ -393,81 +399,114 @@ fn stage_metadata(
     ])
 }
 
-/// Register a stage's channels, write its metadata and its bed scene; the
-/// observer that records the stage.
-fn open_stage<'a, W: Write + Seek + Send + 'static>(
-    log: &'a mut LogWriter<W>,
-    cfg: &Config,
-    stage: Stage,
-    sys: &System,
-    fluid: &Fluid,
-    duration: f64,
-    steps: u64,
-) -> Result<StageRecorder<'a, W>, LogError> {
-    log.write_metadata(
-        &stage.metadata_name(),
-        stage_metadata(sys, cfg, fluid, duration, steps),
-    )?;
-    let ch = StageChannels {
-        state: log.add_channel(&stage.state_topic(), SCHEMA_STATE)?,
-        flow: match fluid.coupling {
-            Some(_) => Some(log.add_channel(TOPIC_MPT_FLOW, SCHEMA_FLOW)?),
-            None => None,
-        },
-        bed: log.add_channel(&stage.bed_topic(), SCHEMA_BED)?,
-        pickup: log.add_channel(&stage.pickup_topic(), SCHEMA_PICKUP)?,
-        collision: match stage {
-            Stage::Mpt => Some(log.add_channel(&stage.collision_topic(), SCHEMA_COLLISION)?),
-            Stage::Spt => None,
-        },
-        scene_particles: if cfg.log.scene {
-            Some(log.add_channel(&stage.scene_particles_topic(), SCHEMA_SCENE)?)
-        } else {
-            None
-        },
-        scene_flow: if cfg.log.scene && fluid.coupling.is_some() {
-            Some(log.add_channel(TOPIC_MPT_SCENE_FLOW, SCHEMA_SCENE)?)
-        } else {
-            None
-        },
-    };
-    if cfg.log.scene {
-        let bed = log.add_channel(&stage.scene_bed_topic(), SCHEMA_SCENE)?;
-        let d = cfg.particle.diameter;
-        let n_bed = (sys.length / d).round() as u32;
-        log.write_json(
-            bed,
-            0.0,
-            &bed_scene(Time { sec: 0, nsec: 0 }, d, n_bed, sys.length),
+impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for Recorder<'r, W, H> {
+    type Error = LogError;
+    type Stage<'a>
+        = StageRecorder<'a, W, H>
+    where
+        Self: 'a;
+
+    /// Register a stage's channels, write its metadata and its bed scene;
+    /// the observer that records the stage.
+    fn open_stage(
+        &mut self,
+        stage: Stage,
+        sys: &System,
+        fluid: &Fluid,
+        steps: u64,
+    ) -> Result<StageRecorder<'_, W, H>, LogError> {
+        let (cfg, log) = (self.cfg, &mut *self.log);
+        let duration = match stage {
+            Stage::Spt => cfg.spt.duration,
+            Stage::Mpt => cfg.mpt.duration,
+        };
+        log.write_metadata(
+            &stage.metadata_name(),
+            stage_metadata(sys, cfg, fluid, duration, steps),
         )?;
+        let ch = StageChannels {
+            state: log.add_channel(&stage.state_topic(), SCHEMA_STATE)?,
+            flow: match fluid.coupling {
+                Some(_) => Some(log.add_channel(TOPIC_MPT_FLOW, SCHEMA_FLOW)?),
+                None => None,
+            },
+            bed: log.add_channel(&stage.bed_topic(), SCHEMA_BED)?,
+            pickup: log.add_channel(&stage.pickup_topic(), SCHEMA_PICKUP)?,
+            collision: match stage {
+                Stage::Mpt => Some(log.add_channel(&stage.collision_topic(), SCHEMA_COLLISION)?),
+                Stage::Spt => None,
+            },
+            scene_particles: if cfg.log.scene {
+                Some(log.add_channel(&stage.scene_particles_topic(), SCHEMA_SCENE)?)
+            } else {
+                None
+            },
+            scene_flow: if cfg.log.scene && fluid.coupling.is_some() {
+                Some(log.add_channel(TOPIC_MPT_SCENE_FLOW, SCHEMA_SCENE)?)
+            } else {
+                None
+            },
+        };
+        if cfg.log.scene {
+            let bed = log.add_channel(&stage.scene_bed_topic(), SCHEMA_SCENE)?;
+            let d = cfg.particle.diameter;
+            let n_bed = (sys.length / d).round() as u32;
+            log.write_json(
+                bed,
+                0.0,
+                &bed_scene(Time { sec: 0, nsec: 0 }, d, n_bed, sys.length),
+            )?;
+        }
+        self.hooks.stage_started(stage, steps);
+        Ok(StageRecorder {
+            cfg,
+            log,
+            hooks: &mut *self.hooks,
+            summary: &mut self.summary,
+            stage,
+            ch,
+            scene_every: u64::from(cfg.log.scene_every),
+            frames: GrainFrames::new(cfg.particle.diameter, cfg.log.scene_labels),
+            state: State::default(),
+            stops: 0,
+            pickups: 0,
+            flow_every: u64::from(cfg.log.flow_every),
+            flow_sums: FlowSums {
+                // MODEL §12: skip the spin-up (20 s, or half a shorter stage)
+                from_t: 20.0_f64.min(0.5 * duration),
+                ..FlowSums::default()
+            },
+            fluct_sums: [0.0; 3],
+        })
     }
-    Ok(StageRecorder {
-        log,
-        ch,
-        scene_every: u64::from(cfg.log.scene_every),
-        frames: GrainFrames::new(cfg.particle.diameter, cfg.log.scene_labels),
-        state: State::default(),
-        stops: 0,
-        pickups: 0,
-        flow_every: u64::from(cfg.log.flow_every),
-        flow_sums: FlowSums {
-            // MODEL §12: skip the spin-up (20 s, or half a shorter stage)
-            from_t: 20.0_f64.min(0.5 * duration),
-            ..FlowSums::default()
-        },
-        fluct_sums: [0.0; 3],
-    })
+
+    fn sized(&mut self, sizing: &Sizing) -> Result<(), LogError> {
+        self.log
+            .write_metadata(META_SIZING, sizing_metadata(sizing))?;
+        self.summary.sizing = Some(*sizing);
+        Ok(())
+    }
 }
 
-impl<W: Write + Seek + Send + 'static> StageRecorder<'_, W> {
+impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> StageSink
+    for StageRecorder<'_, W, H>
+{
+    /// The stage's counts, with the flow and fluctuation statistics, into
+    /// the run summary; the hooks told.
+    fn finish(self, outcome: &StageOutcome, sys: &System) -> Result<(), LogError> {
+        let counts = self.counts(outcome.totals, sys.time(), outcome.completed);
+        self.hooks.stage_finished(self.stage, &counts);
+        match self.stage {
+            Stage::Spt => self.summary.spt = counts,
+            Stage::Mpt => self.summary.mpt = Some(counts),
+        }
+        Ok(())
+    }
+}
+
+impl<W: Write + Seek + Send + 'static, H: ?Sized> StageRecorder<'_, W, H> {
     /// The stage's counts, with the flow and fluctuation statistics.
-    fn counts(
-        &self,
-        cfg: &Config,
-        totals: StageTotals,
-        t_end: f64,
-        completed: bool,
-    ) -> StageCounts {
+    fn counts(&self, totals: StageTotals, t_end: f64, completed: bool) -> StageCounts {
         let f = self.flow_sums;
         let n = self.fluct_sums[0];
         StageCounts {
@@ -478,13 +517,13 @@ impl<W: Write + Seek + Send + 'static> StageRecorder<'_, W> {
             completed,
             flow: self.ch.flow.map(|_| {
                 let k = f.updates.max(1) as f64;
-                let u_star = cfg.flow.shear_velocity;
+                let u_star = self.cfg.flow.shear_velocity;
                 FlowStats {
                     updates: f.updates,
                     from_t: f.from_t,
                     tau_wall: f.tau_wall / k,
                     drag: f.drag / k,
-                    bed_stress: cfg.fluid.density * u_star * u_star,
+                    bed_stress: self.cfg.fluid.density * u_star * u_star,
                 }
             }),
             fluctuations: (n > 0.0).then(|| FluctuationStats {
@@ -494,41 +533,6 @@ impl<W: Write + Seek + Send + 'static> StageRecorder<'_, W> {
             }),
         }
     }
-}
-
-/// The fluid of a stage: the log law, the coupled column (MPT only) and the
-/// turbulence (both stages), as the config asks.
-pub fn stage_fluid(cfg: &Config, stage: Stage, turbulence: Option<Langevin>) -> Fluid {
-    let mut fluid = Fluid::clear(cfg.flow());
-    if stage == Stage::Mpt && cfg.flow.coupling == CouplingMode::TwoWay {
-        fluid.coupling = Some(Coupling::new(
-            cfg.column_grid(),
-            cfg.flow(),
-            u64::from(cfg.flow.fluid_every),
-            cfg.fluid.density,
-        ));
-    }
-    fluid.turbulence = turbulence;
-    fluid
-}
-
-/// The turbulence of a run (MODEL §13), its grains started at the heights
-/// of `sys` (the SPT grain), or `None` without turbulence.
-pub fn start_turbulence(cfg: &Config, sys: &System) -> Option<Langevin> {
-    (cfg.flow.turbulence == TurbulenceMode::Langevin).then(|| {
-        let mut t = Langevin::new(cfg.turbulence_model(), cfg.seed);
-        t.start_grains(sys.grains.iter().map(|g| g.kin.y));
-        t
-    })
-}
-
-/// The same process carried on to the grains of `sys` (each MPT grain,
-/// after all are placed, in id order: MODEL §13).
-pub fn restart_turbulence(t: Option<Langevin>, sys: &System) -> Option<Langevin> {
-    t.map(|mut t| {
-        t.start_grains(sys.grains.iter().map(|g| g.kin.y));
-        t
-    })
 }
 
 /// Metadata `bedload.sizing`.
@@ -588,13 +592,21 @@ pub fn record<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     mut log: LogWriter<W>,
     hooks: &mut H,
 ) -> Result<(RunSummary, W), RecordError> {
-    let mut summary = RunSummary {
-        spt: StageCounts::default(),
-        sizing: None,
-        mpt: None,
+    write_run_metadata(cfg, preset, &mut log)?;
+    let mut rec = Recorder {
+        cfg,
+        log: &mut log,
+        hooks,
+        summary: RunSummary {
+            spt: StageCounts::default(),
+            sizing: None,
+            mpt: None,
+        },
     };
-    match run_stages(cfg, preset, &mut log, hooks, &mut summary) {
-        Ok(()) => {
+    let run = run_sequence(&cfg.run_plan(), &mut rec).map_err(RecordError::from);
+    let summary = rec.summary;
+    match run {
+        Ok(_) => {
             log.write_metadata(META_END, end_metadata(&summary, None))?;
             Ok((summary, log.finish()?))
         }
@@ -605,79 +617,6 @@ pub fn record<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
             Err(e)
         }
     }
-}
-
-/// SPT, sizing and MPT of `cfg` with no observer: the physics alone (with
-/// the config's coupling and turbulence), for benchmarks. Returns the steps.
-pub fn simulate_only(cfg: &Config) -> Result<u64, RecordError> {
-    let p = cfg.params();
-    let mut rng = Pcg64::seed_from_u64(cfg.seed);
-    let dt = cfg.time.dt;
-    let mut spt = spt_system(&p, cfg.spt_length(), dt);
-    let n_spt = steps_in(cfg.spt.duration, dt);
-    let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &spt));
-    let never = |e: StepError<std::convert::Infallible>| match e {
-        StepError::Invariant(v) => RecordError::Invariant {
-            stage: "physics",
-            source: v,
-        },
-        StepError::Observer(i) => match i {},
-    };
-    let r = run_spt(&mut spt, &p, &mut fluid, &mut rng, &mut (), n_spt, &mut ()).map_err(never)?;
-    let z = size_control_volume(
-        cfg.sizing.formula,
-        cfg.sizing.tau_star,
-        &p,
-        r.mean_u,
-        cfg.sizing.nominal_length,
-        cfg.sizing.n_particles,
-        cfg.sizing.length,
-    )?;
-    let grains = place_grains(z.n_particles, z.length, p.diameter, &r.pool, &mut rng)?;
-    let mut sys = System {
-        step: 0,
-        dt,
-        length: z.length,
-        grains,
-    };
-    let n_mpt = steps_in(cfg.mpt.duration, dt);
-    let turbulence = restart_turbulence(fluid.turbulence.take(), &sys);
-    let mut fluid = stage_fluid(cfg, Stage::Mpt, turbulence);
-    run_stage(&mut sys, &p, &mut fluid, &mut rng, &mut (), n_mpt, &mut ()).map_err(never)?;
-    Ok(n_spt + n_mpt)
-}
-
-fn run_stages<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
-    cfg: &Config,
-    preset: &str,
-    log: &mut LogWriter<W>,
-    hooks: &mut H,
-    summary: &mut RunSummary,
-) -> Result<(), RecordError> {
-    let p = cfg.params();
-    let mut rng = Pcg64::seed_from_u64(cfg.seed);
-    write_run_metadata(cfg, preset, log)?;
-    // MODEL §13: one generator of its own, SPT then MPT; "none" draws nothing
-    let (spt, turbulence) = record_spt(cfg, &p, &mut rng, log, hooks, summary)?;
-    if !spt.outcome.completed {
-        return Ok(());
-    }
-
-    // Sizing (§8.2)
-    let sizing = size_control_volume(
-        cfg.sizing.formula,
-        cfg.sizing.tau_star,
-        &p,
-        spt.mean_u,
-        cfg.sizing.nominal_length,
-        cfg.sizing.n_particles,
-        cfg.sizing.length,
-    )?;
-    log.write_metadata(META_SIZING, sizing_metadata(&sizing))?;
-    summary.sizing = Some(sizing);
-    record_mpt(
-        cfg, &p, &mut rng, log, hooks, summary, &sizing, &spt.pool, turbulence,
-    )
 }
 
 /// `bedload.run`: format, software, seed, preset and the full config.
@@ -699,69 +638,5 @@ fn write_run_metadata<W: Write + Seek + Send + 'static>(
             ("encoding".to_string(), cfg.log.encoding.name().to_string()),
         ]),
     )?;
-    Ok(())
-}
-
-/// The SPT stage (§8.1), recorded; its result and the turbulence state the
-/// MPT stage continues from.
-fn record_spt<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
-    cfg: &Config,
-    p: &Params,
-    rng: &mut Pcg64,
-    log: &mut LogWriter<W>,
-    hooks: &mut H,
-    summary: &mut RunSummary,
-) -> Result<(SptResult, Option<Langevin>), RecordError> {
-    let mut sys = spt_system(p, cfg.spt_length(), cfg.time.dt);
-    let steps = steps_in(cfg.spt.duration, cfg.time.dt);
-    let mut fluid = stage_fluid(cfg, Stage::Spt, start_turbulence(cfg, &sys));
-    let mut rec = open_stage(log, cfg, Stage::Spt, &sys, &fluid, cfg.spt.duration, steps)?;
-    hooks.stage_started(Stage::Spt, steps);
-    let mut control = HookControl {
-        hooks,
-        stage: Stage::Spt,
-    };
-    let spt = run_spt(&mut sys, p, &mut fluid, rng, &mut rec, steps, &mut control)
-        .map_err(|e| stage_error(Stage::Spt, e))?;
-    summary.spt = rec.counts(cfg, spt.outcome.totals, sys.time(), spt.outcome.completed);
-    control.hooks.stage_finished(Stage::Spt, &summary.spt);
-    Ok((spt, fluid.turbulence.take()))
-}
-
-/// The MPT stage (§8.3), recorded: grains placed from the SPT pool in the
-/// sized control volume.
-#[allow(clippy::too_many_arguments)]
-fn record_mpt<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
-    cfg: &Config,
-    p: &Params,
-    rng: &mut Pcg64,
-    log: &mut LogWriter<W>,
-    hooks: &mut H,
-    summary: &mut RunSummary,
-    sizing: &Sizing,
-    pool: &[[f64; 3]],
-    turbulence: Option<Langevin>,
-) -> Result<(), RecordError> {
-    let grains = place_grains(sizing.n_particles, sizing.length, p.diameter, pool, rng)?;
-    let mut sys = System {
-        step: 0,
-        dt: cfg.time.dt,
-        length: sizing.length,
-        grains,
-    };
-    let steps = steps_in(cfg.mpt.duration, cfg.time.dt);
-    let turbulence = restart_turbulence(turbulence, &sys);
-    let mut fluid = stage_fluid(cfg, Stage::Mpt, turbulence);
-    let mut rec = open_stage(log, cfg, Stage::Mpt, &sys, &fluid, cfg.mpt.duration, steps)?;
-    hooks.stage_started(Stage::Mpt, steps);
-    let mut control = HookControl {
-        hooks,
-        stage: Stage::Mpt,
-    };
-    let outcome = run_stage(&mut sys, p, &mut fluid, rng, &mut rec, steps, &mut control)
-        .map_err(|e| stage_error(Stage::Mpt, e))?;
-    let counts = rec.counts(cfg, outcome.totals, sys.time(), outcome.completed);
-    control.hooks.stage_finished(Stage::Mpt, &counts);
-    summary.mpt = Some(counts);
     Ok(())
 }

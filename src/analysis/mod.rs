@@ -38,9 +38,6 @@ use crate::log::topics::Stage;
 
 pub use replay::{analyse_log, StageResult};
 
-/// `π/6`: the volume of a sphere of unit diameter.
-pub const A3: f64 = std::f64::consts::PI / 6.0;
-
 /// Where heights are measured from (all in units of d).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]

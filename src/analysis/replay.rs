@@ -121,7 +121,8 @@ impl StageResult {
     /// Transport rate `q = N·A3·d²·mean(u)/L`, m²/s.
     pub fn q(&self) -> Option<f64> {
         let (l, _) = self.length.as_ref()?;
-        let q = self.n_mean() * super::A3 * self.d * self.d * self.profile.mean_u_all() / l;
+        let q =
+            self.n_mean() * crate::formulas::A3 * self.d * self.d * self.profile.mean_u_all() / l;
         q.is_finite().then_some(q)
     }
 }

@@ -663,7 +663,9 @@ fn push_window(
     let mu = mean(x.sum_u, x.total);
     // q = (samples per step)·A3·d²·ū / L
     let q = match &r.length {
-        Some((len, _)) => (x.total as f64 / x.steps as f64) * super::A3 * r.d * r.d * mu / len,
+        Some((len, _)) => {
+            (x.total as f64 / x.steps as f64) * crate::formulas::A3 * r.d * r.d * mu / len
+        }
         None => f64::NAN,
     };
     t.push(row![

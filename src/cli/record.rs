@@ -1,6 +1,5 @@
 //! `bedload record`: SPT, sizing and MPT into one MCAP log.
 
-use crate::physics::stages::TransportFormula;
 use std::fs::OpenOptions;
 use std::io::BufWriter;
 use std::path::PathBuf;
@@ -195,10 +194,7 @@ fn print_sizing(cfg: &Config, z: &crate::physics::stages::Sizing) {
         z.q_b,
         z.q_star,
         z.tau_star,
-        match cfg.sizing.formula {
-            TransportFormula::MeyerPeterMuller => "Meyer-Peter–Müller",
-            TransportFormula::WongParker => "Wong & Parker",
-        },
+        cfg.sizing.formula.name(),
         z.mean_u_spt
     );
     println!(

@@ -79,36 +79,10 @@ pub fn classify(topic: &str) -> (Option<Stage>, TopicKind) {
     (Some(stage), kind)
 }
 
-/// The two stages of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Stage {
-    /// Single-particle tracing.
-    Spt,
-    /// Multiple-particle tracing.
-    Mpt,
-}
+pub use crate::stage::Stage;
 
+/// The names of a stage's topics and metadata record (LOG-FORMAT.md).
 impl Stage {
-    /// Both stages, in the order they are recorded.
-    pub const ALL: [Stage; 2] = [Stage::Spt, Stage::Mpt];
-
-    /// `spt` or `mpt`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Stage::Spt => "spt",
-            Stage::Mpt => "mpt",
-        }
-    }
-
-    /// The stage a topic or metadata name belongs to (`/spt/...`, `bedload.stage.mpt`).
-    pub fn from_name(s: &str) -> Option<Stage> {
-        match s {
-            "spt" => Some(Stage::Spt),
-            "mpt" => Some(Stage::Mpt),
-            _ => None,
-        }
-    }
-
     fn topic(self, suffix: &str) -> String {
         format!("/{}/{suffix}", self.name())
     }

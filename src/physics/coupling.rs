@@ -3,11 +3,12 @@
 //! `U_seen(y) = U_log(y) + ΔU(y)`, `ΔU = U_h − U_h,clear`.
 
 use super::column::{Column, ColumnGrid, SumRule};
-use super::flow::{Flow, FluidSeen, LogLaw};
+use super::flow::{Flow, FluidSeen};
 use super::free_flight::drag_coefficient_times_speed;
 use super::params::Params;
-use super::stages::A3;
 use super::system::System;
+use crate::formulas::LogLaw;
+use crate::formulas::A3;
 
 /// The profile the grains see in a coupled run (MODEL.md §12): the exact
 /// log law of §2 plus the column's deviation from its grain-free steady

@@ -10,6 +10,7 @@ pub mod flow;
 pub mod free_flight;
 pub mod observer;
 pub mod params;
+pub mod sequence;
 pub mod stages;
 pub mod step;
 pub mod system;

@@ -113,6 +113,11 @@ pub trait Observer {
     fn flow_update(&mut self, _f: &FlowUpdate) -> Result<(), Self::Error> {
         Ok(())
     }
+    /// Asked after each completed step (progress display, signals); `false`
+    /// stops the stage there. By default the stage goes on.
+    fn keep_going(&mut self, _sys: &System) -> bool {
+        true
+    }
 }
 
 /// An observer that ignores everything (benchmarks, sizing runs).

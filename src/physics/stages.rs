@@ -2,36 +2,19 @@
 //! of the control volume by a transport formula, the MPT initial placement,
 //! and the loop that traces a stage step by step.
 
-use std::f64::consts::PI;
-
 use rand::{Rng, RngExt};
 
 use super::bed::contact_envelope;
 use super::boundary::minimum_image;
 use super::coupling::{Coupling, FlowUpdate};
-use super::flow::{LogLaw, WithFluctuations};
+use super::flow::WithFluctuations;
 use super::free_flight::Kinematics;
 use super::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use super::params::Params;
 use super::step::{StepError, Stepper};
 use super::system::{Grain, System};
 use super::turbulence::Langevin;
-
-/// `A3 = π/6`, the volume coefficient of a sphere.
-pub const A3: f64 = PI / 6.0;
-
-/// Decides after every step whether the stage goes on (progress display,
-/// Ctrl-C). `()` always goes on.
-pub trait StageControl {
-    /// Called after each completed step; `false` stops the stage there.
-    fn keep_going(&mut self, sys: &System) -> bool;
-}
-
-impl StageControl for () {
-    fn keep_going(&mut self, _: &System) -> bool {
-        true
-    }
-}
+use crate::formulas::{LogLaw, TransportFormula, A3};
 
 /// Event counts of a stage.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -157,14 +140,13 @@ impl Fluid {
 /// (step 0) and every step to `obs`. Each step: the fluctuations (§13), the
 /// step of §§3–7 in the flow each grain sees, the coupling source and
 /// column update (§12).
-pub fn run_stage<R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
+pub fn run_stage<R: Rng + ?Sized, O: Observer>(
     sys: &mut System,
     p: &Params,
     fluid: &mut Fluid,
     rng: &mut R,
     obs: &mut O,
     n_steps: u64,
-    control: &mut C,
 ) -> Result<StageOutcome, StepError<O::Error>> {
     let mut stepper = Stepper::new();
     let mut totals = StageTotals::default();
@@ -179,7 +161,7 @@ pub fn run_stage<R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
         totals.multi_steps += u64::from(r.multi > 0);
         totals.cap_hits += u64::from(r.cap_hit);
         totals.segment_corrections += u64::from(r.segment_corrections);
-        if !control.keep_going(sys) {
+        if !obs.keep_going(sys) {
             return Ok(StageOutcome {
                 totals,
                 completed: false,
@@ -238,6 +220,9 @@ impl<O: Observer> Observer for PoolKeeper<'_, O> {
     fn flow_update(&mut self, f: &FlowUpdate) -> Result<(), O::Error> {
         self.inner.flow_update(f)
     }
+    fn keep_going(&mut self, sys: &System) -> bool {
+        self.inner.keep_going(sys)
+    }
     fn state(&mut self, sys: &System, multi: u32) -> Result<(), O::Error> {
         if sys.step > 0 {
             let k = sys.grains[0].kin;
@@ -270,14 +255,13 @@ pub fn spt_system(p: &Params, length: f64, dt: f64) -> System {
 
 /// SPT stage (MODEL.md §8.1): trace one grain from its pick-up for
 /// `n_steps`, reporting the start as a pick-up at `t = 0`, step 0.
-pub fn run_spt<R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
+pub fn run_spt<R: Rng + ?Sized, O: Observer>(
     sys: &mut System,
     p: &Params,
     fluid: &mut Fluid,
     rng: &mut R,
     obs: &mut O,
     n_steps: u64,
-    control: &mut C,
 ) -> Result<SptResult, StepError<O::Error>> {
     let g = sys.grains[0];
     obs.pickup(&PickupEvent {
@@ -296,7 +280,7 @@ pub fn run_spt<R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
         pool: Vec::with_capacity(n_steps as usize),
         sum_u: 0.0,
     };
-    let outcome = run_stage(sys, p, fluid, rng, &mut keeper, n_steps, control)?;
+    let outcome = run_stage(sys, p, fluid, rng, &mut keeper, n_steps)?;
     let n = keeper.pool.len().max(1) as f64;
     Ok(SptResult {
         mean_u: keeper.sum_u / n,
@@ -305,26 +289,19 @@ pub fn run_spt<R: Rng + ?Sized, O: Observer, C: StageControl + ?Sized>(
     })
 }
 
-/// Bed-load transport formula for the sizing (MODEL.md §8.2; `sizing.formula`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TransportFormula {
-    /// Meyer-Peter & Müller (1948): `q* = 8·(τ* − 0.047)^1.5`.
-    MeyerPeterMuller,
-    /// Wong & Parker (2006): `q* = 3.97·(τ* − 0.0495)^1.5`.
-    WongParker,
-}
-
-impl TransportFormula {
-    /// Dimensionless transport rate `q*(τ*)`, zero below the threshold.
-    pub fn dimensionless_rate(self, tau_star: f64) -> f64 {
-        let (a, tau_c) = match self {
-            // MPM formula, MODEL.md §8.2
-            TransportFormula::MeyerPeterMuller => (8.0, 0.047),
-            TransportFormula::WongParker => (3.97, 0.0495),
-        };
-        a * (tau_star - tau_c).max(0.0).powf(1.5)
-    }
+/// How the MPT control volume is sized (MODEL.md §8.2; the `sizing` keys).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SizingRule {
+    /// The transport formula.
+    pub formula: TransportFormula,
+    /// Shields number `τ*` of the sizing.
+    pub tau_star: f64,
+    /// Nominal length `L0`, m.
+    pub nominal_length: f64,
+    /// `N` given by the user instead of sized.
+    pub n_particles: Option<u32>,
+    /// `L` given by the user (whole bed spacings, validated), m.
+    pub length: Option<f64>,
 }
 
 /// The control volume of the MPT stage (MODEL.md §8.2).
@@ -361,17 +338,20 @@ pub enum SizingError {
     NoMotion(f64),
 }
 
-/// Size the MPT control volume from `ū_p` (MODEL.md §8.2), with optional
-/// user overrides of `N` and `L` (whole bed spacings, already validated).
+/// Size the MPT control volume from `ū_p` (MODEL.md §8.2) by `rule`, with
+/// its optional user overrides of `N` and `L`.
 pub fn size_control_volume(
-    formula: TransportFormula,
-    tau_star: f64,
+    rule: &SizingRule,
     p: &Params,
     mean_u_spt: f64,
-    nominal_length: f64,
-    n_override: Option<u32>,
-    length_override: Option<f64>,
 ) -> Result<Sizing, SizingError> {
+    let SizingRule {
+        formula,
+        tau_star,
+        nominal_length,
+        n_particles: n_override,
+        length: length_override,
+    } = *rule;
     let d = p.diameter;
     let q_star = formula.dimensionless_rate(tau_star);
     // q_B = q*·sqrt((s − 1)·g·d³)
@@ -528,16 +508,14 @@ mod tests {
         // MODEL.md §8.2 with the paper's d = 4 mm, s = 2.60, g = 9.81,
         // τ* = 0.16, L0 = 0.2 m, ū_p = 0.9848 m/s (vectors/equations.json)
         let p = params();
-        let s = size_control_volume(
-            TransportFormula::MeyerPeterMuller,
-            0.16,
-            &p,
-            0.9848,
-            0.2,
-            None,
-            None,
-        )
-        .unwrap();
+        let rule = |tau_star, n_particles, length| SizingRule {
+            formula: TransportFormula::MeyerPeterMuller,
+            tau_star,
+            nominal_length: 0.2,
+            n_particles,
+            length,
+        };
+        let s = size_control_volume(&rule(0.16, None, None), &p, 0.9848).unwrap();
         let rel = |a: f64, b: f64| ((a - b) / b).abs();
         assert!(rel(s.q_star, 0.30388387255660676) < 1e-12, "{}", s.q_star);
         assert!(rel(s.q_b, 0.00030457351417014584) < 1e-12, "{}", s.q_b);
@@ -546,26 +524,10 @@ mod tests {
         assert!(rel(s.length, 0.188) < 1e-12 && rel(s.implied_q_b, 0.0003071898314437815) < 1e-12);
         // below the threshold there is nothing to size with, unless both are given
         assert!(matches!(
-            size_control_volume(
-                TransportFormula::MeyerPeterMuller,
-                0.04,
-                &p,
-                0.9,
-                0.2,
-                None,
-                None
-            ),
+            size_control_volume(&rule(0.04, None, None), &p, 0.9),
             Err(SizingError::NoTransport(_))
         ));
-        let both = size_control_volume(
-            TransportFormula::MeyerPeterMuller,
-            0.04,
-            &p,
-            0.9,
-            0.2,
-            Some(3),
-            Some(40.0 * D),
-        );
+        let both = size_control_volume(&rule(0.04, Some(3), Some(40.0 * D)), &p, 0.9);
         assert_eq!(both.map(|s| (s.n_particles, s.n_bed)), Ok((3, 40)));
     }
 
@@ -609,36 +571,49 @@ mod tests {
 
     #[test]
     fn a_stage_reports_step_zero_and_stops_when_its_control_says_so() {
-        struct StopAt(u64);
-        impl StageControl for StopAt {
+        use crate::physics::observer::Recorded;
+        /// Records everything, and stops the stage after step `stop`.
+        struct StopAt {
+            rec: Recorded,
+            stop: u64,
+        }
+        impl Observer for StopAt {
+            type Error = std::convert::Infallible;
+            fn bed_contact(&mut self, e: &BedContact) -> Result<(), Self::Error> {
+                self.rec.bed_contact(e)
+            }
+            fn particle_collision(&mut self, e: &ParticleContact) -> Result<(), Self::Error> {
+                self.rec.particle_collision(e)
+            }
+            fn pickup(&mut self, e: &PickupEvent) -> Result<(), Self::Error> {
+                self.rec.pickup(e)
+            }
+            fn state(&mut self, sys: &System, multi: u32) -> Result<(), Self::Error> {
+                self.rec.state(sys, multi)
+            }
             fn keep_going(&mut self, sys: &System) -> bool {
-                sys.step < self.0
+                sys.step < self.stop
             }
         }
         let p = params();
-        let mut flow = Fluid::clear(crate::physics::flow::LogLaw::new(
+        let mut flow = Fluid::clear(crate::formulas::LogLaw::new(
             0.09, 0.4, 8.5, D, D, 0.25, 0.05,
         ));
         let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
         let (mut sys, mut obs) = (
             spt_system(&p, 50.0 * D, 0.002),
-            crate::physics::observer::Recorded::default(),
+            StopAt {
+                rec: Recorded::default(),
+                stop: 7,
+            },
         );
-        let out = run_stage(
-            &mut sys,
-            &p,
-            &mut flow,
-            &mut rng,
-            &mut obs,
-            100,
-            &mut StopAt(7),
-        )
-        .unwrap();
+        let out = run_stage(&mut sys, &p, &mut flow, &mut rng, &mut obs, 100).unwrap();
         assert_eq!(
-            (out.completed, out.totals.steps, sys.step, obs.states),
+            (out.completed, out.totals.steps, sys.step, obs.rec.states),
             (false, 7, 7, 8)
         );
-        let out = run_stage(&mut sys, &p, &mut flow, &mut rng, &mut obs, 5, &mut ()).unwrap();
+        let mut obs = obs.rec;
+        let out = run_stage(&mut sys, &p, &mut flow, &mut rng, &mut obs, 5).unwrap();
         assert_eq!((out.completed, out.totals.steps, sys.step), (true, 5, 12));
     }
 }

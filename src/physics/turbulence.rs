@@ -8,62 +8,7 @@ use std::f64::consts::PI;
 use rand::{Rng, RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 
-/// The statistics of the fluctuations at one height (MODEL.md §13).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Intensities {
-    /// `σ_u`, m/s.
-    pub sigma_u: f64,
-    /// `σ_v`, m/s.
-    pub sigma_v: f64,
-    /// Correlation `R` of `u'` and `v'`.
-    pub correlation: f64,
-    /// Lagrangian time scale `T_L`, s.
-    pub time_scale: f64,
-}
-
-/// The constants of the process: the nominal flow (MODEL.md §13).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TurbulenceModel {
-    /// Nominal shear velocity `u*`, m/s.
-    pub shear_velocity: f64,
-    /// Depth `h` above `y0`, m.
-    pub depth: f64,
-    /// Log-law zero level `y0`, m above the bed-sphere centres.
-    pub zero_level: f64,
-    /// Von Kármán constant `κ`.
-    pub kappa: f64,
-}
-
-impl TurbulenceModel {
-    /// `σ_u`, `σ_v`, `R`, `T_L` at height `z = y − y0` (clamped to `[0, h]`).
-    pub fn at_z(&self, z: f64) -> Intensities {
-        let h = self.depth;
-        let u_star = self.shear_velocity;
-        let z = z.clamp(0.0, h);
-        let depth_fraction = z / h;
-        // one exponential: e^{z/h}, its reciprocal and its square
-        let growth = depth_fraction.exp();
-        let decay = 1.0 / growth;
-        // MODEL §13 (Nezu & Nakagawa): σ_u = 2.30·u*·e^{−z/h}, σ_v = 1.27·u*·e^{−z/h}
-        let sigma_u = 2.30 * u_star * decay;
-        let sigma_v = 1.27 * u_star * decay;
-        // −⟨u'v'⟩ = u*²·(1 − z/h)  ⇒  R = −(1 − z/h)·e^{2z/h}/(2.30·1.27)
-        let correlation = -(1.0 - depth_fraction) * (growth * growth) / (2.30 * 1.27);
-        // T_L = ν_t/σ_v², ν_t = κ·u*·z·(1 − z/h)
-        let nu_t = self.kappa * u_star * z * (1.0 - depth_fraction);
-        Intensities {
-            sigma_u,
-            sigma_v,
-            correlation,
-            time_scale: nu_t / (sigma_v * sigma_v),
-        }
-    }
-
-    /// The same at a centre height `y` above the bed-sphere centres.
-    pub fn at_y(&self, y: f64) -> Intensities {
-        self.at_z(y - self.zero_level)
-    }
-}
+use crate::formulas::TurbulenceModel;
 
 /// Memory `a = exp(−Δt/T_L)` of one step, `0` where `T_L = 0` (MODEL §13).
 #[inline]

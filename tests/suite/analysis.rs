@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use crate::logbuilder::{bed, state, LogBuilder};
-use bedload::analysis::{analyse_log, pool, summary, AnalysisError, Options, A3};
+use bedload::analysis::{analyse_log, pool, summary, AnalysisError, Options};
+use bedload::formulas::A3;
 use bedload::log::messages::{ParticleCollision, Pickup, State};
 use bedload::log::reader::{LogReader, ReadError, RecordError};
 use bedload::log::run::RunError;

@@ -239,7 +239,6 @@ fn mpt_system(cfg: &Config) -> (System, Pcg64) {
         &mut rng,
         &mut (),
         steps_in(20.0, cfg.time.dt),
-        &mut (),
     )
     .unwrap()
     .pool;
@@ -273,7 +272,6 @@ fn run_mpt(cfg: &Config, fluid: &mut Fluid, seconds: f64) -> Collect {
         &mut rng,
         &mut obs,
         steps_in(seconds, cfg.time.dt),
-        &mut (),
     )
     .unwrap();
     obs

@@ -4,11 +4,12 @@
 //! RK4 step to 1e-9, as the vectors' README states.
 
 use bedload::config::Config;
+use bedload::formulas::TransportFormula;
 use bedload::physics::bed::{contact_envelope, hypothetical_plane_angle, stochastic_rebound};
 use bedload::physics::collision::{collision_response, tangent_angle};
 use bedload::physics::flow::Flow;
 use bedload::physics::free_flight::{rk4_step, settling_velocity, Kinematics};
-use bedload::physics::stages::{size_control_volume, TransportFormula};
+use bedload::physics::stages::{size_control_volume, SizingRule};
 use nalgebra::Vector2;
 use serde_json::Value;
 
@@ -139,16 +140,14 @@ fn mpm_sizing_matches_vectors() {
     let v = vectors();
     let ex = &v["mpm_sizing_example"];
     let p = Config::paper().params();
-    let s = size_control_volume(
-        TransportFormula::MeyerPeterMuller,
-        0.16,
-        &p,
-        f(ex, "u_p_mean"),
-        f(ex, "L0"),
-        None,
-        None,
-    )
-    .unwrap();
+    let rule = SizingRule {
+        formula: TransportFormula::MeyerPeterMuller,
+        tau_star: 0.16,
+        nominal_length: f(ex, "L0"),
+        n_particles: None,
+        length: None,
+    };
+    let s = size_control_volume(&rule, &p, f(ex, "u_p_mean")).unwrap();
     close(s.q_star, f(ex, "q_star"), 1e-12, "q*");
     close(s.q_b, f(ex, "q_B"), 1e-12, "q_B");
     close(s.n_float, f(ex, "N_float"), 1e-12, "N float");

@@ -1,0 +1,334 @@
+//! The model's stateless formulas, in one place for the physics and the
+//! analyser (which never imports the stepping physics): the sphere's volume
+//! and area coefficients, the log law and its zero level (MODEL.md §2), the
+//! open-channel turbulence intensities (§13), the Shields number and the
+//! transport formulas (§8.2, §16), and the pick-up rate (§15).
+
+use std::f64::consts::PI;
+
+/// `A2 = π/4`, the area coefficient of a sphere (MODEL.md §15).
+pub const A2: f64 = PI / 4.0;
+/// `A3 = π/6`, the volume coefficient of a sphere (MODEL.md §8.2, §11).
+pub const A3: f64 = PI / 6.0;
+
+/// The theoretical bed level `y0`, m above the bed-sphere centres, for a
+/// zero level `below_crest·d` below the crests at `d/2` (MODEL.md §2).
+pub fn zero_level(d: f64, below_crest: f64) -> f64 {
+    0.5 * d - below_crest * d
+}
+
+/// Clear-water log law (MODEL.md §2):
+/// `U(y) = u* · ((1/κ) · ln((y − y0)/k_s) + A_r)`, zero below the height where
+/// it reaches zero, and constant above the free surface `y0 + h`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LogLaw {
+    /// Shear velocity `u*`, m/s.
+    pub shear_velocity: f64,
+    /// Von Kármán constant `κ`.
+    pub kappa: f64,
+    /// Log-law constant `A_r` of rough walls.
+    pub log_law_constant: f64,
+    /// Equivalent roughness height `k_s`, m.
+    pub roughness_height: f64,
+    /// Theoretical bed level `y0`, m above the bed-sphere centres.
+    pub zero_level: f64,
+    /// Flow depth `h` above `y0`, m.
+    pub depth: f64,
+}
+
+impl LogLaw {
+    /// The log law of a bed of spheres of diameter `d` whose zero level lies
+    /// `zero_level_below_crest · d` below the crests (crests at `d/2`).
+    pub fn new(
+        shear_velocity: f64,
+        kappa: f64,
+        log_law_constant: f64,
+        roughness_height: f64,
+        d: f64,
+        zero_level_below_crest: f64,
+        depth: f64,
+    ) -> Self {
+        LogLaw {
+            shear_velocity,
+            kappa,
+            log_law_constant,
+            roughness_height,
+            zero_level: zero_level(d, zero_level_below_crest),
+            depth,
+        }
+    }
+
+    /// The log law itself, without the clamps at the bed and the surface.
+    #[inline]
+    pub fn log_law(&self, y: f64) -> f64 {
+        // MODEL §2: U = u*·((1/κ)·ln((y − y0)/k_s) + A_r)
+        self.shear_velocity
+            * (((y - self.zero_level) / self.roughness_height).ln() / self.kappa
+                + self.log_law_constant)
+    }
+
+    /// Depth-averaged velocity of the log law over `y0 .. y0 + h`, m/s
+    /// (`u*·((1/κ)·(ln(h/k_s) − 1) + A_r)`), used to check Table 1's `U_m`.
+    pub fn depth_mean_velocity(&self) -> f64 {
+        self.shear_velocity
+            * (((self.depth / self.roughness_height).ln() - 1.0) / self.kappa
+                + self.log_law_constant)
+    }
+
+    /// `U(y)`: the log law, zero below its root and at or below `y0`, and
+    /// constant above the free surface `y0 + h` (MODEL.md §2).
+    #[inline]
+    pub fn velocity_at(&self, y: f64) -> f64 {
+        let y = y.min(self.zero_level + self.depth);
+        if y <= self.zero_level {
+            return 0.0;
+        }
+        self.log_law(y).max(0.0)
+    }
+}
+
+/// The statistics of the fluctuations at one height (MODEL.md §13).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intensities {
+    /// `σ_u`, m/s.
+    pub sigma_u: f64,
+    /// `σ_v`, m/s.
+    pub sigma_v: f64,
+    /// Correlation `R` of `u'` and `v'`.
+    pub correlation: f64,
+    /// Lagrangian time scale `T_L`, s.
+    pub time_scale: f64,
+}
+
+/// The constants of the process: the nominal flow (MODEL.md §13).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TurbulenceModel {
+    /// Nominal shear velocity `u*`, m/s.
+    pub shear_velocity: f64,
+    /// Depth `h` above `y0`, m.
+    pub depth: f64,
+    /// Log-law zero level `y0`, m above the bed-sphere centres.
+    pub zero_level: f64,
+    /// Von Kármán constant `κ`.
+    pub kappa: f64,
+}
+
+impl TurbulenceModel {
+    /// `σ_u`, `σ_v`, `R`, `T_L` at height `z = y − y0` (clamped to `[0, h]`).
+    pub fn at_z(&self, z: f64) -> Intensities {
+        let h = self.depth;
+        let u_star = self.shear_velocity;
+        let z = z.clamp(0.0, h);
+        let depth_fraction = z / h;
+        // one exponential: e^{z/h}, its reciprocal and its square
+        let growth = depth_fraction.exp();
+        let decay = 1.0 / growth;
+        // MODEL §13 (Nezu & Nakagawa): σ_u = 2.30·u*·e^{−z/h}, σ_v = 1.27·u*·e^{−z/h}
+        let sigma_u = 2.30 * u_star * decay;
+        let sigma_v = 1.27 * u_star * decay;
+        // −⟨u'v'⟩ = u*²·(1 − z/h)  ⇒  R = −(1 − z/h)·e^{2z/h}/(2.30·1.27)
+        let correlation = -(1.0 - depth_fraction) * (growth * growth) / (2.30 * 1.27);
+        // T_L = ν_t/σ_v², ν_t = κ·u*·z·(1 − z/h)
+        let nu_t = self.kappa * u_star * z * (1.0 - depth_fraction);
+        Intensities {
+            sigma_u,
+            sigma_v,
+            correlation,
+            time_scale: nu_t / (sigma_v * sigma_v),
+        }
+    }
+
+    /// The same at a centre height `y` above the bed-sphere centres.
+    pub fn at_y(&self, y: f64) -> Intensities {
+        self.at_z(y - self.zero_level)
+    }
+}
+
+/// Fluid Shields number `θ = u*²/((s − 1)·g·d)` (MODEL.md §15).
+pub fn shields_number(shear_velocity: f64, density_ratio: f64, gravity: f64, d: f64) -> f64 {
+    shear_velocity * shear_velocity / ((density_ratio - 1.0) * gravity * d)
+}
+
+/// The scale of the dimensionless transport rate, `sqrt((s − 1)·g·d³)`,
+/// m²/s: `q* = q/sqrt((s − 1)·g·d³)` (MODEL.md §8.2, §16).
+pub fn transport_scale(density_ratio: f64, gravity: f64, d: f64) -> f64 {
+    ((density_ratio - 1.0) * gravity * d.powi(3)).sqrt()
+}
+
+/// A bed-load transport formula `q* = a·(θ − θ_c)^1.5`, zero below the
+/// threshold (MODEL.md §8.2 for the sizing, §16 for the comparison).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TransportFormula {
+    /// Meyer-Peter & Müller (1948): `q* = 8·(θ − 0.047)^1.5`.
+    MeyerPeterMuller,
+    /// Wong & Parker (2006): `q* = 3.97·(θ − 0.0495)^1.5`.
+    WongParker,
+    /// Fernandez Luque & van Beek (1976): `q* = 5.7·(θ − 0.05)^1.5`.
+    FernandezLuqueVanBeek,
+}
+
+impl TransportFormula {
+    /// The three formulas, in the order the analyser prints them.
+    pub const ALL: [TransportFormula; 3] = [
+        TransportFormula::MeyerPeterMuller,
+        TransportFormula::WongParker,
+        TransportFormula::FernandezLuqueVanBeek,
+    ];
+
+    /// The formula's name, as printed.
+    pub fn name(self) -> &'static str {
+        match self {
+            TransportFormula::MeyerPeterMuller => "Meyer-Peter–Müller",
+            TransportFormula::WongParker => "Wong & Parker",
+            TransportFormula::FernandezLuqueVanBeek => "Fernandez Luque & van Beek",
+        }
+    }
+
+    /// `(a, θ_c)` of `q* = a·(θ − θ_c)^1.5`.
+    pub fn coefficients(self) -> (f64, f64) {
+        match self {
+            TransportFormula::MeyerPeterMuller => (8.0, 0.047),
+            TransportFormula::WongParker => (3.97, 0.0495),
+            TransportFormula::FernandezLuqueVanBeek => (5.7, 0.05),
+        }
+    }
+
+    /// Dimensionless transport rate `q*(θ)`, zero below the threshold.
+    pub fn dimensionless_rate(self, theta: f64) -> f64 {
+        let (a, theta_c) = self.coefficients();
+        a * (theta - theta_c).max(0.0).powf(1.5)
+    }
+}
+
+/// The pick-up rate of Nakagawa & Tsujimoto (1980), MODEL.md §15.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PickupRate {
+    /// `F0`.
+    pub f0: f64,
+    /// `k_p`.
+    pub k_p: f64,
+    /// Critical Shields number `θ_c`.
+    pub theta_c: f64,
+    /// Exponent `m`.
+    pub m: f64,
+}
+
+impl PickupRate {
+    /// Pick-ups per bed-surface grain per second at the fluid Shields number
+    /// `theta_f`: `p_s = F0·θ_f·(1 − k_p·θ_c/θ_f)^m·sqrt((s − 1)·g/d)` for
+    /// `θ_f > k_p·θ_c`, else 0 (MODEL.md §15).
+    pub fn per_grain(&self, theta_f: f64, density_ratio: f64, gravity: f64, d: f64) -> f64 {
+        let threshold = self.k_p * self.theta_c;
+        if theta_f <= threshold {
+            return 0.0;
+        }
+        self.f0
+            * theta_f
+            * (1.0 - threshold / theta_f).powf(self.m)
+            * ((density_ratio - 1.0) * gravity / d).sqrt()
+    }
+
+    /// Entrainments per second from the bed of `n_bed` spheres: the slot's
+    /// `n_b/A2` surface grains times [`PickupRate::per_grain`] (MODEL.md §15).
+    pub fn domain_rate(&self, per_grain: f64, n_bed: u32) -> f64 {
+        per_grain * f64::from(n_bed) / A2
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::flow::Flow;
+
+    fn paper() -> LogLaw {
+        LogLaw::new(0.116, 0.4, 8.5, 0.004, 0.004, 0.25, 0.0605)
+    }
+
+    #[test]
+    fn log_law_hand_worked() {
+        // y = d: (y − y0)/k_s = (0.004 − 0.001)/0.004 = 0.75,
+        // U = 0.116·(ln 0.75 / 0.4 + 8.5) = 0.902572198988984
+        let u = paper().velocity(0.004);
+        assert!((u - 0.902_572_198_988_983_6).abs() < 1e-12, "{u}");
+    }
+
+    #[test]
+    fn zero_below_root_and_at_zero_level() {
+        let f = paper();
+        assert_eq!(f.velocity(0.001), 0.0);
+        assert_eq!(f.velocity(0.0), 0.0);
+        // root of the log law: y − y0 = k_s·exp(−κ·A_r)
+        let root = f.zero_level + 0.004 * (-0.4f64 * 8.5).exp();
+        assert_eq!(f.velocity(root * 0.999_999), 0.0);
+        assert!(f.velocity(root * 1.01) > 0.0);
+    }
+
+    #[test]
+    fn constant_above_surface() {
+        let f = paper();
+        let top = f.zero_level + f.depth;
+        assert_eq!(f.velocity(top), f.velocity(top + 1.0));
+    }
+
+    /// The paper's grain and flow: d = 4 mm, s = 2.60, g = 9.81, u* = 0.116.
+    const D: f64 = 0.004;
+    const S: f64 = 2.60;
+    const G: f64 = 9.81;
+
+    #[test]
+    fn shields_number_and_transport_scale_hand_worked() {
+        // θ = 0.116²/(1.6·9.81·0.004) = 0.013456/0.062784
+        let theta = shields_number(0.116, S, G, D);
+        assert!((theta - 0.013456 / 0.062784).abs() < 1e-15, "{theta}");
+        assert!(
+            (theta - 0.2143).abs() < 5e-5,
+            "MODEL §15: 0.2143, got {theta}"
+        );
+        // sqrt(1.6·9.81·0.004³) = sqrt(1.004544e-6)
+        let q = transport_scale(S, G, D);
+        assert!((q - 1.004544e-6_f64.sqrt()).abs() < 1e-18, "{q}");
+    }
+
+    #[test]
+    fn transport_formulas_hand_worked() {
+        // MPM at τ* = 0.16: 8·0.113^1.5 = 0.30388… (vectors/equations.json)
+        let mpm = TransportFormula::MeyerPeterMuller.dimensionless_rate(0.16);
+        assert!((mpm - 0.303_883_872_556_606_76).abs() < 1e-12, "{mpm}");
+        // Wong & Parker at 0.2: 3.97·0.1505^1.5; FLvB at 0.2: 5.7·0.15^1.5
+        let wp = TransportFormula::WongParker.dimensionless_rate(0.2);
+        assert!(
+            (wp - 3.97 * 0.1505_f64 * 0.1505_f64.sqrt()).abs() < 1e-12,
+            "{wp}"
+        );
+        let fl = TransportFormula::FernandezLuqueVanBeek.dimensionless_rate(0.2);
+        assert!((fl - 5.7 * 0.15 * 0.15_f64.sqrt()).abs() < 1e-12, "{fl}");
+        // nothing at or below each threshold
+        for f in TransportFormula::ALL {
+            let (_, theta_c) = f.coefficients();
+            assert_eq!(f.dimensionless_rate(theta_c), 0.0, "{}", f.name());
+            assert_eq!(f.dimensionless_rate(0.01), 0.0, "{}", f.name());
+        }
+    }
+
+    #[test]
+    fn pickup_rate_at_the_paper_case() {
+        // MODEL §15: p_s = 0.2359 /s in clear water, λ = 14.12 /s at n_b = 47
+        // and 14.42 /s at n_b = 48
+        let rate = PickupRate {
+            f0: 0.03,
+            k_p: 0.7,
+            theta_c: 0.05,
+            m: 3.0,
+        };
+        let theta = shields_number(0.116, S, G, D);
+        let p_s = rate.per_grain(theta, S, G, D);
+        assert!((p_s - 0.2359).abs() < 5e-5, "{p_s}");
+        assert!((rate.domain_rate(p_s, 47) - 14.12).abs() < 5e-3);
+        assert!((rate.domain_rate(p_s, 48) - 14.42).abs() < 5e-3);
+        // the threshold θ_f ≤ k_p·θ_c gives nothing; just above it, a little
+        assert_eq!(rate.per_grain(rate.k_p * rate.theta_c, S, G, D), 0.0);
+        assert_eq!(rate.per_grain(0.01, S, G, D), 0.0);
+        assert!(rate.per_grain(0.036, S, G, D) > 0.0);
+    }
+}

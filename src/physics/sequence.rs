@@ -1,0 +1,256 @@
+//! The run sequence of MODEL.md §8 (paper Fig. 7), the one driver of the
+//! stages: the SPT stage, the sizing of the control volume, the MPT
+//! placement and the MPT stage, with the fluid of each stage (§2, §12, §13).
+//!
+//! What a run produces goes to a [`RunSink`]: the recorder's writes the log,
+//! `()` drops everything (benchmarks, tests). Users, benchmarks and tests
+//! all run [`run_sequence`].
+
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+
+use super::column::ColumnGrid;
+use super::coupling::Coupling;
+use super::observer::Observer;
+use super::params::Params;
+use super::stages::{
+    place_grains, run_spt, run_stage, size_control_volume, spt_system, steps_in, Fluid,
+    PlacementError, Sizing, SizingError, SizingRule, StageOutcome,
+};
+use super::step::{InvariantViolation, StepError};
+use super::system::System;
+use super::turbulence::Langevin;
+use crate::formulas::LogLaw;
+use crate::formulas::TurbulenceModel;
+use crate::stage::Stage;
+
+/// The two-way coupled column of the MPT stage (MODEL.md §12).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CouplingPlan {
+    /// The column's grid.
+    pub grid: ColumnGrid,
+    /// Steps between column updates.
+    pub fluid_every: u64,
+    /// `ρ`, kg/m³.
+    pub density: f64,
+}
+
+/// Everything a run needs, from the config (`Config::run_plan`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunPlan {
+    /// The model's parameters.
+    pub params: Params,
+    /// Seed of the run's main generator.
+    pub seed: u64,
+    /// Time step, s.
+    pub dt: f64,
+    /// Periodic length of the SPT stage, m.
+    pub spt_length: f64,
+    /// Simulated duration of the SPT stage, s.
+    pub spt_duration: f64,
+    /// Simulated duration of the MPT stage, s.
+    pub mpt_duration: f64,
+    /// How the control volume is sized (§8.2).
+    pub sizing: SizingRule,
+    /// The clear-water flow (§2).
+    pub log_law: LogLaw,
+    /// The coupled column of the MPT stage, if any (§12).
+    pub coupling: Option<CouplingPlan>,
+    /// The turbulent fluctuations, if any (§13).
+    pub turbulence: Option<TurbulenceModel>,
+}
+
+impl RunPlan {
+    /// Steps of a stage.
+    pub fn steps(&self, stage: Stage) -> u64 {
+        steps_in(self.duration(stage), self.dt)
+    }
+
+    /// Simulated duration of a stage, s.
+    pub fn duration(&self, stage: Stage) -> f64 {
+        match stage {
+            Stage::Spt => self.spt_duration,
+            Stage::Mpt => self.mpt_duration,
+        }
+    }
+
+    /// The fluid of a stage: the log law, the coupled column (MPT only) and
+    /// the turbulence carried over from the previous stage (§13).
+    fn fluid(&self, stage: Stage, turbulence: Option<Langevin>) -> Fluid {
+        let mut fluid = Fluid::clear(self.log_law);
+        if stage == Stage::Mpt {
+            fluid.coupling = self
+                .coupling
+                .map(|c| Coupling::new(c.grid, self.log_law, c.fluid_every, c.density));
+        }
+        fluid.turbulence = turbulence;
+        fluid
+    }
+
+    /// The turbulence of the run (§13: one generator of its own, SPT then
+    /// MPT), or `None`; "none" draws nothing.
+    fn start_turbulence(&self) -> Option<Langevin> {
+        self.turbulence.map(|m| Langevin::new(m, self.seed))
+    }
+}
+
+/// Where a run's output goes: one [`StageSink`] per stage, and the sizing.
+pub trait RunSink {
+    /// What the sink can fail with (e.g. an I/O error of the log).
+    type Error;
+    /// The observer of one stage.
+    type Stage<'a>: StageSink<Error = Self::Error>
+    where
+        Self: 'a;
+    /// A stage starts: its initial system and fluid, and its step count.
+    fn open_stage(
+        &mut self,
+        stage: Stage,
+        sys: &System,
+        fluid: &Fluid,
+        steps: u64,
+    ) -> Result<Self::Stage<'_>, Self::Error>;
+    /// The control volume was sized (§8.2), between the stages.
+    fn sized(&mut self, sizing: &Sizing) -> Result<(), Self::Error>;
+}
+
+/// The observer of one stage, told how the stage ended.
+pub trait StageSink: Observer {
+    /// The stage ended (`outcome.completed` false: stopped by
+    /// [`Observer::keep_going`]); `sys` is its last state.
+    fn finish(self, outcome: &StageOutcome, sys: &System) -> Result<(), Self::Error>;
+}
+
+impl RunSink for () {
+    type Error = std::convert::Infallible;
+    type Stage<'a> = ();
+    fn open_stage(&mut self, _: Stage, _: &System, _: &Fluid, _: u64) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    fn sized(&mut self, _: &Sizing) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+impl StageSink for () {
+    fn finish(self, _: &StageOutcome, _: &System) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError<E> {
+    /// The physics broke an invariant.
+    #[error("{} stage: {source}", stage.name())]
+    Invariant {
+        /// Stage.
+        stage: Stage,
+        /// What broke.
+        source: InvariantViolation,
+    },
+    /// Sizing impossible.
+    #[error(transparent)]
+    Sizing(#[from] SizingError),
+    /// Placement impossible.
+    #[error(transparent)]
+    Placement(#[from] PlacementError),
+    /// The sink failed.
+    #[error("{0}")]
+    Sink(E),
+}
+
+impl<E> RunError<E> {
+    fn in_stage(stage: Stage) -> impl Fn(StepError<E>) -> RunError<E> {
+        move |e| match e {
+            StepError::Invariant(source) => RunError::Invariant { stage, source },
+            StepError::Observer(e) => RunError::Sink(e),
+        }
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutcome {
+    /// The SPT stage.
+    pub spt: StageOutcome,
+    /// The sizing (absent if the SPT stage was stopped).
+    pub sizing: Option<Sizing>,
+    /// The MPT stage (absent if the run stopped before it).
+    pub mpt: Option<StageOutcome>,
+}
+
+impl RunOutcome {
+    /// Steps traced in both stages.
+    pub fn steps(&self) -> u64 {
+        self.spt.totals.steps + self.mpt.map_or(0, |m| m.totals.steps)
+    }
+}
+
+/// Run `plan`: SPT (§8.1), sizing (§8.2), placement (§8.3) and MPT, every
+/// stage reported to `sink`. A stage stopped by its sink ends the run there.
+pub fn run_sequence<S: RunSink>(
+    plan: &RunPlan,
+    sink: &mut S,
+) -> Result<RunOutcome, RunError<S::Error>> {
+    let p = &plan.params;
+    let mut rng = Pcg64::seed_from_u64(plan.seed);
+
+    // §8.1: one grain, traced from its pick-up
+    let mut sys = spt_system(p, plan.spt_length, plan.dt);
+    let mut turbulence = plan.start_turbulence();
+    if let Some(t) = &mut turbulence {
+        t.start_grains(sys.grains.iter().map(|g| g.kin.y));
+    }
+    let mut fluid = plan.fluid(Stage::Spt, turbulence);
+    let steps = plan.steps(Stage::Spt);
+    let mut obs = sink
+        .open_stage(Stage::Spt, &sys, &fluid, steps)
+        .map_err(RunError::Sink)?;
+    let spt = run_spt(&mut sys, p, &mut fluid, &mut rng, &mut obs, steps)
+        .map_err(RunError::in_stage(Stage::Spt))?;
+    obs.finish(&spt.outcome, &sys).map_err(RunError::Sink)?;
+    let mut outcome = RunOutcome {
+        spt: spt.outcome,
+        sizing: None,
+        mpt: None,
+    };
+    if !spt.outcome.completed {
+        return Ok(outcome);
+    }
+
+    // §8.2
+    let sizing = size_control_volume(&plan.sizing, p, spt.mean_u)?;
+    sink.sized(&sizing).map_err(RunError::Sink)?;
+    outcome.sizing = Some(sizing);
+
+    // §8.3: the grains placed from the SPT pool; the turbulence carried on
+    // to each of them, in id order (§13)
+    let grains = place_grains(
+        sizing.n_particles,
+        sizing.length,
+        p.diameter,
+        &spt.pool,
+        &mut rng,
+    )?;
+    let mut sys = System {
+        step: 0,
+        dt: plan.dt,
+        length: sizing.length,
+        grains,
+    };
+    let mut turbulence = fluid.turbulence.take();
+    if let Some(t) = &mut turbulence {
+        t.start_grains(sys.grains.iter().map(|g| g.kin.y));
+    }
+    let mut fluid = plan.fluid(Stage::Mpt, turbulence);
+    let steps = plan.steps(Stage::Mpt);
+    let mut obs = sink
+        .open_stage(Stage::Mpt, &sys, &fluid, steps)
+        .map_err(RunError::Sink)?;
+    let mpt = run_stage(&mut sys, p, &mut fluid, &mut rng, &mut obs, steps)
+        .map_err(RunError::in_stage(Stage::Mpt))?;
+    obs.finish(&mpt, &sys).map_err(RunError::Sink)?;
+    outcome.mpt = Some(mpt);
+    Ok(outcome)
+}

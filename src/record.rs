@@ -7,6 +7,9 @@ use std::io::{Seek, Write};
 
 use crate::config::Config;
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
+use crate::log::metadata::{
+    EndFields, EndRecord, MetaRecord, RunRecord, SizingRecord, StageEnd, StageRecord,
+};
 use crate::log::scene::{bed_scene, flow_scene, GrainFrames, Time};
 use crate::log::topics::{
     time_to_nanos, Stage, FORMAT_VERSION, META_END, META_RUN, META_SIZING, SCHEMA_BED,
@@ -356,30 +359,21 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
     }
 }
 
-fn stage_metadata(
+/// `bedload.stage.STAGE`.
+fn stage_record(
     sys: &System,
     cfg: &Config,
     fluid: &Fluid,
     duration: f64,
     steps: u64,
-) -> BTreeMap<String, String> {
+) -> StageRecord {
     let d = cfg.particle.diameter;
     let coupled = fluid.coupling.as_ref();
-    BTreeMap::from([
-        (
-            "coupling".to_string(),
-            if coupled.is_some() { "two-way" } else { "none" }.to_string(),
-        ),
-        (
-            "fluid_every".to_string(),
-            coupled.map_or(0, |c| c.fluid_every).to_string(),
-        ),
-        (
-            "cells".to_string(),
-            coupled.map_or(0, |c| c.column.grid.n).to_string(),
-        ),
-        (
-            "turbulence".to_string(),
+    StageRecord {
+        coupling: Some(if coupled.is_some() { "two-way" } else { "none" }.to_string()),
+        fluid_every: Some(coupled.map_or(0, |c| c.fluid_every)),
+        cells: Some(coupled.map_or(0, |c| c.column.grid.n as u64)),
+        turbulence: Some(
             if fluid.turbulence.is_some() {
                 "langevin"
             } else {
@@ -387,16 +381,13 @@ fn stage_metadata(
             }
             .to_string(),
         ),
-        ("n_particles".to_string(), sys.grains.len().to_string()),
-        ("length".to_string(), sys.length.to_string()),
-        (
-            "n_bed".to_string(),
-            ((sys.length / d).round() as u64).to_string(),
-        ),
-        ("dt".to_string(), sys.dt.to_string()),
-        ("duration".to_string(), duration.to_string()),
-        ("steps".to_string(), steps.to_string()),
-    ])
+        n_particles: Some(sys.grains.len() as u32),
+        length: Some(sys.length),
+        n_bed: Some((sys.length / d).round() as u64),
+        dt: Some(sys.dt),
+        duration: Some(duration),
+        steps: Some(steps),
+    }
 }
 
 impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for Recorder<'r, W, H> {
@@ -422,7 +413,7 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
         };
         log.write_metadata(
             &stage.metadata_name(),
-            stage_metadata(sys, cfg, fluid, duration, steps),
+            stage_record(sys, cfg, fluid, duration, steps).to_map(),
         )?;
         let ch = StageChannels {
             state: log.add_channel(&stage.state_topic(), SCHEMA_STATE)?,
@@ -482,7 +473,7 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
 
     fn sized(&mut self, sizing: &Sizing) -> Result<(), LogError> {
         self.log
-            .write_metadata(META_SIZING, sizing_metadata(sizing))?;
+            .write_metadata(META_SIZING, sizing_record(sizing).to_map())?;
         self.summary.sizing = Some(*sizing);
         Ok(())
     }
@@ -535,50 +526,46 @@ impl<W: Write + Seek + Send + 'static, H: ?Sized> StageRecorder<'_, W, H> {
     }
 }
 
-/// Metadata `bedload.sizing`.
-fn sizing_metadata(s: &Sizing) -> BTreeMap<String, String> {
-    BTreeMap::from([
-        ("q_b".to_string(), s.q_b.to_string()),
-        ("mean_u_spt".to_string(), s.mean_u_spt.to_string()),
-        ("n_particles".to_string(), s.n_particles.to_string()),
-        ("length".to_string(), s.length.to_string()),
-        ("n_bed".to_string(), s.n_bed.to_string()),
-        ("tau_star".to_string(), s.tau_star.to_string()),
-        ("implied_q_b".to_string(), s.implied_q_b.to_string()),
-        ("q_star".to_string(), s.q_star.to_string()),
-        ("n_float".to_string(), s.n_float.to_string()),
-    ])
+/// `bedload.sizing`.
+fn sizing_record(s: &Sizing) -> SizingRecord {
+    SizingRecord {
+        q_b: Some(s.q_b),
+        mean_u_spt: Some(s.mean_u_spt),
+        n_particles: Some(s.n_particles),
+        length: Some(s.length),
+        n_bed: Some(s.n_bed),
+        tau_star: Some(s.tau_star),
+        implied_q_b: Some(s.implied_q_b),
+        q_star: Some(s.q_star),
+        n_float: Some(s.n_float),
+    }
 }
 
-/// Metadata `bedload.end` (an addition to format 1): how the run ended.
-fn end_metadata(summary: &RunSummary, error: Option<&str>) -> BTreeMap<String, String> {
-    let mut m = BTreeMap::from([("completed".to_string(), summary.completed().to_string())]);
-    if let Some(e) = error {
-        m.insert("error".to_string(), e.to_string());
-    }
-    let mut put = |stage: Stage, c: &StageCounts| {
-        let n = stage.name();
-        m.insert(format!("{n}.completed"), c.completed.to_string());
-        m.insert(format!("{n}.t_end"), c.t_end.to_string());
-        m.insert(format!("{n}.steps"), c.totals.steps.to_string());
-        m.insert(
-            format!("{n}.bed_contacts"),
-            c.totals.bed_contacts.to_string(),
-        );
-        m.insert(format!("{n}.stops"), c.stops.to_string());
-        m.insert(format!("{n}.collisions"), c.totals.collisions.to_string());
-        m.insert(format!("{n}.multi_steps"), c.totals.multi_steps.to_string());
-        m.insert(format!("{n}.cap_hits"), c.totals.cap_hits.to_string());
-        m.insert(
-            format!("{n}.segment_corrections"),
-            c.totals.segment_corrections.to_string(),
-        );
+/// `bedload.end` (an addition to format 1): how the run ended.
+fn end_record(summary: &RunSummary, error: Option<&str>) -> EndRecord {
+    let stage = |c: &StageCounts| StageEnd {
+        completed: Some(c.completed),
+        t_end: Some(c.t_end),
+        steps: Some(c.totals.steps),
+        bed_contacts: Some(c.totals.bed_contacts),
+        stops: Some(c.stops),
+        collisions: Some(c.totals.collisions),
+        multi_steps: Some(c.totals.multi_steps),
+        cap_hits: Some(c.totals.cap_hits),
+        segment_corrections: Some(c.totals.segment_corrections),
     };
-    put(Stage::Spt, &summary.spt);
+    let mut stages = BTreeMap::from([(Stage::Spt, stage(&summary.spt))]);
     if let Some(mpt) = &summary.mpt {
-        put(Stage::Mpt, mpt);
+        stages.insert(Stage::Mpt, stage(mpt));
     }
-    m
+    EndRecord {
+        run: EndFields {
+            completed: Some(summary.completed()),
+            error: error.map(str::to_string),
+            ..EndFields::default()
+        },
+        stages,
+    }
 }
 
 /// Run SPT, sizing and MPT for `cfg` (preset name `preset` for the record),
@@ -607,12 +594,15 @@ pub fn record<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     let summary = rec.summary;
     match run {
         Ok(_) => {
-            log.write_metadata(META_END, end_metadata(&summary, None))?;
+            log.write_metadata(META_END, end_record(&summary, None).to_map())?;
             Ok((summary, log.finish()?))
         }
         Err(RecordError::Log(e)) => Err(RecordError::Log(e)),
         Err(e) => {
-            log.write_metadata(META_END, end_metadata(&summary, Some(&e.to_string())))?;
+            log.write_metadata(
+                META_END,
+                end_record(&summary, Some(&e.to_string())).to_map(),
+            )?;
             log.finish()?;
             Err(e)
         }
@@ -627,16 +617,14 @@ fn write_run_metadata<W: Write + Seek + Send + 'static>(
 ) -> Result<(), RecordError> {
     log.set_data_encoding(cfg.log.encoding);
     let config_json = serde_json::to_string(cfg).map_err(LogError::Json)?;
-    log.write_metadata(
-        META_RUN,
-        BTreeMap::from([
-            ("format".to_string(), FORMAT_VERSION.to_string()),
-            ("software".to_string(), software()),
-            ("seed".to_string(), cfg.seed.to_string()),
-            ("preset".to_string(), preset.to_string()),
-            ("config".to_string(), config_json),
-            ("encoding".to_string(), cfg.log.encoding.name().to_string()),
-        ]),
-    )?;
+    let run = RunRecord {
+        format: Some(FORMAT_VERSION.to_string()),
+        software: Some(software()),
+        seed: Some(cfg.seed.to_string()),
+        preset: Some(preset.to_string()),
+        config: Some(config_json),
+        encoding: Some(cfg.log.encoding.name().to_string()),
+    };
+    log.write_metadata(META_RUN, run.to_map())?;
     Ok(())
 }

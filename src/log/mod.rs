@@ -5,6 +5,7 @@
 pub mod convert;
 pub mod encoding;
 pub mod messages;
+pub mod metadata;
 pub mod reader;
 mod records;
 pub mod repair;

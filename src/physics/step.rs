@@ -116,6 +116,15 @@ impl Event {
     }
 }
 
+/// A bed contact to resolve: grain `i` at step fraction `r` on the bed
+/// sphere centred at `bed_x`.
+#[derive(Debug, Clone, Copy)]
+struct BedHit {
+    i: usize,
+    r: f64,
+    bed_x: f64,
+}
+
 /// A candidate event, valid while both grains' segments are the ones it was
 /// computed on (checked by version numbers).
 #[derive(Debug, Clone, Copy)]
@@ -362,12 +371,13 @@ impl Stepper {
             }
             match c.event {
                 Event::Bed { bed_x } => {
-                    self.resolve_bed_contact(sys, p, flow, rng, obs, i, c.r, bed_x)?;
+                    let hit = BedHit { i, r: c.r, bed_x };
+                    self.resolve_bed_contact(sys, p, flow, rng, obs, hit)?;
                     report.bed_contacts += 1;
                     self.event_counts[i] += 1;
                 }
                 Event::Collision => {
-                    self.resolve_collision(sys, p, flow, obs, i, j, c.r)?;
+                    self.resolve_collision(sys, p, flow, obs, &c)?;
                     report.collisions += 1;
                     self.event_counts[i] += 1;
                     self.event_counts[j] += 1;
@@ -484,7 +494,6 @@ impl Stepper {
         };
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn resolve_bed_contact<F: FluidSeen, R: Rng + ?Sized, O: Observer>(
         &mut self,
         sys: &System,
@@ -492,10 +501,9 @@ impl Stepper {
         flow: &F,
         rng: &mut R,
         obs: &mut O,
-        i: usize,
-        r: f64,
-        bed_x: f64,
+        hit: BedHit,
     ) -> Result<(), StepError<O::Error>> {
+        let BedHit { i, r, bed_x } = hit;
         let k = self.segments[i].at(r);
         let (rebound, xi): (Rebound, Option<f64>) = match p.rebound {
             ReboundModel::Stochastic => {
@@ -594,17 +602,15 @@ impl Stepper {
         y
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn resolve_collision<F: FluidSeen, O: Observer>(
         &mut self,
         sys: &System,
         p: &Params,
         flow: &F,
         obs: &mut O,
-        i: usize,
-        j: usize,
-        r: f64,
+        c: &Candidate,
     ) -> Result<(), StepError<O::Error>> {
+        let (i, j, r) = (c.i as usize, c.j as usize, c.r);
         let (ki, kj) = (self.segments[i].at(r), self.segments[j].at(r));
         let dx = minimum_image(ki.x - kj.x, sys.length);
         let phi = tangent_angle(dx, ki.y - kj.y);

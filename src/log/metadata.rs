@@ -1,0 +1,380 @@
+//! The typed metadata records of LOG-FORMAT.md: `bedload.run`,
+//! `bedload.sizing`, `bedload.stage.*` and `bedload.end`. Their keys are
+//! spelled here alone; the recorder writes and every reader reads them
+//! through these types (one conversion each way).
+//!
+//! A record's values are strings in MCAP. A key that is absent reads as
+//! `None` (hand-made, repaired or older logs carry fewer keys); a key whose
+//! value does not parse is an error naming the record, the key and what was
+//! expected.
+
+use std::collections::BTreeMap;
+use std::fmt::Display;
+use std::str::FromStr;
+
+use super::topics::{META_END, META_RUN, META_SIZING};
+use crate::stage::Stage;
+
+/// A metadata value that does not parse.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("metadata record `{record}`: key `{key}` = {value:?} is not {expected}")]
+pub struct MetaError {
+    /// The record's name.
+    pub record: String,
+    /// The key.
+    pub key: String,
+    /// The value found.
+    pub value: String,
+    /// What was expected.
+    pub expected: &'static str,
+}
+
+/// What a value of type `T` is, for errors.
+trait Expected {
+    const WHAT: &'static str;
+}
+impl Expected for f64 {
+    const WHAT: &'static str = "a number";
+}
+impl Expected for u64 {
+    const WHAT: &'static str = "a whole number";
+}
+impl Expected for u32 {
+    const WHAT: &'static str = "a whole number";
+}
+impl Expected for bool {
+    const WHAT: &'static str = "`true` or `false`";
+}
+impl Expected for String {
+    const WHAT: &'static str = "text";
+}
+
+fn get<T: FromStr + Expected>(
+    m: &BTreeMap<String, String>,
+    record: &str,
+    key: &str,
+) -> Result<Option<T>, MetaError> {
+    match m.get(key) {
+        None => Ok(None),
+        Some(v) => v.parse().map(Some).map_err(|_| MetaError {
+            record: record.to_string(),
+            key: key.to_string(),
+            value: v.clone(),
+            expected: T::WHAT,
+        }),
+    }
+}
+
+fn put<T: Display>(m: &mut BTreeMap<String, String>, key: String, v: &Option<T>) {
+    if let Some(v) = v {
+        m.insert(key, v.to_string());
+    }
+}
+
+/// A record type: its fields, each an optional key of the record, written
+/// with `prefix` before the key (`bedload.end`'s per-stage keys).
+macro_rules! meta_record {
+    ($(#[$m:meta])* $name:ident { $($(#[$fm:meta])* $field:ident: $ty:ty = $key:literal,)* }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Default, PartialEq)]
+        pub struct $name {
+            $($(#[$fm])* pub $field: Option<$ty>,)*
+        }
+
+        impl $name {
+            fn write(&self, m: &mut BTreeMap<String, String>, prefix: &str) {
+                $(put(m, format!("{prefix}{}", $key), &self.$field);)*
+            }
+
+            fn read(
+                m: &BTreeMap<String, String>,
+                record: &str,
+                prefix: &str,
+            ) -> Result<$name, MetaError> {
+                Ok($name {
+                    $($field: get(m, record, &format!("{prefix}{}", $key))?,)*
+                })
+            }
+        }
+    };
+}
+
+meta_record! {
+    /// `bedload.run`: format, software, seed, preset and the full config.
+    RunRecord {
+        /// Log format version.
+        format: String = "format",
+        /// `bedload VERSION`.
+        software: String = "software",
+        /// The run's seed.
+        seed: String = "seed",
+        /// The preset the config was built from.
+        preset: String = "preset",
+        /// The full resolved config, JSON.
+        config: String = "config",
+        /// Data encoding (`msgpack` or `json`).
+        encoding: String = "encoding",
+    }
+}
+
+meta_record! {
+    /// `bedload.sizing`: the MPT control volume (MODEL.md §8.2).
+    SizingRecord {
+        /// `q_B`, m²/s.
+        q_b: f64 = "q_b",
+        /// Mean SPT velocity `ū_p`, m/s.
+        mean_u_spt: f64 = "mean_u_spt",
+        /// `N`.
+        n_particles: u32 = "n_particles",
+        /// `L`, m.
+        length: f64 = "length",
+        /// `n_b`.
+        n_bed: u32 = "n_bed",
+        /// Shields number of the sizing.
+        tau_star: f64 = "tau_star",
+        /// `N·A3·d²·ū_p/L`, m²/s.
+        implied_q_b: f64 = "implied_q_b",
+        /// `q*`.
+        q_star: f64 = "q_star",
+        /// `N` before rounding.
+        n_float: f64 = "n_float",
+    }
+}
+
+meta_record! {
+    /// `bedload.stage.STAGE`: a stage's setting at its start.
+    StageRecord {
+        /// `two-way` or `none`.
+        coupling: String = "coupling",
+        /// Steps between column updates (0 without coupling).
+        fluid_every: u64 = "fluid_every",
+        /// Column cells (0 without coupling).
+        cells: u64 = "cells",
+        /// `langevin` or `none`.
+        turbulence: String = "turbulence",
+        /// Grains at the start.
+        n_particles: u32 = "n_particles",
+        /// `L`, m.
+        length: f64 = "length",
+        /// `n_b`.
+        n_bed: u64 = "n_bed",
+        /// `Δt`, s.
+        dt: f64 = "dt",
+        /// Configured duration, s.
+        duration: f64 = "duration",
+        /// Configured steps.
+        steps: u64 = "steps",
+    }
+}
+
+meta_record! {
+    /// One stage's part of `bedload.end` (keys `STAGE.KEY`).
+    StageEnd {
+        /// All steps were traced.
+        completed: bool = "completed",
+        /// Simulated time reached, s.
+        t_end: f64 = "t_end",
+        /// Steps traced.
+        steps: u64 = "steps",
+        /// Bed contacts.
+        bed_contacts: u64 = "bed_contacts",
+        /// Contacts that ended in a stop.
+        stops: u64 = "stops",
+        /// Particle collisions.
+        collisions: u64 = "collisions",
+        /// Steps with a grain in more than one event.
+        multi_steps: u64 = "multi_steps",
+        /// Steps that hit the event cap.
+        cap_hits: u64 = "cap_hits",
+        /// Segment overlaps removed without a collision.
+        segment_corrections: u64 = "segment_corrections",
+    }
+}
+
+meta_record! {
+    /// The run-wide keys of `bedload.end`.
+    EndFields {
+        /// Both stages ran to the end.
+        completed: bool = "completed",
+        /// Why the run failed.
+        error: String = "error",
+        /// `repair`: the damaged file this one was rebuilt from.
+        repaired_from: String = "repaired_from",
+        /// `repair`: where the damaged input ended.
+        input_end: String = "input_end",
+    }
+}
+
+/// `bedload.end`: how the run ended (an addition to format 1).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EndRecord {
+    /// The run-wide keys.
+    pub run: EndFields,
+    /// Per stage (only stages with a key).
+    pub stages: BTreeMap<Stage, StageEnd>,
+}
+
+/// A typed metadata record: its name and its conversions.
+pub trait MetaRecord: Sized {
+    /// The record's name, for errors (`bedload.stage.*` for stages).
+    const NAME: &'static str;
+    /// The record as MCAP metadata.
+    fn to_map(&self) -> BTreeMap<String, String>;
+    /// The record from MCAP metadata.
+    fn from_map(m: &BTreeMap<String, String>) -> Result<Self, MetaError>;
+}
+
+macro_rules! flat_record {
+    ($name:ident, $rec:expr) => {
+        impl MetaRecord for $name {
+            const NAME: &'static str = $rec;
+            fn to_map(&self) -> BTreeMap<String, String> {
+                let mut m = BTreeMap::new();
+                self.write(&mut m, "");
+                m
+            }
+            fn from_map(m: &BTreeMap<String, String>) -> Result<$name, MetaError> {
+                $name::read(m, $rec, "")
+            }
+        }
+    };
+}
+
+flat_record!(RunRecord, META_RUN);
+flat_record!(SizingRecord, META_SIZING);
+flat_record!(StageRecord, "bedload.stage.*");
+
+impl MetaRecord for EndRecord {
+    const NAME: &'static str = META_END;
+    fn to_map(&self) -> BTreeMap<String, String> {
+        let mut m = BTreeMap::new();
+        self.run.write(&mut m, "");
+        for (s, e) in &self.stages {
+            e.write(&mut m, &format!("{}.", s.name()));
+        }
+        m
+    }
+    fn from_map(m: &BTreeMap<String, String>) -> Result<EndRecord, MetaError> {
+        let mut stages = BTreeMap::new();
+        for s in Stage::ALL {
+            let e = StageEnd::read(m, META_END, &format!("{}.", s.name()))?;
+            if e != StageEnd::default() {
+                stages.insert(s, e);
+            }
+        }
+        Ok(EndRecord {
+            run: EndFields::read(m, META_END, "")?,
+            stages,
+        })
+    }
+}
+
+impl EndRecord {
+    /// The record says the run completed.
+    pub fn completed(&self) -> bool {
+        self.run.completed == Some(true)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn round_trip<R: MetaRecord + PartialEq + std::fmt::Debug>(r: R) {
+        let m = r.to_map();
+        assert_eq!(R::from_map(&m).unwrap(), r);
+    }
+
+    #[test]
+    fn every_record_round_trips() {
+        round_trip(RunRecord {
+            format: Some("1".into()),
+            software: Some("bedload 0.1.0".into()),
+            seed: Some("3".into()),
+            preset: Some("paper".into()),
+            config: Some("{\"seed\":3}".into()),
+            encoding: Some("msgpack".into()),
+        });
+        round_trip(SizingRecord {
+            q_b: Some(3.0457351417014584e-4),
+            mean_u_spt: Some(0.9848),
+            n_particles: Some(7),
+            length: Some(0.188),
+            n_bed: Some(47),
+            tau_star: Some(0.16),
+            implied_q_b: Some(3.071898314437815e-4),
+            q_star: Some(0.30388387255660676),
+            n_float: Some(7.383384491528453),
+        });
+        round_trip(StageRecord {
+            coupling: Some("two-way".into()),
+            fluid_every: Some(5),
+            cells: Some(302),
+            turbulence: Some("none".into()),
+            n_particles: Some(7),
+            length: Some(0.188),
+            n_bed: Some(47),
+            dt: Some(0.002),
+            duration: Some(100.0),
+            steps: Some(50_000),
+        });
+        let full = StageEnd {
+            completed: Some(true),
+            t_end: Some(63.794),
+            steps: Some(31_897),
+            bed_contacts: Some(12),
+            stops: Some(1),
+            collisions: Some(4),
+            multi_steps: Some(2),
+            cap_hits: Some(0),
+            segment_corrections: Some(0),
+        };
+        round_trip(EndRecord {
+            run: EndFields {
+                completed: Some(false),
+                error: Some("mpt stage: invariant broken".into()),
+                ..EndFields::default()
+            },
+            stages: BTreeMap::from([
+                (Stage::Spt, full.clone()),
+                (
+                    Stage::Mpt,
+                    StageEnd {
+                        t_end: Some(4.5),
+                        ..StageEnd::default()
+                    },
+                ),
+            ]),
+        });
+        // the keys as LOG-FORMAT.md spells them, and f64s exactly
+        let m = EndRecord {
+            run: EndFields {
+                completed: Some(true),
+                ..EndFields::default()
+            },
+            stages: BTreeMap::from([(Stage::Mpt, full)]),
+        }
+        .to_map();
+        assert_eq!(m["completed"], "true");
+        assert_eq!(m["mpt.t_end"], "63.794");
+        assert_eq!(m["mpt.segment_corrections"], "0");
+        assert_eq!(m.len(), 10);
+    }
+
+    #[test]
+    fn an_absent_key_is_none_and_a_bad_value_names_the_key() {
+        let m = BTreeMap::from([("length".to_string(), "0.2".to_string())]);
+        let s = SizingRecord::from_map(&m).unwrap();
+        assert_eq!((s.length, s.q_b), (Some(0.2), None));
+        let m = BTreeMap::from([("mpt.stops".to_string(), "many".to_string())]);
+        let e = EndRecord::from_map(&m).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "metadata record `bedload.end`: key `mpt.stops` = \"many\" is not a whole number"
+        );
+        assert!(EndRecord::from_map(&BTreeMap::new())
+            .unwrap()
+            .stages
+            .is_empty());
+    }
+}

@@ -75,7 +75,7 @@ pub struct FluidConfig {
 /// Interphase momentum transfer (MODEL.md §12).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Coupling {
+pub enum CouplingMode {
     /// Clear water: the grains do not act on the flow (the paper).
     None,
     /// The grains' drag is the momentum sink of a 1-D fluid column (MPT).
@@ -85,7 +85,7 @@ pub enum Coupling {
 /// Turbulent fluctuations seen by the grains (MODEL.md §13).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Turbulence {
+pub enum TurbulenceMode {
     /// No fluctuations (the paper).
     None,
     /// A Langevin process per grain with Nezu & Nakagawa's intensities.
@@ -95,7 +95,7 @@ pub enum Turbulence {
 /// Flow profile (§2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum FlowProfile {
+pub enum ProfileShape {
     /// Clear-water log law.
     Log,
 }
@@ -105,7 +105,7 @@ pub enum FlowProfile {
 #[serde(deny_unknown_fields)]
 pub struct FlowConfig {
     /// Profile: only "log" now.
-    pub profile: FlowProfile,
+    pub profile: ProfileShape,
     /// Shear velocity `u*`, m/s.
     pub shear_velocity: f64,
     /// Flow depth `h`, m.
@@ -123,13 +123,13 @@ pub struct FlowConfig {
     /// Bulk mean velocity `U_m`, m/s, for the consistency checks.
     pub bulk_velocity: f64,
     /// "none" (paper) or "two-way" (§12).
-    pub coupling: Coupling,
+    pub coupling: CouplingMode,
     /// Column cells per grain diameter `c` (§12).
     pub cells_per_d: f64,
     /// Steps between column updates (§12).
     pub fluid_every: u32,
     /// "none" (paper) or "langevin" (§13).
-    pub turbulence: Turbulence,
+    pub turbulence: TurbulenceMode,
 }
 
 /// The bed (§4).
@@ -239,7 +239,7 @@ impl LogConfig {
     /// The log writer's options.
     pub fn writer_options(&self) -> crate::log::writer::WriterOptions {
         crate::log::writer::WriterOptions {
-            library: crate::record::software(),
+            library: crate::software(),
             chunk_size: self.chunk_size,
             chunk_span: crate::log::topics::time_to_nanos(self.chunk_span),
             compression_level: self.compression_level,
@@ -352,7 +352,7 @@ impl Config {
                 density: 1000.0,
             },
             flow: FlowConfig {
-                profile: FlowProfile::Log,
+                profile: ProfileShape::Log,
                 shear_velocity: 0.116,
                 depth: 0.0605,
                 kappa: 0.4,
@@ -361,10 +361,10 @@ impl Config {
                 zero_level: 0.25,
                 energy_slope: 0.02,
                 bulk_velocity: 1.364,
-                coupling: Coupling::None,
+                coupling: CouplingMode::None,
                 cells_per_d: 20.0,
                 fluid_every: 5,
-                turbulence: Turbulence::None,
+                turbulence: TurbulenceMode::None,
             },
             bed: BedConfig {
                 rebound: ReboundModel::Stochastic,
@@ -415,10 +415,10 @@ impl Config {
             "coupled" | "turbulent" | "combined" => {
                 let mut c = Config::paper();
                 if name != "turbulent" {
-                    c.flow.coupling = Coupling::TwoWay;
+                    c.flow.coupling = CouplingMode::TwoWay;
                 }
                 if name != "coupled" {
-                    c.flow.turbulence = Turbulence::Langevin;
+                    c.flow.turbulence = TurbulenceMode::Langevin;
                 }
                 Ok(c)
             }
@@ -460,7 +460,7 @@ impl Config {
     /// The flow of this config.
     pub fn flow(&self) -> LogLaw {
         match self.flow.profile {
-            FlowProfile::Log => LogLaw::new(
+            ProfileShape::Log => LogLaw::new(
                 self.flow.shear_velocity,
                 self.flow.kappa,
                 self.flow.log_law_constant,
@@ -513,12 +513,12 @@ impl Config {
                 length: sz.length,
             },
             log_law: self.flow(),
-            coupling: (self.flow.coupling == Coupling::TwoWay).then(|| CouplingPlan {
+            coupling: (self.flow.coupling == CouplingMode::TwoWay).then(|| CouplingPlan {
                 grid: self.column_grid(),
                 fluid_every: u64::from(self.flow.fluid_every),
                 density: self.fluid.density,
             }),
-            turbulence: (self.flow.turbulence == Turbulence::Langevin)
+            turbulence: (self.flow.turbulence == TurbulenceMode::Langevin)
                 .then(|| self.turbulence_model()),
         }
     }
@@ -729,7 +729,7 @@ impl Config {
                 ),
             ));
         }
-        if self.flow.coupling == Coupling::TwoWay {
+        if self.flow.coupling == CouplingMode::TwoWay {
             let d = self.particle.diameter;
             let grid = self.column_grid();
             if grid.height <= 0.0 {

@@ -12,3 +12,8 @@ pub mod physics;
 pub mod record;
 pub mod stage;
 pub mod sweep;
+
+/// The software name and version written into the header and metadata.
+pub fn software() -> String {
+    format!("bedload {}", env!("CARGO_PKG_VERSION"))
+}

@@ -25,11 +25,6 @@ use crate::physics::stages::{
 };
 use crate::physics::system::System;
 
-/// The software name and version written into the header and metadata.
-pub fn software() -> String {
-    format!("bedload {}", env!("CARGO_PKG_VERSION"))
-}
-
 /// Why a recording failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -619,7 +614,7 @@ fn write_run_metadata<W: Write + Seek + Send + 'static>(
     let config_json = serde_json::to_string(cfg).map_err(LogError::Json)?;
     let run = RunRecord {
         format: Some(FORMAT_VERSION.to_string()),
-        software: Some(software()),
+        software: Some(crate::software()),
         seed: Some(cfg.seed.to_string()),
         preset: Some(preset.to_string()),
         config: Some(config_json),

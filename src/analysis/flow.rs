@@ -2,8 +2,8 @@
 //! §14), from the `/mpt/flow` messages and the `uf`, `vf` arrays of `State`.
 //!
 //! The analyser depends on the log alone: the clear-water log law (§2) and
-//! the fluctuation targets (§13) are evaluated here from the recorded
-//! config, not taken from the simulator.
+//! the fluctuation targets (§13) are the formulas of `crate::formulas`
+//! evaluated at the recorded config, not taken from the simulator.
 
 use std::path::Path;
 
@@ -11,8 +11,10 @@ use polars::prelude::*;
 use serde::Serialize;
 
 use crate::analysis::accumulate::Bins;
-use crate::analysis::pool::mean_sd;
+use crate::analysis::spread::mean_sd;
 use crate::analysis::{AnalysisError, LogResult};
+use crate::config::Config;
+use crate::formulas::{self, LogLaw, TurbulenceModel};
 use crate::log::messages::FlowProfile;
 use crate::log::topics::Stage;
 
@@ -39,46 +41,44 @@ pub struct FlowParams {
 }
 
 impl FlowParams {
-    /// From the config JSON; `None` if a value is missing (an older log).
-    pub fn from_config(c: &serde_json::Value) -> Option<FlowParams> {
-        let get = |a: &str, b: &str| c.get(a)?.get(b)?.as_f64().filter(|v| v.is_finite());
-        let d = get("particle", "diameter")?;
-        Some(FlowParams {
-            u_star: get("flow", "shear_velocity")?,
-            kappa: get("flow", "kappa")?,
-            log_law_constant: get("flow", "log_law_constant")?,
-            roughness_height: get("flow", "roughness_height")?,
-            depth: get("flow", "depth")?,
-            zero_level: 0.5 * d - get("flow", "zero_level")? * d,
-            density: get("fluid", "density")?,
+    /// The values of the logged config.
+    pub fn from_config(c: &Config) -> FlowParams {
+        let d = c.particle.diameter;
+        FlowParams {
+            u_star: c.flow.shear_velocity,
+            kappa: c.flow.kappa,
+            log_law_constant: c.flow.log_law_constant,
+            roughness_height: c.flow.roughness_height,
+            depth: c.flow.depth,
+            zero_level: formulas::zero_level(d, c.flow.zero_level),
+            density: c.fluid.density,
             d,
-        })
+        }
     }
 
     /// The clear-water log law of MODEL.md §2 at `y`, m/s.
     pub fn log_law(&self, y: f64) -> f64 {
-        let y = y.min(self.zero_level + self.depth);
-        if y <= self.zero_level {
-            return 0.0;
+        LogLaw {
+            shear_velocity: self.u_star,
+            kappa: self.kappa,
+            log_law_constant: self.log_law_constant,
+            roughness_height: self.roughness_height,
+            zero_level: self.zero_level,
+            depth: self.depth,
         }
-        // MODEL §2: U = u*·((1/κ)·ln((y − y0)/k_s) + A_r), 0 below its root
-        let u = self.u_star
-            * (((y - self.zero_level) / self.roughness_height).ln() / self.kappa
-                + self.log_law_constant);
-        u.max(0.0)
+        .velocity_at(y)
     }
 
     /// `(σ_u², σ_v², R)` of MODEL.md §13 at `y` (z clamped to `[0, h]`).
     pub fn targets(&self, y: f64) -> (f64, f64, f64) {
-        let h = self.depth;
-        let z = (y - self.zero_level).clamp(0.0, h);
-        let e = (-z / h).exp();
-        // MODEL §13: σ_u = 2.30·u*·e^{−z/h}, σ_v = 1.27·u*·e^{−z/h}
-        let su = 2.30 * self.u_star * e;
-        let sv = 1.27 * self.u_star * e;
-        // R = −(1 − z/h)·e^{2z/h}/(2.30·1.27)
-        let r = -(1.0 - z / h) * (2.0 * z / h).exp() / (2.30 * 1.27);
-        (su * su, sv * sv, r)
+        let s = TurbulenceModel {
+            shear_velocity: self.u_star,
+            depth: self.depth,
+            zero_level: self.zero_level,
+            kappa: self.kappa,
+        }
+        .at_y(y);
+        (s.sigma_u * s.sigma_u, s.sigma_v * s.sigma_v, s.correlation)
     }
 
     /// `ρ·u*²`, Pa.

@@ -24,6 +24,7 @@ pub mod pool;
 pub mod replay;
 pub mod saltation;
 pub mod spill;
+pub mod spread;
 pub mod summary;
 pub mod tables;
 
@@ -32,6 +33,8 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
+use crate::config::Config;
+use crate::log::metadata::{MetaError, SizingRecord, StageRecord};
 use crate::log::reader::{ReadError, Truncation};
 use crate::log::run::{RunError, RunInfo};
 use crate::log::topics::Stage;
@@ -79,18 +82,19 @@ impl HeightOrigin {
 }
 
 /// Validated analysis options (every one is echoed in `summary.json` and
-/// in the figures).
+/// in the figures). The defaults are [`Options::default`]'s alone; the
+/// command line takes them from there.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Options {
-    /// Bin width, in d (default 0.25).
+    /// Bin width, in d.
     pub bin_width: f64,
-    /// Height range, in d (default 0:12).
+    /// Height range, in d.
     pub range: (f64, f64),
-    /// Spin-up dropped at the start of each stage, s (default 0).
+    /// Spin-up dropped at the start of each stage, s.
     pub skip: f64,
-    /// Averaging window `T_a`, s (default 1).
+    /// Averaging window `T_a`, s.
     pub window: f64,
-    /// Reference height of the normalised profile, in d (default 4.1).
+    /// Reference height of the normalised profile, in d.
     pub ref_height: f64,
     /// Origin of heights.
     pub height_origin: HeightOrigin,
@@ -194,29 +198,19 @@ pub struct RunParams {
 }
 
 impl RunParams {
-    /// Reads the parameters from the config JSON.
-    pub fn from_config(c: &serde_json::Value) -> Result<RunParams, AnalysisError> {
-        let get = |a: &str, b: &str| -> Result<f64, AnalysisError> {
-            let v = c
-                .get(a)
-                .and_then(|x| x.get(b))
-                .and_then(|x| x.as_f64())
-                .ok_or_else(|| AnalysisError::Config(format!("config has no number `{a}.{b}`")))?;
-            if !v.is_finite() {
-                return Err(AnalysisError::Config(format!("`{a}.{b}` is {v}")));
-            }
-            Ok(v)
-        };
+    /// The parameters of the logged config.
+    pub fn from_config(c: &Config) -> Result<RunParams, AnalysisError> {
         let p = RunParams {
-            d: get("particle", "diameter")?,
-            dt: get("time", "dt")?,
-            zero_level: get("flow", "zero_level")?,
-            u_star: get("flow", "shear_velocity")?,
+            d: c.particle.diameter,
+            dt: c.time.dt,
+            zero_level: c.flow.zero_level,
+            u_star: c.flow.shear_velocity,
         };
-        if p.d <= 0.0 || p.dt <= 0.0 || p.u_star <= 0.0 {
+        let positive = |v: f64| v > 0.0 && v.is_finite();
+        if !(positive(p.d) && positive(p.dt) && positive(p.u_star) && p.zero_level.is_finite()) {
             return Err(AnalysisError::Config(format!(
-                "particle.diameter ({}), time.dt ({}) and flow.shear_velocity ({}) must be positive",
-                p.d, p.dt, p.u_star
+                "particle.diameter ({}), time.dt ({}) and flow.shear_velocity ({}) must be positive and flow.zero_level ({}) finite",
+                p.d, p.dt, p.u_star, p.zero_level
             )));
         }
         Ok(p)
@@ -245,6 +239,9 @@ pub enum AnalysisError {
         /// The decoder's complaint.
         what: String,
     },
+    /// A metadata record's value does not parse.
+    #[error(transparent)]
+    Meta(#[from] MetaError),
     /// Bad options.
     #[error("bad option: {0}")]
     Options(String),
@@ -279,9 +276,9 @@ pub struct LogResult {
     /// The parameters of MODEL.md §12–§14 (absent in older logs).
     pub flow_params: Option<flow::FlowParams>,
     /// `bedload.sizing`, if present.
-    pub sizing: Option<BTreeMap<String, String>>,
+    pub sizing: Option<SizingRecord>,
     /// `bedload.stage.*` records.
-    pub stage_meta: BTreeMap<&'static str, BTreeMap<String, String>>,
+    pub stage_meta: BTreeMap<&'static str, StageRecord>,
     /// Where the file is cut, if it is.
     pub truncation: Option<Truncation>,
     /// Per stage (only stages selected and present).
@@ -295,8 +292,8 @@ impl LogResult {
     pub fn stage(&self, s: Stage) -> Option<&StageResult> {
         self.stages.iter().find(|r| r.stage == s)
     }
-    /// A sizing value as f64.
-    pub fn sizing_f64(&self, key: &str) -> Option<f64> {
-        self.sizing.as_ref()?.get(key)?.parse().ok()
+    /// `q_B` of the sizing, m²/s, if recorded.
+    pub fn sizing_q_b(&self) -> Option<f64> {
+        self.sizing.as_ref()?.q_b
     }
 }

@@ -22,6 +22,7 @@ use crate::analysis::saltation::{SaltationTracker, Saltations};
 use crate::analysis::{AnalysisError, LogResult, Options, RunParams};
 use crate::log::encoding::Encoding;
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup};
+use crate::log::metadata::{MetaRecord, SizingRecord, StageRecord};
 use crate::log::reader::{Item, LogReader, MessageRef};
 use crate::log::run::check_run;
 use crate::log::topics::{self, Stage, TopicKind};
@@ -396,11 +397,9 @@ impl StageAcc {
     }
 }
 
-fn meta_length(m: &BTreeMap<String, String>) -> Option<f64> {
-    m.get("length")?
-        .parse::<f64>()
-        .ok()
-        .filter(|l| *l > 0.0 && l.is_finite())
+/// A recorded `L` the analysis can use.
+fn valid_length(l: Option<f64>) -> Option<f64> {
+    l.filter(|l| *l > 0.0 && l.is_finite())
 }
 
 fn decode_err(topic: &str, log_time: u64, e: impl std::fmt::Display) -> AnalysisError {
@@ -473,8 +472,8 @@ struct Replay<'o> {
     run: Option<crate::log::run::RunInfo>,
     params: Option<RunParams>,
     flow_params: Option<FlowParams>,
-    sizing: Option<BTreeMap<String, String>>,
-    stage_meta: BTreeMap<&'static str, BTreeMap<String, String>>,
+    sizing: Option<SizingRecord>,
+    stage_meta: BTreeMap<&'static str, StageRecord>,
     acc: [Option<StageAcc>; 2],
     buf: StateBuf,
 }
@@ -500,13 +499,15 @@ impl<'o> Replay<'o> {
     fn metadata(&mut self, m: crate::log::reader::Metadata) -> Result<(), AnalysisError> {
         if m.name == topics::META_RUN && self.run.is_none() {
             let r = check_run(Some(&m.map))?;
-            self.params = Some(RunParams::from_config(&r.config)?);
-            self.flow_params = FlowParams::from_config(&r.config);
+            let cfg: crate::config::Config = r.typed_config()?;
+            self.params = Some(RunParams::from_config(&cfg)?);
+            self.flow_params = Some(FlowParams::from_config(&cfg));
             self.run = Some(r);
         } else if m.name == topics::META_SIZING {
-            self.sizing = Some(m.map);
+            self.sizing = Some(SizingRecord::from_map(&m.map)?);
         } else if let Some(s) = Stage::from_metadata_name(&m.name) {
-            self.stage_meta.insert(s.name(), m.map);
+            self.stage_meta
+                .insert(s.name(), StageRecord::from_map(&m.map)?);
         }
         Ok(())
     }
@@ -585,11 +586,11 @@ impl<'o> Replay<'o> {
             let l = self
                 .stage_meta
                 .get(s.name())
-                .and_then(meta_length)
+                .and_then(|r| valid_length(r.length))
                 .map(|l| (l, s.metadata_name()))
                 .or_else(|| {
                     (s == Stage::Mpt)
-                        .then(|| self.sizing.as_ref().and_then(meta_length))
+                        .then(|| self.sizing.as_ref().and_then(|r| valid_length(r.length)))
                         .flatten()
                         .map(|l| (l, topics::META_SIZING.to_string()))
                 });

@@ -7,9 +7,11 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::analysis::pool::{mean_sd, Pooled};
+use crate::analysis::pool::Pooled;
 use crate::analysis::replay::StageResult;
+use crate::analysis::spread::mean_sd;
 use crate::analysis::{LogResult, Options};
+use crate::log::metadata::MetaRecord;
 
 /// Serialises NaN and infinities as `null`.
 fn num(x: f64) -> Option<f64> {
@@ -356,8 +358,8 @@ fn log_summary(l: &LogResult, o: &Options) -> LogSummary {
         seed: l.run.seed.clone(),
         preset: l.run.preset.clone(),
         config: l.run.config.clone(),
-        sizing: l.sizing.clone(),
-        stage_metadata: l.stage_meta.clone(),
+        sizing: l.sizing.as_ref().map(MetaRecord::to_map),
+        stage_metadata: l.stage_meta.iter().map(|(k, r)| (*k, r.to_map())).collect(),
         partial: l.truncation.is_some(),
         truncation: l.truncation.as_ref().map(|t| {
             serde_json::json!({
@@ -374,7 +376,7 @@ fn log_summary(l: &LogResult, o: &Options) -> LogSummary {
             .map(|r| {
                 (
                     r.stage.name(),
-                    stage_summary(r, o, l.sizing_f64("q_b"), None),
+                    stage_summary(r, o, l.sizing_q_b(), None),
                 )
             })
             .collect(),

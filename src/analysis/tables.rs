@@ -25,8 +25,9 @@ use std::path::Path;
 use polars::prelude::*;
 
 use crate::analysis::accumulate::{l1_distance, mean, WindowRow};
-use crate::analysis::pool::{mean_sd, Pooled};
+use crate::analysis::pool::Pooled;
 use crate::analysis::replay::StageResult;
+use crate::analysis::spread::mean_sd;
 use crate::analysis::{AnalysisError, LogResult, Options};
 
 /// The type of a column.

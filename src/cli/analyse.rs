@@ -33,22 +33,22 @@ pub struct AnalyseArgs {
     #[arg(short, long)]
     pub out: Option<PathBuf>,
     /// Height bin width, in d.
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = Options::default().bin_width)]
     pub bin_width: f64,
     /// Height range LO:HI, in d.
-    #[arg(long, default_value = "0:12")]
+    #[arg(long, default_value_t = default_range())]
     pub range: String,
     /// Spin-up to drop at the start of each stage, s.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = Options::default().skip)]
     pub skip: f64,
     /// Averaging window T_a, s (a whole number of time steps).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = Options::default().window)]
     pub window: f64,
     /// Reference height of the normalised profile (Fig. 12), in d.
-    #[arg(long, default_value_t = 4.1)]
+    #[arg(long, default_value_t = Options::default().ref_height)]
     pub ref_height: f64,
     /// Origin of heights.
-    #[arg(long, value_enum, default_value_t = HeightOrigin::Centres)]
+    #[arg(long, value_enum, default_value_t = Options::default().height_origin)]
     pub height_origin: HeightOrigin,
     /// Stages to analyse.
     #[arg(long, value_enum, default_value_t = StageArg::All)]
@@ -57,16 +57,16 @@ pub struct AnalyseArgs {
     #[arg(long, value_enum, default_value_t = PlotFormat::Png)]
     pub plots: PlotFormat,
     /// Time of the first Fig. 8 snapshot (and start of Fig. 9), s into the MPT stage.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = Options::default().snapshot_at)]
     pub snapshot_at: f64,
     /// Interval between the ten Fig. 8 snapshots, s.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = Options::default().snapshot_every)]
     pub snapshot_every: f64,
     /// Grains drawn in Fig. 9 (those with the most particle collisions in the span).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = Options::default().trajectory_grains)]
     pub trajectory_grains: usize,
     /// Time span of Fig. 9, s.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = Options::default().trajectory_span)]
     pub trajectory_span: f64,
     /// Pool per case (sweep manifests only): one output folder per case,
     /// `OUT/CASE/`, each with its logs and their pooled results. Without
@@ -80,6 +80,12 @@ pub struct AnalyseArgs {
 pub enum GroupBy {
     /// The manifest's `case` column.
     Case,
+}
+
+/// `--range`'s default, `LO:HI` of [`Options::default`].
+fn default_range() -> String {
+    let (lo, hi) = Options::default().range;
+    format!("{lo}:{hi}")
 }
 
 fn parse_range(s: &str) -> anyhow::Result<(f64, f64)> {

@@ -11,6 +11,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use crate::config::Config;
+use crate::log::metadata::{MetaRecord, SizingRecord, StageRecord};
 use crate::log::reader::{Item, LogReader, Metadata};
 use crate::log::run::{check_run, RunError, RunInfo};
 use crate::log::topics;
@@ -22,11 +24,11 @@ pub struct InfoArgs {
     pub log: PathBuf,
 }
 
-fn cfg(c: &serde_json::Value, a: &str, b: &str) -> String {
-    c.get(a)
-        .and_then(|x| x.get(b))
+/// A config value as its JSON text (strings unquoted), as logged.
+fn show<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_value(v)
         .map(|v| v.to_string().trim_matches('"').to_string())
-        .unwrap_or_else(|| "?".into())
+        .unwrap_or_else(|_| "?".into())
 }
 
 /// Runs `bedload info`. Exit code 0 for a complete log, 3 for a truncated one (its data up to the last complete chunk was read).
@@ -100,56 +102,67 @@ fn checked_run(r: &LogReader, metas: &[Metadata]) -> anyhow::Result<RunInfo> {
 
 /// Format, software, seed, preset and the key config values.
 fn print_run(run: &RunInfo) {
-    let c = &run.config;
     println!("format      {}", run.format);
     println!("software    {}", run.software);
     println!("seed        {}", run.seed);
     println!("preset      {}", run.preset);
+    let c: Config = match run.typed_config() {
+        Ok(c) => c,
+        Err(e) => {
+            println!("config      ({e})");
+            return;
+        }
+    };
     println!(
         "config      d = {} m, s = {}, u* = {} m/s, h = {} m, zero level = {} d, dt = {} s, C_D∞ = {}, pick-up (u, v) = ({}, {}) u*",
-        cfg(c, "particle", "diameter"),
-        cfg(c, "particle", "density_ratio"),
-        cfg(c, "flow", "shear_velocity"),
-        cfg(c, "flow", "depth"),
-        cfg(c, "flow", "zero_level"),
-        cfg(c, "time", "dt"),
-        cfg(c, "particle", "drag_coefficient_inf"),
-        cfg(c, "pickup", "u"),
-        cfg(c, "pickup", "v"),
+        show(&c.particle.diameter),
+        show(&c.particle.density_ratio),
+        show(&c.flow.shear_velocity),
+        show(&c.flow.depth),
+        show(&c.flow.zero_level),
+        show(&c.time.dt),
+        show(&c.particle.drag_coefficient_inf),
+        show(&c.pickup.u),
+        show(&c.pickup.v),
     );
-    if c.get("flow").and_then(|f| f.get("coupling")).is_some() {
-        // MODEL.md §12–§13 (logs of earlier versions have neither key)
-        println!(
-            "flow        coupling = {} (cells per d = {}, fluid every {} steps, /mpt/flow every {} steps), turbulence = {}",
-            cfg(c, "flow", "coupling"),
-            cfg(c, "flow", "cells_per_d"),
-            cfg(c, "flow", "fluid_every"),
-            cfg(c, "log", "flow_every"),
-            cfg(c, "flow", "turbulence"),
-        );
-    }
+    println!(
+        "flow        coupling = {} (cells per d = {}, fluid every {} steps, /mpt/flow every {} steps), turbulence = {}",
+        show(&c.flow.coupling),
+        show(&c.flow.cells_per_d),
+        show(&c.flow.fluid_every),
+        show(&c.log.flow_every),
+        show(&c.flow.turbulence),
+    );
     println!(
         "durations   spt {} s, mpt {} s (configured)",
-        cfg(c, "spt", "duration"),
-        cfg(c, "mpt", "duration")
+        show(&c.spt.duration),
+        show(&c.mpt.duration)
     );
+}
+
+/// A metadata record read through its type, as `key = value, ...`; a
+/// value that does not parse is named instead.
+fn typed<R: MetaRecord>(m: &Metadata) -> String {
+    match R::from_map(&m.map) {
+        Ok(r) => r
+            .to_map()
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        Err(e) => format!("({e})"),
+    }
 }
 
 /// The sizing and stage metadata records.
 fn print_metadata(metas: &[Metadata]) {
-    let show = |m: &BTreeMap<String, String>| {
-        m.iter()
-            .map(|(k, v)| format!("{k} = {v}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
     match metas.iter().find(|m| m.name == topics::META_SIZING) {
-        Some(m) => println!("sizing      {}", show(&m.map)),
+        Some(m) => println!("sizing      {}", typed::<SizingRecord>(m)),
         None => println!("sizing      (absent)"),
     }
     for s in topics::Stage::ALL {
         if let Some(m) = metas.iter().find(|m| m.name == s.metadata_name()) {
-            println!("stage {}   {}", s.name(), show(&m.map));
+            println!("stage {}   {}", s.name(), typed::<StageRecord>(m));
         }
     }
 }

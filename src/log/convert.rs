@@ -196,7 +196,7 @@ fn convert_metadata(input: &Path, len: u64, o: &ConvertOptions) -> BTreeMap<Stri
     BTreeMap::from([
         ("source".into(), input.display().to_string()),
         ("source_bytes".into(), len.to_string()),
-        ("software".into(), crate::record::software()),
+        ("software".into(), crate::software()),
         ("encoding".into(), o.encoding.name().into()),
         (
             "stage".into(),

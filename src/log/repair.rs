@@ -30,6 +30,7 @@ use std::path::{Path, PathBuf};
 use mcap::records::{self, Record};
 use mcap::{Compression, WriteOptions};
 
+use super::metadata::{EndFields, EndRecord, MetaRecord};
 use super::records::op;
 use super::records::parse::{
     parse_record, ChunkDecoder, ChunkRecords, Frame, Loc, RecordError, RecordFile, MAGIC,
@@ -523,17 +524,24 @@ fn write_repaired(
     })?;
     rep.last_log_time = out.times.by_name();
     if !out.end_seen {
-        let mut m = BTreeMap::from([
-            ("completed".to_string(), "false".to_string()),
-            ("repaired_from".to_string(), inp.path.clone()),
-            ("input_end".to_string(), rep.input_end.clone()),
-        ]);
+        let mut end = EndRecord {
+            run: EndFields {
+                completed: Some(false),
+                repaired_from: Some(inp.path.clone()),
+                input_end: Some(rep.input_end.clone()),
+                error: None,
+            },
+            stages: BTreeMap::new(),
+        };
         for (s, ns) in &rep.last_log_time {
-            m.insert(format!("{s}.t_end"), (*ns as f64 * 1e-9).to_string());
+            if let Some(stage) = Stage::from_name(s) {
+                let e = end.stages.entry(stage).or_default();
+                e.t_end = Some(*ns as f64 * 1e-9);
+            }
         }
         let end = records::Metadata {
             name: META_END.into(),
-            metadata: m,
+            metadata: end.to_map(),
         };
         out.w.write_metadata(&end).map_err(|e| out_err(e.into()))?;
         rep.added_end = true;

@@ -4,6 +4,7 @@
 
 use std::collections::BTreeMap;
 
+use super::metadata::{MetaError, MetaRecord, RunRecord};
 use super::topics::{self, Stage, TopicKind};
 
 /// Errors of the `bedload.run` check.
@@ -18,6 +19,12 @@ pub enum RunError {
     /// `config` is not JSON.
     #[error("`bedload.run` has a `config` that is not JSON: {0}")]
     BadConfig(String),
+    /// `config` is JSON but not a config of this build.
+    #[error("`bedload.run`'s config does not read as a config of this build: {0}")]
+    ConfigType(String),
+    /// A key of the record does not parse.
+    #[error(transparent)]
+    Meta(#[from] MetaError),
 }
 
 /// The `bedload.run` metadata, checked.
@@ -38,7 +45,8 @@ pub struct RunInfo {
 /// Checks the map of a `bedload.run` record (or its absence, `None`).
 pub fn check_run(meta: Option<&BTreeMap<String, String>>) -> Result<RunInfo, RunError> {
     let m = meta.ok_or_else(|| RunError::NotBedload(String::new()))?;
-    let format = m.get("format").cloned().unwrap_or_default();
+    let r = RunRecord::from_map(m)?;
+    let format = r.format.unwrap_or_default();
     if format != topics::FORMAT_VERSION {
         return Err(RunError::UnknownFormat(if format.is_empty() {
             "(none)".to_string()
@@ -46,16 +54,26 @@ pub fn check_run(meta: Option<&BTreeMap<String, String>>) -> Result<RunInfo, Run
             format
         }));
     }
-    let config = serde_json::from_str(m.get("config").map(String::as_str).unwrap_or(""))
+    let config = serde_json::from_str(r.config.as_deref().unwrap_or(""))
         .map_err(|e| RunError::BadConfig(e.to_string()))?;
-    let get = |k: &str| m.get(k).cloned().unwrap_or_default();
     Ok(RunInfo {
         format,
-        software: get("software"),
-        seed: get("seed"),
-        preset: get("preset"),
+        software: r.software.unwrap_or_default(),
+        seed: r.seed.unwrap_or_default(),
+        preset: r.preset.unwrap_or_default(),
         config,
     })
+}
+
+impl RunInfo {
+    /// The logged config read through its own serde type (the crate's
+    /// `Config`), an error naming the field that does not fit.
+    pub fn typed_config<T: serde::de::DeserializeOwned>(&self) -> Result<T, RunError> {
+        serde_path_to_error::deserialize(&self.config).map_err(|e| {
+            let path = e.path().to_string();
+            RunError::ConfigType(format!("{path}: {}", e.into_inner()))
+        })
+    }
 }
 
 /// The last `log_time` of a data message (not a viewer frame) seen for each

@@ -9,7 +9,10 @@ use anyhow::Context;
 
 use super::manifest::{Row, Status};
 use super::Entry;
-use crate::log::summary::{finished_metadata, MetadataByName};
+use crate::config::Config;
+use crate::log::metadata::{EndRecord, MetaRecord, SizingRecord};
+use crate::log::run::check_run;
+use crate::log::summary::finished_metadata;
 use crate::log::topics::{Stage, META_END, META_RUN, META_SIZING};
 use crate::log::writer::LogWriter;
 use crate::physics::system::System;
@@ -43,26 +46,29 @@ pub fn inspect(entry: &Entry) -> LogCheck {
     let Some(run) = md.get(META_RUN) else {
         return LogCheck::Other("it has no bedload.run metadata: not a bedload log".into());
     };
-    let want = serde_json::to_string(&entry.config).unwrap_or_default();
-    let same = match (
-        serde_json::from_str::<serde_json::Value>(run.get("config").map_or("", String::as_str)),
-        serde_json::from_str::<serde_json::Value>(&want),
-    ) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    };
+    let same = check_run(Some(run))
+        .and_then(|r| r.typed_config::<Config>())
+        .is_ok_and(|c| c == entry.config);
     if !same {
         return LogCheck::Other(
             "it holds a run of another config (its bedload.run differs from this entry's)".into(),
         );
     }
-    let end = md.get(META_END);
-    match end.and_then(|e| e.get("completed")).map(String::as_str) {
-        Some("true") => LogCheck::Complete(Box::new(row_from_metadata(entry, &md))),
-        _ => LogCheck::Unfinished(match end.and_then(|e| e.get("error")) {
+    let end = match md.get(META_END).map(EndRecord::from_map).transpose() {
+        Ok(e) => e.unwrap_or_default(),
+        Err(e) => return LogCheck::Unfinished(format!("its bedload.end cannot be read ({e})")),
+    };
+    let sizing = match md.get(META_SIZING).map(SizingRecord::from_map).transpose() {
+        Ok(z) => z.unwrap_or_default(),
+        Err(e) => return LogCheck::Unfinished(format!("its bedload.sizing cannot be read ({e})")),
+    };
+    if end.completed() {
+        LogCheck::Complete(Box::new(row_from_metadata(entry, &sizing, &end)))
+    } else {
+        LogCheck::Unfinished(match end.run.error {
             Some(e) => format!("its run failed ({e})"),
             None => "its run was stopped early (bedload.end completed = false)".into(),
-        }),
+        })
     }
 }
 
@@ -93,23 +99,22 @@ fn bare_row(entry: &Entry, status: Status, wall_s: Option<f64>, note: String) ->
 }
 
 /// The row of a complete log, from its `bedload.sizing` and `bedload.end`.
-fn row_from_metadata(entry: &Entry, md: &MetadataByName) -> Row {
+fn row_from_metadata(entry: &Entry, z: &SizingRecord, end: &EndRecord) -> Row {
     let mut row = bare_row(entry, Status::Ok, None, String::new());
-    let get = |rec: &str, key: &str| md.get(rec).and_then(|m| m.get(key));
-    let f = |rec: &str, key: &str| get(rec, key).and_then(|v| v.parse::<f64>().ok());
-    let n = |rec: &str, key: &str| get(rec, key).and_then(|v| v.parse::<u64>().ok());
-    row.q_b = f(META_SIZING, "q_b");
-    row.mean_u_spt = f(META_SIZING, "mean_u_spt");
-    row.n_particles = n(META_SIZING, "n_particles");
-    row.length = f(META_SIZING, "length");
-    row.n_bed = n(META_SIZING, "n_bed");
-    row.implied_q_b = f(META_SIZING, "implied_q_b");
-    row.spt_bed_contacts = n(META_END, "spt.bed_contacts");
-    row.spt_stops = n(META_END, "spt.stops");
-    row.mpt_bed_contacts = n(META_END, "mpt.bed_contacts");
-    row.mpt_stops = n(META_END, "mpt.stops");
-    row.mpt_collisions = n(META_END, "mpt.collisions");
-    row.mpt_multi_steps = n(META_END, "mpt.multi_steps");
+    row.q_b = z.q_b;
+    row.mean_u_spt = z.mean_u_spt;
+    row.n_particles = z.n_particles.map(u64::from);
+    row.length = z.length;
+    row.n_bed = z.n_bed.map(u64::from);
+    row.implied_q_b = z.implied_q_b;
+    let spt = end.stages.get(&Stage::Spt).cloned().unwrap_or_default();
+    let mpt = end.stages.get(&Stage::Mpt).cloned().unwrap_or_default();
+    row.spt_bed_contacts = spt.bed_contacts;
+    row.spt_stops = spt.stops;
+    row.mpt_bed_contacts = mpt.bed_contacts;
+    row.mpt_stops = mpt.stops;
+    row.mpt_collisions = mpt.collisions;
+    row.mpt_multi_steps = mpt.multi_steps;
     row
 }
 

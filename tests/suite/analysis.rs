@@ -267,7 +267,7 @@ mod hand_made {
         // Contact height (1.5 + 2.5)/2 = 2.0 d; upper grain j: Δv = 0.15 − (−0.1).
         assert!((m.coll.sum_height - 2.0).abs() < 1e-12);
         assert!((m.coll.sum_dv_up - 0.25).abs() < 1e-15);
-        let sm = summary::stage_summary(m, &opts(), r.sizing_f64("q_b"), None);
+        let sm = summary::stage_summary(m, &opts(), r.sizing_q_b(), None);
         // 2·count/(N·T) = 2/(2 · 4·dt).
         assert!((sm.collisions_per_particle_per_s.unwrap() - 2.0 / (2.0 * 4.0 * DT)).abs() < 1e-9);
         assert_eq!(sm.fraction_steps_multi, Some(0.25));
@@ -423,7 +423,7 @@ mod consistency {
         }
         let r = analyse_log(&p, 0, &opts(), false).unwrap();
         let m = r.stage(Stage::Mpt).unwrap();
-        let sm = summary::stage_summary(m, &opts(), r.sizing_f64("q_b"), None);
+        let sm = summary::stage_summary(m, &opts(), r.sizing_q_b(), None);
         let n = n_samples as f64 / n_state as f64;
         let t = n_state as f64 * DT;
         let q = n * A3 * D * D * (sum_u / n_samples as f64) / 0.2;

@@ -38,7 +38,7 @@ fn stats(r: &LogResult, o: &Options) -> BTreeMap<&'static str, Value> {
     r.stages
         .iter()
         .map(|s| {
-            let sm = summary::stage_summary(s, o, r.sizing_f64("q_b"), None);
+            let sm = summary::stage_summary(s, o, r.sizing_q_b(), None);
             (s.stage.name(), serde_json::to_value(sm).unwrap())
         })
         .collect()

@@ -18,7 +18,8 @@ use std::time::{Duration, Instant};
 
 use bedload::log::reader::{Item, LogReader};
 use bedload::log::writer::{LogWriter, WriterOptions};
-use bedload::record::{record, software, RecordError};
+use bedload::record::{record, RecordError};
+use bedload::software;
 use tempfile::TempDir;
 
 use super::common::{bin, record_to_bytes, repo_file, short_config};

@@ -13,22 +13,18 @@ use bedload::log::messages::{BedCollision, ParticleCollision, Pickup, State};
 use bedload::log::topics::{self, Stage};
 use serde::Serialize;
 
-/// The config JSON of a run (only the fields the analyser relies on are real).
+/// The config JSON of a run: the paper preset with the given grain
+/// diameter (also the roughness height), time step, zero level and shear
+/// velocity (the analyser reads the logged config through `Config`).
 pub fn config_json(d: f64, dt: f64, zero_level: f64, u_star: f64) -> String {
-    serde_json::json!({
-        "seed": 1,
-        "particle": {"diameter": d, "density_ratio": 2.6, "drag_coefficient_inf": 0.4,
-                     "added_mass_coefficient": 0.5, "slope": 0.0},
-        "fluid": {"kinematic_viscosity": 1e-6, "gravity": 9.81},
-        "flow": {"profile": "log", "shear_velocity": u_star, "depth": 0.0605, "kappa": 0.4,
-                 "log_law_constant": 8.5, "roughness_height": d, "zero_level": zero_level,
-                 "energy_slope": 0.02, "bulk_velocity": 1.364},
-        "pickup": {"u": 0.0, "v": 1.0},
-        "time": {"dt": dt},
-        "spt": {"duration": 200.0},
-        "mpt": {"duration": 100.0}
-    })
-    .to_string()
+    let mut c = bedload::config::Config::paper();
+    c.seed = 1;
+    c.particle.diameter = d;
+    c.flow.roughness_height = d;
+    c.time.dt = dt;
+    c.flow.zero_level = zero_level;
+    c.flow.shear_velocity = u_star;
+    serde_json::to_string(&c).unwrap()
 }
 
 /// A log being written.

@@ -270,6 +270,7 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
             y: e.y,
             u: e.u,
             v: e.v,
+            cause: None,
         };
         self.log.write(self.ch.pickup, e.t, &msg)
     }

@@ -39,6 +39,14 @@ pub struct State {
     /// Turbulent fluctuation `v'` of the step, m/s (as `uf`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub vf: Vec<f64>,
+    /// The step's entrainment candidates not made because the bed there was
+    /// covered (MODEL.md §15; only with `bed.exchange = "rate"`, else absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub blocked: Option<u32>,
+    /// The step's entrainment candidates not made because `N` was at its
+    /// cap (as `blocked`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capped: Option<u32>,
 }
 
 /// `bedload.FlowProfile`: the coupled fluid column (MODEL.md §12), every
@@ -95,7 +103,18 @@ pub struct BedCollision {
     pub stopped: bool,
 }
 
-/// `bedload.Pickup`: a pick-up after a stop (and the start of the SPT stage).
+/// Why a grain was picked up (`bedload.Pickup.cause`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PickupCause {
+    /// The §7 pick-up after a stop, and the SPT start.
+    Rebound,
+    /// A grain entrained from the bed (MODEL.md §15).
+    Entrainment,
+}
+
+/// `bedload.Pickup`: a pick-up after a stop (and the start of the SPT
+/// stage), or an entrainment from the bed (MODEL.md §15).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Pickup {
     /// Time, s.
@@ -114,6 +133,10 @@ pub struct Pickup {
     pub u: f64,
     /// Velocity given at pick-up, m/s.
     pub v: f64,
+    /// Why (only with `bed.exchange = "rate"`; a reader takes an absent
+    /// cause as `rebound`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cause: Option<PickupCause>,
 }
 
 /// `bedload.ParticleCollision`: one particle–particle contact (Eqs. 7–12).
@@ -157,7 +180,12 @@ impl State {
     /// paper's size). A new field is one more line here.
     #[inline(always)]
     pub fn write_fields<S: MapSink>(&self, s: &mut S) -> Result<(), EncodeError> {
-        s.begin(9 + u8::from(!self.uf.is_empty()) + u8::from(!self.vf.is_empty()));
+        s.begin(
+            9 + u8::from(!self.uf.is_empty())
+                + u8::from(!self.vf.is_empty())
+                + u8::from(self.blocked.is_some())
+                + u8::from(self.capped.is_some()),
+        );
         s.f64("t", self.t);
         s.uint("step", self.step);
         s.u32s("id", &self.id);
@@ -173,6 +201,13 @@ impl State {
         }
         if !self.vf.is_empty() {
             s.f64s("vf", &self.vf);
+        }
+        // the exchange counts (MODEL.md §15), each only when present
+        if let Some(b) = self.blocked {
+            s.uint("blocked", u64::from(b));
+        }
+        if let Some(c) = self.capped {
+            s.uint("capped", u64::from(c));
         }
         s.end()
     }
@@ -224,6 +259,7 @@ mod tests {
             step in proptest::num::u64::ANY,
             multi in proptest::num::u32::ANY,
             turbulent in proptest::bool::ANY,
+            exchange in proptest::option::of((proptest::num::u32::ANY, proptest::num::u32::ANY)),
             grains in proptest::collection::vec(
                 (proptest::num::u32::ANY, proptest::num::f64::ANY, -1e4..1e4f64, 0.0..1.0f64, -3.0..3.0f64, -3.0..3.0f64),
                 0..40,
@@ -241,6 +277,8 @@ mod tests {
                 multi,
                 uf: if turbulent { grains.iter().map(|g| g.4 * 0.1).collect() } else { Vec::new() },
                 vf: if turbulent { grains.iter().map(|g| g.5 * 0.1).collect() } else { Vec::new() },
+                blocked: exchange.map(|e| e.0),
+                capped: exchange.map(|e| e.1),
             };
             let mut fast = Vec::new();
             s.write_msgpack(&mut fast);
@@ -278,6 +316,8 @@ mod tests {
                 multi: 3,
                 uf: vec![0.01; n],
                 vf: vec![-0.02; n],
+                blocked: Some(3),
+                capped: Some(0),
             };
             let mut fast = vec![7u8]; // appends after what is there
             s.write_msgpack(&mut fast);
@@ -328,6 +368,8 @@ mod tests {
             multi: u32::MAX,
             uf: xs,
             vf: Vec::new(),
+            blocked: Some(u32::MAX),
+            capped: None,
         };
         let mut json = Vec::new();
         s.write_json(&mut json).unwrap();

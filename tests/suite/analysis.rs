@@ -144,6 +144,7 @@ mod hand_made {
                 y: D,
                 u: 0.0,
                 v: 0.116,
+                cause: None,
             },
         );
         for k in 0..=8u64 {
@@ -163,6 +164,7 @@ mod hand_made {
                             y: D,
                             u: 0.0,
                             v: 0.116,
+                            cause: None,
                         },
                     );
                 }

@@ -6,8 +6,9 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
-use crate::formulas::{LogLaw, TransportFormula, TurbulenceModel};
+use crate::formulas::{LogLaw, PickupRate, TransportFormula, TurbulenceModel};
 use crate::physics::column::ColumnGrid;
+use crate::physics::exchange::ExchangePlan;
 use crate::physics::params::{BroadPhase, MotionCoefficients, Params, ReboundModel};
 use crate::physics::sequence::{CouplingPlan, RunPlan};
 use crate::physics::stages::SizingRule;
@@ -42,6 +43,11 @@ pub struct Config {
     pub mpt: MptConfig,
     /// The recorded log.
     pub log: LogConfig,
+    /// Entrainment and deposition (MODEL.md §15, with `bed.exchange =
+    /// "rate"`); logs of earlier versions have no such table and read as
+    /// the preset's values.
+    #[serde(default = "ExchangeConfig::nakagawa_tsujimoto")]
+    pub exchange: ExchangeConfig,
 }
 
 /// The grains (§3, §9).
@@ -144,6 +150,53 @@ pub struct BedConfig {
     pub restitution_normal: f64,
     /// Protrusion height `Δ_b/d` of Eq. 6.
     pub protrusion: f64,
+    /// How the MPT stage's grains leave and join the flow: "immediate"
+    /// (§7, the paper; absent in logs of earlier versions) or "rate" (§15).
+    #[serde(default)]
+    pub exchange: ExchangeMode,
+}
+
+/// How grains leave and join the flow in the MPT stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExchangeMode {
+    /// §7: a stopped grain is picked up at once; `N` stays the sizing's.
+    #[default]
+    Immediate,
+    /// §15: a stopped grain is deposited; grains are entrained from the bed
+    /// at the pick-up rate.
+    Rate,
+}
+
+/// Entrainment from the bed (MODEL.md §15): Nakagawa & Tsujimoto's pick-up
+/// rate and the cap on `N`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExchangeConfig {
+    /// `F0` of the pick-up rate.
+    pub f0: f64,
+    /// `k_p` of the pick-up rate.
+    pub k_p: f64,
+    /// Critical Shields number `θ_c` of the pick-up rate.
+    pub theta_c: f64,
+    /// Exponent `m` of the pick-up rate.
+    pub m: f64,
+    /// Most grains in motion (unset: `4·n_b`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_particles: Option<u32>,
+}
+
+impl ExchangeConfig {
+    /// Nakagawa & Tsujimoto (1980), the presets' values (MODEL.md §15).
+    pub fn nakagawa_tsujimoto() -> ExchangeConfig {
+        ExchangeConfig {
+            f0: 0.03,
+            k_p: 0.7,
+            theta_c: 0.05,
+            m: 3.0,
+            max_particles: None,
+        }
+    }
 }
 
 /// Particle collisions (§5).
@@ -278,6 +331,12 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("bed.restitution_tangential", "Tangential restitution e of Eq. 4, in [0, 1]."),
     ("bed.restitution_normal", "Normal restitution f of Eq. 4, in [0, 1]."),
     ("bed.protrusion", "Protrusion height Δ_b/d of Eq. 6 (dimensionless)."),
+    ("bed.exchange", "How grains leave and join the flow in the MPT stage: \"immediate\" (a stopped grain is picked up at once, N stays the sizing's: the paper, MODEL §7) or \"rate\" (a stopped grain is deposited and grains are entrained from the bed at Nakagawa & Tsujimoto's pick-up rate: the bed sets N and the transport rate is a result, MODEL §15). SPT and the sizing are unchanged."),
+    ("exchange.f0", "F0 of the pick-up rate p_s = F0·θ_f·(1 − k_p·θ_c/θ_f)^m·sqrt((s−1)g/d), dimensionless, > 0 (Nakagawa & Tsujimoto 1980). MODEL §15; used with bed.exchange = \"rate\"."),
+    ("exchange.k_p", "k_p of the pick-up rate, dimensionless, > 0: no pick-up at θ_f ≤ k_p·θ_c. MODEL §15."),
+    ("exchange.theta_c", "Critical Shields number θ_c of the pick-up rate, dimensionless, > 0. MODEL §15."),
+    ("exchange.m", "Exponent m of the pick-up rate, dimensionless, > 0. MODEL §15."),
+    ("exchange.max_particles", "Most grains in motion in the MPT stage (a bound of the option, not physics): an entrainment beyond it is not made and is counted as a cap hit. Unset: 4·n_b. At least the stage's initial N. MODEL §15."),
     ("collision.restitution_tangential", "Tangential restitution e_p of Eq. 12, in [0, 1]."),
     ("collision.restitution_normal", "Normal restitution f_p of Eq. 12, in [0, 1]."),
     ("collision.max_events_per_grain", "Cap on the events (bed, collision, segment correction) one grain takes part in within one step, against runaway loops (MODEL §5); a grain that reaches it has its further events in the step dropped, and the step is reported."),
@@ -323,6 +382,14 @@ pub const PRESETS: &[(&str, &str)] = &[
     (
         "combined",
         "The paper's case with both: coupled column and turbulence (MODEL §12–§13).",
+    ),
+    (
+        "exchange",
+        "The paper's case with entrainment and deposition: the bed sets N in MPT (MODEL §15).",
+    ),
+    (
+        "exchange-coupled",
+        "The exchange preset with the two-way coupled column: θ_f from the column's τ_w (MODEL §12, §15).",
     ),
 ];
 
@@ -371,6 +438,7 @@ impl Config {
                 restitution_tangential: 0.75,
                 restitution_normal: 0.75,
                 protrusion: 0.1,
+                exchange: ExchangeMode::Immediate,
             },
             collision: CollisionConfig {
                 restitution_tangential: 0.8,
@@ -399,6 +467,7 @@ impl Config {
                 compression_level: -3,
                 flow_every: 50,
             },
+            exchange: ExchangeConfig::nakagawa_tsujimoto(),
         }
     }
 
@@ -410,6 +479,14 @@ impl Config {
                 let mut c = Config::paper();
                 c.spt.duration = 20.0;
                 c.mpt.duration = 10.0;
+                Ok(c)
+            }
+            "exchange" | "exchange-coupled" => {
+                let mut c = Config::paper();
+                c.bed.exchange = ExchangeMode::Rate;
+                if name == "exchange-coupled" {
+                    c.flow.coupling = CouplingMode::TwoWay;
+                }
                 Ok(c)
             }
             "coupled" | "turbulent" | "combined" => {
@@ -520,6 +597,18 @@ impl Config {
             }),
             turbulence: (self.flow.turbulence == TurbulenceMode::Langevin)
                 .then(|| self.turbulence_model()),
+            exchange: (self.bed.exchange == ExchangeMode::Rate).then(|| {
+                let x = &self.exchange;
+                ExchangePlan {
+                    rate: PickupRate {
+                        f0: x.f0,
+                        k_p: x.k_p,
+                        theta_c: x.theta_c,
+                        m: x.m,
+                    },
+                    max_particles: x.max_particles,
+                }
+            }),
         }
     }
 
@@ -571,7 +660,37 @@ impl Config {
         self.validate_flow()?;
         self.validate_contacts()?;
         self.validate_stages()?;
+        self.validate_exchange()?;
         self.validate_log()
+    }
+
+    /// `exchange.*` (MODEL.md §15).
+    fn validate_exchange(&self) -> Result<(), ConfigError> {
+        let x = &self.exchange;
+        for (field, v) in [
+            ("exchange.f0", x.f0),
+            ("exchange.k_p", x.k_p),
+            ("exchange.theta_c", x.theta_c),
+            ("exchange.m", x.m),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(out_of_range(field, v, "a finite number > 0"));
+            }
+        }
+        if let Some(cap) = x.max_particles {
+            // the sized N is checked when the MPT stage starts
+            let n = self.sizing.n_particles.unwrap_or(1);
+            if cap < n {
+                return Err(ConfigError::OutOfRange {
+                    field: "exchange.max_particles".into(),
+                    value: cap.to_string(),
+                    allowed: format!(
+                        "at least the MPT stage's initial N ({n}, sizing.n_particles)"
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// `particle.*`, `fluid.*`.
@@ -875,7 +994,7 @@ pub struct ConsistencyCheck {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// Unknown preset.
-    #[error("unknown preset `{0}`: expected one of paper, short, coupled, turbulent, combined")]
+    #[error("unknown preset `{0}`: expected one of paper, short, coupled, turbulent, combined, exchange, exchange-coupled")]
     UnknownPreset(String),
     /// Not TOML.
     #[error("config file {path} is not valid TOML: {message}")]
@@ -1095,6 +1214,7 @@ mod tests {
         // the optional keys, so that they serialise too
         c.sizing.n_particles = Some(7);
         c.sizing.length = Some(0.188);
+        c.exchange.max_particles = Some(188);
         let mut have = Vec::new();
         keys(&toml::Table::try_from(&c).unwrap(), "", &mut have);
         have.sort();

@@ -6,6 +6,8 @@ use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
 use crate::config::Config;
+use crate::formulas::A3;
+use crate::log::messages::PickupCause;
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
 use crate::log::metadata::{
     EndFields, EndRecord, MetaRecord, RunRecord, SizingRecord, StageEnd, StageRecord,
@@ -18,6 +20,7 @@ use crate::log::topics::{
 };
 use crate::log::writer::{Channel, LogError, LogWriter};
 use crate::physics::coupling::FlowUpdate;
+use crate::physics::exchange::{CapError, Exchange, ExchangeStep, ExchangeTotals};
 use crate::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use crate::physics::sequence::{run_sequence, RunError, RunSink, StageSink};
 use crate::physics::stages::{
@@ -45,6 +48,9 @@ pub enum RecordError {
     /// Placement impossible.
     #[error(transparent)]
     Placement(#[from] PlacementError),
+    /// The exchange's cap is below the initial `N` (MODEL.md §15).
+    #[error(transparent)]
+    Exchange(#[from] CapError),
 }
 
 impl From<RunError<LogError>> for RecordError {
@@ -56,6 +62,7 @@ impl From<RunError<LogError>> for RecordError {
             },
             RunError::Sizing(e) => RecordError::Sizing(e),
             RunError::Placement(e) => RecordError::Placement(e),
+            RunError::Cap(e) => RecordError::Exchange(e),
             RunError::Sink(e) => RecordError::Log(e),
         }
     }
@@ -78,6 +85,22 @@ pub struct StageCounts {
     pub flow: Option<FlowStats>,
     /// The turbulent fluctuations seen (with turbulence on).
     pub fluctuations: Option<FluctuationStats>,
+    /// Entrainment and deposition (MPT with `bed.exchange = "rate"`).
+    pub exchange: Option<ExchangeStats>,
+}
+
+/// The exchange of a stage (MODEL.md §15): its totals and the time means of
+/// the steps' `N`, transport rate and `θ_f` (every step after step 0).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ExchangeStats {
+    /// Entrainments, depositions, blocked and capped candidates.
+    pub totals: ExchangeTotals,
+    /// Mean number of moving grains.
+    pub mean_n: f64,
+    /// Mean transport rate `q = A3·d²·Σu/L`, m²/s.
+    pub mean_q: f64,
+    /// Mean fluid Shields number of the steps' entrainment.
+    pub mean_theta_f: f64,
 }
 
 /// Time-mean stress partition of a coupled stage (MODEL.md §12), over the
@@ -188,9 +211,20 @@ struct StageRecorder<'a, W: Write + Seek + Send + 'static, H: ?Sized> {
     state: State,
     stops: u64,
     pickups: u64,
+    /// MODEL.md §15 is on: sums over the steps of `N`, `Σu` and `θ_f`.
+    exchange: Option<ExchangeSums>,
     flow_every: u64,
     flow_sums: FlowSums,
     fluct_sums: [f64; 3],
+}
+
+/// Running sums of the exchange statistics (steps after step 0).
+#[derive(Debug, Clone, Copy, Default)]
+struct ExchangeSums {
+    steps: u64,
+    n: f64,
+    sum_u: f64,
+    theta_f: f64,
 }
 
 /// Running sums of the column's stresses after the spin-up.
@@ -260,7 +294,7 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
     }
 
     fn pickup(&mut self, e: &PickupEvent) -> Result<(), LogError> {
-        self.pickups += 1;
+        self.pickups += u64::from(!e.entrainment);
         let msg = Pickup {
             t: e.t,
             step: e.step,
@@ -270,7 +304,14 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
             y: e.y,
             u: e.u,
             v: e.v,
-            cause: None,
+            // written only when MODEL.md §15 is on (the paper log unchanged)
+            cause: self.exchange.map(|_| {
+                if e.entrainment {
+                    PickupCause::Entrainment
+                } else {
+                    PickupCause::Rebound
+                }
+            }),
         };
         self.log.write(self.ch.pickup, e.t, &msg)
     }
@@ -320,7 +361,21 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
         Ok(())
     }
 
+    fn exchange(&mut self, e: &ExchangeStep) -> Result<(), LogError> {
+        self.state.blocked = Some(e.blocked);
+        self.state.capped = Some(e.capped);
+        if let Some(x) = &mut self.exchange {
+            x.theta_f += e.theta_f;
+        }
+        Ok(())
+    }
+
     fn state(&mut self, sys: &System, multi: u32) -> Result<(), LogError> {
+        if let (Some(x), true) = (&mut self.exchange, sys.step > 0) {
+            x.steps += 1;
+            x.n += sys.grains.len() as f64;
+            x.sum_u += sys.grains.iter().map(|g| g.kin.u).sum::<f64>();
+        }
         let t = sys.time();
         let s = &mut self.state;
         s.t = t;
@@ -355,17 +410,27 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
     }
 }
 
-/// `bedload.stage.STAGE`.
+/// `bedload.stage.STAGE`; with MODEL.md §15, the exchange's settings and
+/// its rates at the start.
 fn stage_record(
     sys: &System,
     cfg: &Config,
     fluid: &Fluid,
+    exchange: Option<&Exchange>,
     duration: f64,
     steps: u64,
 ) -> StageRecord {
     let d = cfg.particle.diameter;
     let coupled = fluid.coupling.as_ref();
+    let p = cfg.params();
+    let theta_f = fluid.shields_number(&p);
+    let rates = exchange.map(|x| x.rates(theta_f));
     StageRecord {
+        exchange: exchange.map(|_| "rate".to_string()),
+        max_particles: exchange.map(|x| x.max_particles),
+        theta_f: exchange.map(|_| theta_f),
+        p_s: rates.map(|r| r.0),
+        lambda: rates.map(|r| r.1),
         coupling: Some(if coupled.is_some() { "two-way" } else { "none" }.to_string()),
         fluid_every: Some(coupled.map_or(0, |c| c.fluid_every)),
         cells: Some(coupled.map_or(0, |c| c.column.grid.n as u64)),
@@ -400,6 +465,7 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
         stage: Stage,
         sys: &System,
         fluid: &Fluid,
+        exchange: Option<&Exchange>,
         steps: u64,
     ) -> Result<StageRecorder<'_, W, H>, LogError> {
         let (cfg, log) = (self.cfg, &mut *self.log);
@@ -409,7 +475,7 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
         };
         log.write_metadata(
             &stage.metadata_name(),
-            stage_record(sys, cfg, fluid, duration, steps).to_map(),
+            stage_record(sys, cfg, fluid, exchange, duration, steps).to_map(),
         )?;
         let ch = StageChannels {
             state: log.add_channel(&stage.state_topic(), SCHEMA_STATE)?,
@@ -457,6 +523,7 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
             state: State::default(),
             stops: 0,
             pickups: 0,
+            exchange: exchange.map(|_| ExchangeSums::default()),
             flow_every: u64::from(cfg.log.flow_every),
             flow_sums: FlowSums {
                 // MODEL §12: skip the spin-up (20 s, or half a shorter stage)
@@ -481,7 +548,18 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> StageSink
     /// The stage's counts, with the flow and fluctuation statistics, into
     /// the run summary; the hooks told.
     fn finish(self, outcome: &StageOutcome, sys: &System) -> Result<(), LogError> {
-        let counts = self.counts(outcome.totals, sys.time(), outcome.completed);
+        let mut counts = self.counts(outcome.totals, sys.time(), outcome.completed);
+        if let (Some(x), Some(totals)) = (self.exchange, outcome.exchange) {
+            let k = x.steps.max(1) as f64;
+            let d = self.cfg.particle.diameter;
+            counts.exchange = Some(ExchangeStats {
+                totals,
+                mean_n: x.n / k,
+                // MODEL §16: q_k = A3·d²·Σu/L
+                mean_q: A3 * d * d * x.sum_u / (k * sys.length),
+                mean_theta_f: x.theta_f / k,
+            });
+        }
         self.hooks.stage_finished(self.stage, &counts);
         match self.stage {
             Stage::Spt => self.summary.spt = counts,
@@ -513,6 +591,7 @@ impl<W: Write + Seek + Send + 'static, H: ?Sized> StageRecorder<'_, W, H> {
                     bed_stress: self.cfg.fluid.density * u_star * u_star,
                 }
             }),
+            exchange: None,
             fluctuations: (n > 0.0).then(|| FluctuationStats {
                 samples: n as u64,
                 rms_u: (self.fluct_sums[1] / n).sqrt(),
@@ -554,10 +633,15 @@ fn end_record(summary: &RunSummary, error: Option<&str>) -> EndRecord {
     if let Some(mpt) = &summary.mpt {
         stages.insert(Stage::Mpt, stage(mpt));
     }
+    let x = summary.mpt.and_then(|m| m.exchange).map(|x| x.totals);
     EndRecord {
         run: EndFields {
             completed: Some(summary.completed()),
             error: error.map(str::to_string),
+            exchange_entrained: x.map(|x| x.entrained),
+            exchange_deposited: x.map(|x| x.deposited),
+            exchange_blocked: x.map(|x| x.blocked),
+            exchange_cap_hits: x.map(|x| x.capped),
             ..EndFields::default()
         },
         stages,

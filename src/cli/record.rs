@@ -12,11 +12,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::config::ConfigSource;
 use super::signals::StopSignal;
 use crate::config::Config;
+use crate::config::CouplingMode;
+use crate::formulas::{self, TransportFormula};
 use crate::log::encoding::Encoding;
 use crate::log::topics::Stage;
 use crate::log::writer::LogWriter;
 use crate::physics::system::System;
-use crate::record::{record, RecordHooks, RunSummary, StageCounts};
+use crate::record::{record, ExchangeStats, RecordHooks, RunSummary, StageCounts};
 
 /// Arguments of `bedload record`.
 #[derive(Debug, clap::Args)]
@@ -165,6 +167,9 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
     print_stage_counts(cfg, "SPT", &s.spt);
     if let Some(m) = &s.mpt {
         print_stage_counts(cfg, "MPT", m);
+        if let Some(x) = &m.exchange {
+            print_exchange(cfg, x, m.t_end);
+        }
     }
     for (name, c) in [("SPT", Some(&s.spt)), ("MPT", s.mpt.as_ref())] {
         if let Some(c) = c {
@@ -229,6 +234,39 @@ fn print_stage_counts(cfg: &Config, name: &str, c: &StageCounts) {
         println!(
             "note:    {} of {} steps had a grain in more than one event (the paper chose Δt to avoid this; they are resolved in time order)",
             c.totals.multi_steps, c.totals.steps
+        );
+    }
+}
+
+/// The exchange of MODEL.md §15: what the bed did, the mean `N`, and the
+/// transport rate the model gives against Meyer-Peter–Müller.
+fn print_exchange(cfg: &Config, x: &ExchangeStats, t_end: f64) {
+    let t = &x.totals;
+    let (d, s, g) = (
+        cfg.particle.diameter,
+        cfg.particle.density_ratio,
+        cfg.fluid.gravity,
+    );
+    let theta = formulas::shields_number(cfg.flow.shear_velocity, s, g, d);
+    let q_star = x.mean_q / formulas::transport_scale(s, g, d);
+    let mpm = TransportFormula::MeyerPeterMuller.dimensionless_rate(theta);
+    println!(
+        "exchange: {} entrained, {} deposited, {} candidates blocked, {} capped over {} s; mean N = {:.2}; q* = {:.4} ({:.2}× Meyer-Peter–Müller's {:.4} at θ = {:.4})",
+        t.entrained,
+        t.deposited,
+        t.blocked,
+        t.capped,
+        t_end,
+        x.mean_n,
+        q_star,
+        q_star / mpm,
+        mpm,
+        theta
+    );
+    if cfg.flow.coupling == CouplingMode::TwoWay {
+        println!(
+            "          mean fluid Shields number at the bed θ_f = {:.4} (θ_c = {} of the pick-up rate)",
+            x.mean_theta_f, cfg.exchange.theta_c
         );
     }
 }

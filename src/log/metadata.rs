@@ -164,6 +164,16 @@ meta_record! {
         duration: f64 = "duration",
         /// Configured steps.
         steps: u64 = "steps",
+        /// `rate` when MODEL.md §15 is on (absent: `immediate`).
+        exchange: String = "exchange",
+        /// The cap on `N` (§15).
+        max_particles: u32 = "max_particles",
+        /// `θ_f` at the start (§15).
+        theta_f: f64 = "theta_f",
+        /// Pick-up rate per surface grain at the start, 1/s (§15).
+        p_s: f64 = "p_s",
+        /// Entrainment rate of the domain at the start, 1/s (§15).
+        lambda: f64 = "lambda",
     }
 }
 
@@ -202,6 +212,14 @@ meta_record! {
         repaired_from: String = "repaired_from",
         /// `repair`: where the damaged input ended.
         input_end: String = "input_end",
+        /// Grains entrained (MODEL.md §15).
+        exchange_entrained: u64 = "exchange_entrained",
+        /// Grains deposited (§15).
+        exchange_deposited: u64 = "exchange_deposited",
+        /// Entrainment candidates blocked (§15).
+        exchange_blocked: u64 = "exchange_blocked",
+        /// Entrainment candidates beyond the cap (§15).
+        exchange_cap_hits: u64 = "exchange_cap_hits",
     }
 }
 
@@ -317,6 +335,11 @@ mod tests {
             dt: Some(0.002),
             duration: Some(100.0),
             steps: Some(50_000),
+            exchange: Some("rate".into()),
+            max_particles: Some(188),
+            theta_f: Some(0.21432212028542302),
+            p_s: Some(0.23591380522886976),
+            lambda: Some(14.117614940418262),
         });
         let full = StageEnd {
             completed: Some(true),

@@ -529,7 +529,7 @@ fn write_repaired(
                 completed: Some(false),
                 repaired_from: Some(inp.path.clone()),
                 input_end: Some(rep.input_end.clone()),
-                error: None,
+                ..EndFields::default()
             },
             stages: BTreeMap::new(),
         };

@@ -233,6 +233,11 @@ impl Coupling {
         }
     }
 
+    /// `τ_w/ρ` of the last update (at the start, of `U_h,clear`), m²/s².
+    pub fn last_wall_stress(&self) -> f64 {
+        self.last.wall_stress
+    }
+
     /// `U_h,clear` at the centres, m/s.
     pub fn clear_water(&self) -> &[f64] {
         &self.clear

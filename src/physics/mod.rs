@@ -6,6 +6,7 @@ pub mod boundary;
 pub mod collision;
 pub mod column;
 pub mod coupling;
+pub mod exchange;
 pub mod flow;
 pub mod free_flight;
 pub mod observer;

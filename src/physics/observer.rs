@@ -4,6 +4,7 @@
 //! physics to the log; the physics itself knows nothing of files or formats.
 
 use super::coupling::FlowUpdate;
+use super::exchange::ExchangeStep;
 use super::system::System;
 
 /// A contact with the bed (MODEL.md §4).
@@ -87,6 +88,8 @@ pub struct PickupEvent {
     pub u: f64,
     /// Velocity given, m/s.
     pub v: f64,
+    /// An entrainment from the bed (MODEL.md §15), not a §7 pick-up.
+    pub entrainment: bool,
 }
 
 /// Receives the events of a stage in time order, and each end-of-step state.
@@ -111,6 +114,12 @@ pub trait Observer {
     /// coupled), after the state of its step; and the clear-water column
     /// after the initial state.
     fn flow_update(&mut self, _f: &FlowUpdate) -> Result<(), Self::Error> {
+        Ok(())
+    }
+    /// What the entrainment and deposition of the step did (MODEL.md §15;
+    /// only with `bed.exchange = "rate"`), before the step's state, and
+    /// all zero before the initial state.
+    fn exchange(&mut self, _e: &ExchangeStep) -> Result<(), Self::Error> {
         Ok(())
     }
     /// Asked after each completed step (progress display, signals); `false`

@@ -11,6 +11,7 @@ use rand_pcg::Pcg64;
 
 use super::column::ColumnGrid;
 use super::coupling::Coupling;
+use super::exchange::{CapError, Exchange, ExchangePlan};
 use super::observer::Observer;
 use super::params::Params;
 use super::stages::{
@@ -58,6 +59,8 @@ pub struct RunPlan {
     pub coupling: Option<CouplingPlan>,
     /// The turbulent fluctuations, if any (§13).
     pub turbulence: Option<TurbulenceModel>,
+    /// Entrainment and deposition in the MPT stage, if on (§15).
+    pub exchange: Option<ExchangePlan>,
 }
 
 impl RunPlan {
@@ -102,12 +105,14 @@ pub trait RunSink {
     type Stage<'a>: StageSink<Error = Self::Error>
     where
         Self: 'a;
-    /// A stage starts: its initial system and fluid, and its step count.
+    /// A stage starts: its initial system, fluid and exchange (§15), and
+    /// its step count.
     fn open_stage(
         &mut self,
         stage: Stage,
         sys: &System,
         fluid: &Fluid,
+        exchange: Option<&Exchange>,
         steps: u64,
     ) -> Result<Self::Stage<'_>, Self::Error>;
     /// The control volume was sized (§8.2), between the stages.
@@ -124,7 +129,14 @@ pub trait StageSink: Observer {
 impl RunSink for () {
     type Error = std::convert::Infallible;
     type Stage<'a> = ();
-    fn open_stage(&mut self, _: Stage, _: &System, _: &Fluid, _: u64) -> Result<(), Self::Error> {
+    fn open_stage(
+        &mut self,
+        _: Stage,
+        _: &System,
+        _: &Fluid,
+        _: Option<&Exchange>,
+        _: u64,
+    ) -> Result<(), Self::Error> {
         Ok(())
     }
     fn sized(&mut self, _: &Sizing) -> Result<(), Self::Error> {
@@ -155,6 +167,9 @@ pub enum RunError<E> {
     /// Placement impossible.
     #[error(transparent)]
     Placement(#[from] PlacementError),
+    /// The exchange's cap is below the initial `N`.
+    #[error(transparent)]
+    Cap(#[from] CapError),
     /// The sink failed.
     #[error("{0}")]
     Sink(E),
@@ -205,7 +220,7 @@ pub fn run_sequence<S: RunSink>(
     let mut fluid = plan.fluid(Stage::Spt, turbulence);
     let steps = plan.steps(Stage::Spt);
     let mut obs = sink
-        .open_stage(Stage::Spt, &sys, &fluid, steps)
+        .open_stage(Stage::Spt, &sys, &fluid, None, steps)
         .map_err(RunError::Sink)?;
     let spt = run_spt(&mut sys, p, &mut fluid, &mut rng, &mut obs, steps)
         .map_err(RunError::in_stage(Stage::Spt))?;
@@ -244,12 +259,24 @@ pub fn run_sequence<S: RunSink>(
         t.start_grains(sys.grains.iter().map(|g| g.kin.y));
     }
     let mut fluid = plan.fluid(Stage::Mpt, turbulence);
+    let mut exchange = match &plan.exchange {
+        Some(x) => Some(Exchange::new(x, &sys, p)?),
+        None => None,
+    };
     let steps = plan.steps(Stage::Mpt);
     let mut obs = sink
-        .open_stage(Stage::Mpt, &sys, &fluid, steps)
+        .open_stage(Stage::Mpt, &sys, &fluid, exchange.as_ref(), steps)
         .map_err(RunError::Sink)?;
-    let mpt = run_stage(&mut sys, p, &mut fluid, &mut rng, &mut obs, steps)
-        .map_err(RunError::in_stage(Stage::Mpt))?;
+    let mpt = run_stage(
+        &mut sys,
+        p,
+        &mut fluid,
+        &mut rng,
+        &mut obs,
+        steps,
+        exchange.as_mut(),
+    )
+    .map_err(RunError::in_stage(Stage::Mpt))?;
     obs.finish(&mpt, &sys).map_err(RunError::Sink)?;
     outcome.mpt = Some(mpt);
     Ok(outcome)

@@ -7,6 +7,7 @@ use rand::{Rng, RngExt};
 use super::bed::contact_envelope;
 use super::boundary::minimum_image;
 use super::coupling::{Coupling, FlowUpdate};
+use super::exchange::{Exchange, ExchangeStep, ExchangeTotals};
 use super::flow::WithFluctuations;
 use super::free_flight::Kinematics;
 use super::observer::{BedContact, Observer, ParticleContact, PickupEvent};
@@ -40,6 +41,8 @@ pub struct StageOutcome {
     pub totals: StageTotals,
     /// All requested steps were traced (false: stopped by the control).
     pub completed: bool,
+    /// Entrainment and deposition (MODEL.md §15), when on.
+    pub exchange: Option<ExchangeTotals>,
 }
 
 /// The fluid of a stage behind the flow interface: the clear-water log law
@@ -66,17 +69,35 @@ impl Fluid {
     }
 
     /// Step 1 (MODEL §13): the fluctuations of the coming step, from the
-    /// start-of-step heights; given to the observer.
-    fn before_step<O: Observer>(&mut self, sys: &System, obs: &mut O) -> Result<(), O::Error> {
+    /// start-of-step heights.
+    fn before_step(&mut self, sys: &System) {
         if let Some(t) = &mut self.turbulence {
             t.advance(sys.dt, sys.grains.iter().map(|g| g.kin.y));
-            obs.fluctuations(t.seen())?;
         }
-        Ok(())
     }
 
-    /// The step itself, with the flow each grain sees (§2, §12, §13).
-    fn step<R: Rng + ?Sized, O: Observer>(
+    /// The fluctuations of the step whose state comes next, to the observer.
+    fn report_fluctuations<O: Observer>(&self, obs: &mut O) -> Result<(), O::Error> {
+        match &self.turbulence {
+            Some(t) => obs.fluctuations(t.seen()),
+            None => Ok(()),
+        }
+    }
+
+    /// The fluid Shields number at the bed (MODEL.md §15): `u*²/((s − 1)gd)`
+    /// in clear water; coupled, `τ_w/(ρ(s − 1)gd)` of the last column
+    /// update (at the start, of `U_h,clear`).
+    pub fn shields_number(&self, p: &Params) -> f64 {
+        let wall = match &self.coupling {
+            Some(c) => c.last_wall_stress(),
+            None => self.log_law.shear_velocity * self.log_law.shear_velocity,
+        };
+        wall / ((p.density_ratio - 1.0) * p.gravity * p.diameter)
+    }
+
+    /// The step's motion and events, with the flow each grain sees (§2,
+    /// §12, §13); the state is reported by the caller.
+    fn advance<R: Rng + ?Sized, O: Observer>(
         &self,
         stepper: &mut Stepper,
         sys: &mut System,
@@ -86,21 +107,21 @@ impl Fluid {
     ) -> Result<super::step::StepReport, StepError<O::Error>> {
         let fluct = self.turbulence.as_ref().map(|t| t.seen());
         match (&self.coupling, fluct) {
-            (None, None) => stepper.step(sys, p, &self.log_law, rng, obs),
-            (Some(c), None) => stepper.step(sys, p, &c.profile, rng, obs),
+            (None, None) => stepper.advance(sys, p, &self.log_law, rng, obs),
+            (Some(c), None) => stepper.advance(sys, p, &c.profile, rng, obs),
             (None, Some(f)) => {
                 let flow = WithFluctuations {
                     profile: &self.log_law,
                     fluctuations: f,
                 };
-                stepper.step(sys, p, &flow, rng, obs)
+                stepper.advance(sys, p, &flow, rng, obs)
             }
             (Some(c), Some(f)) => {
                 let flow = WithFluctuations {
                     profile: &c.profile,
                     fluctuations: f,
                 };
-                stepper.step(sys, p, &flow, rng, obs)
+                stepper.advance(sys, p, &flow, rng, obs)
             }
         }
     }
@@ -122,10 +143,21 @@ impl Fluid {
         Ok(())
     }
 
-    /// The initial state's fluctuations and column, to the observer.
-    fn report_start<O: Observer>(&mut self, sys: &System, obs: &mut O) -> Result<(), O::Error> {
-        if let Some(t) = &self.turbulence {
-            obs.fluctuations(t.seen())?;
+    /// The initial state's fluctuations, exchange counts (zero) and column,
+    /// to the observer.
+    fn report_start<O: Observer>(
+        &mut self,
+        sys: &System,
+        p: &Params,
+        exchange: bool,
+        obs: &mut O,
+    ) -> Result<(), O::Error> {
+        self.report_fluctuations(obs)?;
+        if exchange {
+            obs.exchange(&ExchangeStep {
+                theta_f: self.shields_number(p),
+                ..ExchangeStep::default()
+            })?;
         }
         obs.state(sys, 0)?;
         if let Some(c) = &mut self.coupling {
@@ -138,8 +170,9 @@ impl Fluid {
 
 /// Trace `sys` for `n_steps` steps in `fluid`, reporting the initial state
 /// (step 0) and every step to `obs`. Each step: the fluctuations (§13), the
-/// step of §§3–7 in the flow each grain sees, the coupling source and
-/// column update (§12).
+/// step of §§3–7 in the flow each grain sees, with `exchange` the
+/// depositions and entrainments of §15, the state, then the coupling source
+/// and column update (§12).
 pub fn run_stage<R: Rng + ?Sized, O: Observer>(
     sys: &mut System,
     p: &Params,
@@ -147,13 +180,41 @@ pub fn run_stage<R: Rng + ?Sized, O: Observer>(
     rng: &mut R,
     obs: &mut O,
     n_steps: u64,
+    mut exchange: Option<&mut Exchange>,
 ) -> Result<StageOutcome, StepError<O::Error>> {
     let mut stepper = Stepper::new();
+    stepper.deposit_stops = exchange.is_some();
     let mut totals = StageTotals::default();
-    fluid.report_start(sys, obs).map_err(StepError::Observer)?;
+    let outcome = |totals, completed, exchange: &Option<&mut Exchange>| StageOutcome {
+        totals,
+        completed,
+        exchange: exchange.as_ref().map(|e| e.totals),
+    };
+    fluid
+        .report_start(sys, p, exchange.is_some(), obs)
+        .map_err(StepError::Observer)?;
     while totals.steps < n_steps {
-        fluid.before_step(sys, obs).map_err(StepError::Observer)?;
-        let r = fluid.step(&mut stepper, sys, p, rng, obs)?;
+        fluid.before_step(sys);
+        let r = fluid.advance(&mut stepper, sys, p, rng, obs)?;
+        if let Some(ex) = exchange.as_deref_mut() {
+            // MODEL §15, steps 2–4, with θ_f of the last update before it
+            let theta_f = fluid.shields_number(p);
+            let e = ex
+                .end_of_step(
+                    sys,
+                    theta_f,
+                    stepper.deposited(),
+                    rng,
+                    obs,
+                    fluid.turbulence.as_mut(),
+                )
+                .map_err(StepError::Observer)?;
+            obs.exchange(&e).map_err(StepError::Observer)?;
+        }
+        fluid
+            .report_fluctuations(obs)
+            .map_err(StepError::Observer)?;
+        obs.state(sys, r.multi).map_err(StepError::Observer)?;
         fluid.after_step(sys, p, obs).map_err(StepError::Observer)?;
         totals.steps += 1;
         totals.bed_contacts += u64::from(r.bed_contacts);
@@ -162,16 +223,10 @@ pub fn run_stage<R: Rng + ?Sized, O: Observer>(
         totals.cap_hits += u64::from(r.cap_hit);
         totals.segment_corrections += u64::from(r.segment_corrections);
         if !obs.keep_going(sys) {
-            return Ok(StageOutcome {
-                totals,
-                completed: false,
-            });
+            return Ok(outcome(totals, false, &exchange));
         }
     }
-    Ok(StageOutcome {
-        totals,
-        completed: true,
-    })
+    Ok(outcome(totals, true, &exchange))
 }
 
 /// Number of whole steps of `dt` in `duration` (rounded half up).
@@ -219,6 +274,9 @@ impl<O: Observer> Observer for PoolKeeper<'_, O> {
     }
     fn flow_update(&mut self, f: &FlowUpdate) -> Result<(), O::Error> {
         self.inner.flow_update(f)
+    }
+    fn exchange(&mut self, e: &ExchangeStep) -> Result<(), O::Error> {
+        self.inner.exchange(e)
     }
     fn keep_going(&mut self, sys: &System) -> bool {
         self.inner.keep_going(sys)
@@ -273,6 +331,7 @@ pub fn run_spt<R: Rng + ?Sized, O: Observer>(
         y: g.kin.y,
         u: g.kin.u,
         v: g.kin.v,
+        entrainment: false,
     })
     .map_err(StepError::Observer)?;
     let mut keeper = PoolKeeper {
@@ -280,7 +339,7 @@ pub fn run_spt<R: Rng + ?Sized, O: Observer>(
         pool: Vec::with_capacity(n_steps as usize),
         sum_u: 0.0,
     };
-    let outcome = run_stage(sys, p, fluid, rng, &mut keeper, n_steps)?;
+    let outcome = run_stage(sys, p, fluid, rng, &mut keeper, n_steps, None)?;
     let n = keeper.pool.len().max(1) as f64;
     Ok(SptResult {
         mean_u: keeper.sum_u / n,
@@ -607,13 +666,13 @@ mod tests {
                 stop: 7,
             },
         );
-        let out = run_stage(&mut sys, &p, &mut flow, &mut rng, &mut obs, 100).unwrap();
+        let out = run_stage(&mut sys, &p, &mut flow, &mut rng, &mut obs, 100, None).unwrap();
         assert_eq!(
             (out.completed, out.totals.steps, sys.step, obs.rec.states),
             (false, 7, 7, 8)
         );
         let mut obs = obs.rec;
-        let out = run_stage(&mut sys, &p, &mut flow, &mut rng, &mut obs, 5).unwrap();
+        let out = run_stage(&mut sys, &p, &mut flow, &mut rng, &mut obs, 5, None).unwrap();
         assert_eq!((out.completed, out.totals.steps, sys.step), (true, 5, 12));
     }
 }

@@ -176,6 +176,12 @@ pub struct Stepper {
     neighbours: Vec<u32>,
     /// The step of the system being stepped (`System::dt`), s.
     dt: f64,
+    /// MODEL.md §15 (`bed.exchange = "rate"`): a stop deposits the grain
+    /// at the contact instant instead of the §7 pick-up.
+    pub deposit_stops: bool,
+    /// Grains deposited in the current step (indices, in event order).
+    deposited: Vec<u32>,
+    is_deposited: Vec<bool>,
 }
 
 /// Broad phase: grains binned by their streamwise position at the start of
@@ -284,13 +290,36 @@ impl Stepper {
         rng: &mut R,
         obs: &mut O,
     ) -> Result<StepReport, StepError<O::Error>> {
+        let report = self.advance(sys, p, flow, rng, obs)?;
+        obs.state(sys, report.multi).map_err(StepError::Observer)?;
+        Ok(report)
+    }
+
+    /// [`Stepper::step`] without the end state's report: the motion and
+    /// events of the step (stages 1–4). With [`Stepper::deposit_stops`] the
+    /// grains deposited in the step are still in `sys`, at their contact
+    /// state, listed by [`Stepper::deposited`] (MODEL.md §15 removes them).
+    pub fn advance<F: FluidSeen, R: Rng + ?Sized, O: Observer>(
+        &mut self,
+        sys: &mut System,
+        p: &Params,
+        flow: &F,
+        rng: &mut R,
+        obs: &mut O,
+    ) -> Result<StepReport, StepError<O::Error>> {
         self.free_flight(sys, p, flow);
         self.search_events(sys, p);
         let mut report = self.resolve_events(sys, p, flow, rng, obs)?;
         report.multi = self.event_counts.iter().filter(|&&k| k > 1).count() as u32;
         self.wrap_and_check(sys, p)?;
-        obs.state(sys, report.multi).map_err(StepError::Observer)?;
         Ok(report)
+    }
+
+    /// The indices (in `sys.grains`, ascending) of the grains deposited in
+    /// the last step (MODEL.md §15; empty without [`Stepper::deposit_stops`]).
+    pub fn deposited(&mut self) -> &[u32] {
+        self.deposited.sort_unstable();
+        &self.deposited
     }
 
     /// 1. Free flight (§3): every grain's tentative segment, its RK4 end
@@ -314,6 +343,9 @@ impl Stepper {
         self.event_counts.resize(n, 0);
         self.resolved_counts.clear();
         self.resolved_counts.resize(n, 0);
+        self.deposited.clear();
+        self.is_deposited.clear();
+        self.is_deposited.resize(n, false);
     }
 
     /// 2. Event search (§4, §5) from the start of the step: every grain's
@@ -387,7 +419,9 @@ impl Stepper {
                     report.segment_corrections += 1;
                 }
             }
-            self.search_after_event(p, sys.length, i, other, c.r);
+            if !self.is_deposited[i] {
+                self.search_after_event(p, sys.length, i, other, c.r);
+            }
         }
         Ok(report)
     }
@@ -404,13 +438,18 @@ impl Stepper {
                 x: wrap(end.x, sys.length),
                 ..end
             };
-            check_invariants(g, p, sys.step, t)?;
+            if !self.is_deposited[k] {
+                check_invariants(g, p, sys.step, t)?;
+            }
         }
         Ok(())
     }
 
     /// Push the first bed contact of grain `i` after step fraction `r0`.
     fn push_bed_candidate(&mut self, p: &Params, i: usize, r0: f64) {
+        if self.is_deposited[i] {
+            return;
+        }
         let seg = &self.segments[i];
         let a = seg.at(r0);
         if let Some((s, xk)) = bed_contact_on_segment(p.rebound, p.diameter, &a, &seg.end) {
@@ -428,6 +467,9 @@ impl Stepper {
     /// Push the first contact of grains `i < j` after step fraction `r0`.
     fn push_pair_candidate(&mut self, p: &Params, length: f64, i: usize, j: usize, r0: f64) {
         let (i, j) = (i.min(j), i.max(j));
+        if self.is_deposited[i] || self.is_deposited[j] {
+            return; // a deposited grain takes no further part in the step
+        }
         let (si, sj) = (&self.segments[i], &self.segments[j]);
         let (ai, aj) = (si.at(r0), sj.at(r0));
         // cheap reject: streamwise gap larger than d plus both displacements
@@ -539,6 +581,18 @@ impl Stepper {
                 v: rebound.v_out,
                 ..k
             }
+        } else if self.deposit_stops {
+            // §15: deposited at the contact instant; it rests there for the
+            // rest of the step, takes part in no further event, and leaves
+            // the system after the step
+            self.segments[i] = Segment {
+                a: r,
+                start: k,
+                end: k,
+            };
+            self.is_deposited[i] = true;
+            self.deposited.push(i as u32);
+            return Ok(());
         } else {
             // §7: picked up at once where it stopped, at y = d, raised above
             // any grain it would overlap
@@ -558,6 +612,7 @@ impl Stepper {
                 y,
                 u: new.u,
                 v: new.v,
+                entrainment: false,
             })
             .map_err(StepError::Observer)?;
             new
@@ -833,6 +888,52 @@ mod tests {
         assert_eq!((pk.y, pk.u, pk.v), (D, p.pickup_u, p.pickup_v));
         let k = sys.grains[0].kin;
         assert!(close(k.y, D + p.pickup_v * 0.5 * DT, D), "y = {}", k.y);
+    }
+
+    #[test]
+    fn with_deposit_stops_a_stopped_grain_is_deposited_at_the_contact_instant() {
+        // MODEL §15: the same slow grain deposits instead: no pick-up; it
+        // rests at the contact for the rest of the step and takes part in
+        // no further event, while a second grain that would have hit it
+        // at r = 0.8 flies on
+        let p = params(ReboundModel::Geometric);
+        let v = 0.01;
+        let slow = grain(0, 0.0, D + 0.5 * v * DT, 0.0, -v);
+        // grain 1 moves left at V0 at y = 1.5 d, clear of the bed, and
+        // would touch grain 0 resting at (0, d) at r = 0.8 (dx = √3/2·d)
+        let reach = 0.75_f64.sqrt() * D;
+        let fast = grain(1, reach + 0.8 * V0 * DT, 1.5 * D, -V0, 0.0);
+        let mut sys = system(20.0 * D, vec![slow, fast]);
+        let mut log = Log::default();
+        let mut stepper = Stepper::new();
+        stepper.deposit_stops = true;
+        let mut rng = rand_pcg::Pcg64::new(1, 1);
+        let r = stepper
+            .advance(&mut sys, &p, &Still, &mut rng, &mut log)
+            .unwrap();
+        assert_eq!(log.bed.len(), 1);
+        assert!(log.bed[0].stopped && log.pickups.is_empty());
+        assert_eq!(
+            (r.collisions, log.pairs.len()),
+            (0, 0),
+            "no event with a deposited grain"
+        );
+        assert_eq!(stepper.deposited(), &[0]);
+        // at its contact state, not raised
+        let k = sys.grains[0].kin;
+        assert!(close(k.y, D, D) && close(k.x, 0.0, D), "{k:?}");
+        assert!(close(sys.grains[0].xu, log.bed[0].xu, D));
+        // the other grain went on in free flight
+        let x1 = reach - 0.2 * V0 * DT;
+        assert!(close(sys.grains[1].kin.x, x1, D), "{:?}", sys.grains[1].kin);
+        // without the option the same step picks the grain up and no grain
+        // is listed (so the comparison can fail)
+        let mut sys = system(20.0 * D, vec![slow, fast]);
+        let mut stepper = Stepper::new();
+        stepper
+            .advance(&mut sys, &p, &Still, &mut rng, &mut Log::default())
+            .unwrap();
+        assert!(stepper.deposited().is_empty());
     }
 
     #[test]

@@ -60,12 +60,36 @@ impl Langevin {
         self.normalised.clear();
         self.seen.clear();
         for y in ys {
-            let s = self.model.at_y(y);
-            let (g1, g2) = self.normals();
-            let r_v = s.correlation * g1 + (1.0 - s.correlation * s.correlation).sqrt() * g2;
-            self.normalised.push([g1, r_v]);
-            self.seen.push([s.sigma_u * g1, s.sigma_v * r_v]);
+            let (r, seen) = self.stationary_draw(y);
+            self.normalised.push(r);
+            self.seen.push(seen);
         }
+    }
+
+    /// One stationary draw at height `y`: `(r_u, r_v)` and `(u', v')`.
+    fn stationary_draw(&mut self, y: f64) -> ([f64; 2], [f64; 2]) {
+        let s = self.model.at_y(y);
+        let (g1, g2) = self.normals();
+        let r_v = s.correlation * g1 + (1.0 - s.correlation * s.correlation).sqrt() * g2;
+        ([g1, r_v], [s.sigma_u * g1, s.sigma_v * r_v])
+    }
+
+    /// A grain entrained at height `y` joins, last in id order (MODEL §15
+    /// step 4): the stationary draw of a new grain, and `u' = v' = 0` until
+    /// it is first advanced (it saw no fluid yet).
+    pub fn add_grain(&mut self, y: f64) {
+        let (r, _) = self.stationary_draw(y);
+        self.normalised.push(r);
+        self.seen.push([0.0, 0.0]);
+    }
+
+    /// Only the grains whose `keep` is true stay, in order (MODEL §15: the
+    /// deposited grains leave).
+    pub fn retain(&mut self, keep: &[bool]) {
+        let mut k = keep.iter();
+        self.normalised.retain(|_| *k.next().unwrap_or(&true));
+        let mut k = keep.iter();
+        self.seen.retain(|_| *k.next().unwrap_or(&true));
     }
 
     /// Advance every grain's fluctuation by one step `dt` from its

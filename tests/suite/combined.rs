@@ -272,6 +272,7 @@ fn run_mpt(cfg: &Config, fluid: &mut Fluid, seconds: f64) -> Collect {
         &mut rng,
         &mut obs,
         steps_in(seconds, cfg.time.dt),
+        None,
     )
     .unwrap();
     obs

@@ -22,16 +22,46 @@
 //! both at zstd level 1 (the crate takes no negative level), and ours at
 //! the recorder's default level -3.
 //!
-//! `cargo bench --bench record` (`-- writers` for that group alone)
+//! The group `readers` weighs our record layer (`src/log/records/parse.rs`,
+//! through `LogReader`) against the `mcap` crate's readers on the recorded
+//! paper log: every message, each reader decompressing every chunk and
+//! checking its CRC (the crate with `prevalidate_chunk_crcs`, as ours
+//! checks a chunk before yielding from it; its `MessageStream` checks as
+//! each chunk ends), records bounded alike at `MAX_RECORD_BYTES`; then the
+//! data channels alone (ours skips the chunks of viewer frames by the
+//! message indexes after each chunk; the crate's `IndexedReader` skips by
+//! the summary's chunk indexes, and checks no CRC). Before timing, it
+//! prints what each reader makes of the log damaged three ways (a flipped
+//! byte in a data chunk, that chunk's length field, a cut inside it) and
+//! what `repair` recovers.
+//!
+//! `BEDLOAD_BENCH_ONLY` (`paired`, `paper_run`, `writers` or `readers`) runs
+//! one part and skips the others' set-up.
+//!
+//! `cargo bench --bench record` (`-- writers` for that group alone);
+//! `BEDLOAD_BENCH_ONLY=readers cargo bench --no-default-features --bench
+//! record -- readers` (no analyser needed)
 
-use std::io::Cursor;
+use std::collections::{BTreeSet, HashSet};
+use std::fs::File;
+use std::hash::{DefaultHasher, Hash, Hasher};
+use std::hint::black_box;
+use std::io::{BufReader, Cursor, Read, Seek, SeekFrom};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use criterion::{criterion_group, BatchSize, Criterion, Throughput};
+use criterion::{criterion_group, BatchSize, Criterion, SamplingMode, Throughput};
+use mcap::sans_io::indexed_reader::ReadOrder;
+use mcap::sans_io::{
+    IndexedReadEvent, IndexedReader, IndexedReaderOptions, LinearReadEvent, LinearReader,
+    LinearReaderOptions, SummaryReadEvent, SummaryReader, SummaryReaderOptions,
+};
 
 use bedload::config::Config;
+use bedload::log::reader::{Item, LogReader, MAX_RECORD_BYTES};
+use bedload::log::repair::{repair, RepairOptions};
 use bedload::log::schemas;
+use bedload::log::topics::{classify, TopicKind};
 use bedload::log::writer::{LogWriter, WriterOptions};
 use bedload::physics::sequence::run_sequence;
 use bedload::record::record;
@@ -148,7 +178,17 @@ fn write_crate(m: &Messages) -> usize {
     w.into_inner().into_inner().len()
 }
 
+/// Whether to run `group` (`paired`, or a criterion group): all of them
+/// unless `BEDLOAD_BENCH_ONLY` names one (criterion's filter skips the
+/// timing, not a group's set-up).
+fn wanted(group: &str) -> bool {
+    std::env::var("BEDLOAD_BENCH_ONLY").map_or(true, |g| g == group)
+}
+
 fn writers(c: &mut Criterion) {
+    if !wanted("writers") {
+        return;
+    }
     let m = paper_messages();
     let bytes: usize = m.messages.iter().map(|x| x.2.len()).sum();
     eprintln!(
@@ -167,6 +207,9 @@ fn writers(c: &mut Criterion) {
 }
 
 fn bench(c: &mut Criterion) {
+    if !wanted("paper_run") {
+        return;
+    }
     let with_scene = Config::paper();
     let mut no_scene = Config::paper();
     no_scene.log.scene = false;
@@ -336,15 +379,359 @@ fn paired() {
     }
 }
 
+/// The bound on every record and chunk, ours and the crate's alike.
+const LIMIT: usize = MAX_RECORD_BYTES as usize;
+
+/// How a reader ended: `Ok` with how, or `Err` with its error.
+type Ended = Result<String, String>;
+
+/// What a reader hands each message to: channel id, log time, data.
+type OnMessage<'a> = dyn FnMut(u16, u64, &[u8]) + 'a;
+
+/// One reader over a given file.
+type Run<'a> = Box<dyn Fn(&mut OnMessage) -> Ended + 'a>;
+
+/// Our reader: every message (`skip_scene`: but those of chunks of viewer
+/// frames) to `f` (channel id, log time, data).
+fn read_ours(path: &Path, skip_scene: bool, mut f: impl FnMut(u16, u64, &[u8])) -> Ended {
+    let mut r = LogReader::open(path).map_err(|e| e.to_string())?;
+    r.skip_scene_chunks(skip_scene);
+    loop {
+        match r.next_item() {
+            Ok(Some(Item::Message(m))) => f(m.channel.id, m.log_time, m.data),
+            Ok(Some(Item::Metadata(_))) => {}
+            Ok(None) => break,
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+    Ok(match r.truncation() {
+        Some(t) => t.describe(),
+        None => "end of the data section".into(),
+    })
+}
+
+/// The crate's streaming message reader (`mcap::io::MessageReader`): each
+/// chunk decompressed and CRC-checked before its messages are yielded.
+fn read_crate_messages(path: &Path, mut f: impl FnMut(u16, u64, &[u8])) -> Ended {
+    let file = BufReader::with_capacity(64 << 10, File::open(path).map_err(|e| e.to_string())?);
+    let opts = LinearReaderOptions::default()
+        .with_prevalidate_chunk_crcs(true)
+        .with_record_length_limit(LIMIT);
+    for m in mcap::io::MessageReader::new_with_options(file, opts) {
+        let m = m.map_err(|e| e.to_string())?;
+        f(m.channel.id, m.log_time, &m.data);
+    }
+    Ok("end".into())
+}
+
+/// The crate's sans-io `LinearReader`, records parsed by `mcap::parse_record`
+/// (no channel bookkeeping, no copy of the message data).
+fn read_crate_records(path: &Path, mut f: impl FnMut(u16, u64, &[u8])) -> Ended {
+    let mut file = BufReader::with_capacity(64 << 10, File::open(path).map_err(|e| e.to_string())?);
+    let mut r = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(LIMIT),
+    );
+    while let Some(ev) = r.next_event() {
+        match ev.map_err(|e| e.to_string())? {
+            LinearReadEvent::ReadRequest(n) => {
+                let got = file.read(r.insert(n)).map_err(|e| e.to_string())?;
+                r.notify_read(got);
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                if let mcap::records::Record::Message { header, data } =
+                    mcap::parse_record(opcode, data).map_err(|e| e.to_string())?
+                {
+                    f(header.channel_id, header.log_time, &data);
+                }
+            }
+        }
+    }
+    Ok("end".into())
+}
+
+/// The crate's in-memory `MessageStream` (what our tests use), the file
+/// read whole first, chunk CRCs checked (as each chunk ends).
+fn read_crate_stream(path: &Path, mut f: impl FnMut(u16, u64, &[u8])) -> Ended {
+    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+    let stream = mcap::MessageStream::new_with_options(
+        &bytes,
+        mcap::read::Options::ValidateChunkCrcs.into(),
+    )
+    .map_err(|e| e.to_string())?;
+    for m in stream {
+        let m = m.map_err(|e| e.to_string())?;
+        f(m.channel.id, m.log_time, &m.data);
+    }
+    Ok("end".into())
+}
+
+/// The crate's `IndexedReader` in file order over the summary's chunk
+/// indexes, only the chunks that hold `topics` (all chunks if `None`);
+/// it checks no chunk CRC (the chunk header is not read).
+fn read_crate_indexed(
+    path: &Path,
+    topics: Option<&BTreeSet<String>>,
+    mut f: impl FnMut(u16, u64, &[u8]),
+) -> Ended {
+    let s = |e: &dyn std::fmt::Display| e.to_string();
+    let mut file = File::open(path).map_err(|e| s(&e))?;
+    let len = file.metadata().map_err(|e| s(&e))?.len();
+    let mut sr = SummaryReader::new_with_options(
+        SummaryReaderOptions::default()
+            .with_file_size(len)
+            .with_record_length_limit(LIMIT),
+    );
+    while let Some(ev) = sr.next_event() {
+        match ev.map_err(|e| s(&e))? {
+            SummaryReadEvent::ReadRequest(n) => {
+                let got = file.read(sr.insert(n)).map_err(|e| s(&e))?;
+                sr.notify_read(got);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                sr.notify_seeked(file.seek(to).map_err(|e| s(&e))?)
+            }
+        }
+    }
+    let summary = sr.finish().ok_or("no summary")?;
+    let mut o = IndexedReaderOptions::new()
+        .with_order(ReadOrder::File)
+        .with_record_length_limit(LIMIT);
+    if let Some(t) = topics {
+        o = o.include_topics(t.iter().cloned());
+    }
+    let mut r = IndexedReader::new_with_options(&summary, o).map_err(|e| s(&e))?;
+    let mut buf = Vec::new();
+    while let Some(ev) = r.next_event() {
+        let (offset, length) = match ev.map_err(|e| s(&e))? {
+            IndexedReadEvent::Message { header, data } => {
+                f(header.channel_id, header.log_time, data);
+                continue;
+            }
+            IndexedReadEvent::ReadChunkRequest { offset, length } => (offset, length),
+        };
+        file.seek(SeekFrom::Start(offset)).map_err(|e| s(&e))?;
+        buf.resize(length, 0);
+        file.read_exact(&mut buf).map_err(|e| s(&e))?;
+        r.insert_chunk_record_data(offset, &buf)
+            .map_err(|e| s(&e))?;
+    }
+    Ok("end".into())
+}
+
+fn message_key(ch: u16, t: u64, data: &[u8]) -> u64 {
+    let mut h = DefaultHasher::new();
+    (ch, t, data).hash(&mut h);
+    h.finish()
+}
+
+/// What each reader makes of the paper log damaged three ways, and what
+/// `repair` recovers; printed before the timings.
+fn damage_report(path: &Path, dir: &Path) {
+    let good = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&good).unwrap().unwrap();
+    let mut originals = HashSet::new();
+    read_ours(path, false, |c, t, d| {
+        originals.insert(message_key(c, t, d));
+    })
+    .unwrap();
+    let total = originals.len();
+    let scene: BTreeSet<u16> = summary
+        .channels
+        .values()
+        .filter(|c| classify(&c.topic).1 == TopicKind::Scene)
+        .map(|c| c.id)
+        .collect();
+    let data_chunks: Vec<_> = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| c.message_index_offsets.keys().all(|id| !scene.contains(id)))
+        .collect();
+    let c = data_chunks[data_chunks.len() / 2];
+    let in_chunk: usize = summary
+        .read_message_indexes(&good, c)
+        .unwrap()
+        .values()
+        .map(Vec::len)
+        .sum();
+    eprintln!(
+        "readers: paper log {} bytes, {} chunks ({} of data), {total} messages; damaged chunk at byte {} ({} bytes, {in_chunk} messages)",
+        good.len(),
+        summary.chunk_indexes.len(),
+        data_chunks.len(),
+        c.chunk_start_offset,
+        c.chunk_length
+    );
+    let mut flipped = good.clone();
+    let at = (c.chunk_start_offset + c.chunk_length - c.compressed_size / 2) as usize;
+    flipped[at] ^= 0x5A;
+    let mut bad_len = good.clone();
+    let l = c.chunk_start_offset as usize + 1;
+    bad_len[l..l + 8].copy_from_slice(&(3 * good.len() as u64).to_le_bytes());
+    let cut = (c.chunk_start_offset + c.chunk_length / 2) as usize;
+    let cases = [
+        (format!("byte {at} flipped"), flipped),
+        (
+            format!("length field of the chunk set to {}", 3 * good.len()),
+            bad_len,
+        ),
+        (format!("cut at byte {cut}"), good[..cut].to_vec()),
+    ];
+    let topics_all: Option<&BTreeSet<String>> = None;
+    for (what, bytes) in &cases {
+        let p = dir.join("damaged.mcap");
+        std::fs::write(&p, bytes).unwrap();
+        eprintln!("readers: damage: {what}");
+        let p = p.as_path();
+        let readers: [(&str, Run); 4] = [
+            ("ours (LogReader)", Box::new(|f| read_ours(p, false, f))),
+            (
+                "crate io::MessageReader",
+                Box::new(|f| read_crate_messages(p, f)),
+            ),
+            ("crate MessageStream", Box::new(|f| read_crate_stream(p, f))),
+            (
+                "crate IndexedReader",
+                Box::new(|f| read_crate_indexed(p, topics_all, f)),
+            ),
+        ];
+        for (name, read) in &readers {
+            let (mut same, mut wrong) = (0u64, 0u64);
+            let end = read(&mut |ch, t, d| {
+                if originals.contains(&message_key(ch, t, d)) {
+                    same += 1;
+                } else {
+                    wrong += 1;
+                }
+            });
+            let end = match end {
+                Ok(how) => format!("ends: {how}"),
+                Err(e) => format!("error: {e}"),
+            };
+            eprintln!("readers:   {name}: {same} messages intact, {wrong} altered; {end}");
+        }
+        let out = dir.join("repaired.mcap");
+        match repair(p, &out, &RepairOptions { force: true }) {
+            Ok(rep) => {
+                let lost: Vec<String> = rep
+                    .lost
+                    .iter()
+                    .map(|l| format!("{} bytes at byte {} ({})", l.len, l.offset, l.why))
+                    .collect();
+                eprintln!(
+                    "readers:   repair: {} of {total} messages recovered; lost {}",
+                    rep.messages,
+                    lost.join("; ")
+                );
+            }
+            Err(e) => eprintln!("readers:   repair: error: {e}"),
+        }
+    }
+}
+
+fn readers(c: &mut Criterion) {
+    if !wanted("readers") {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("paper.mcap");
+    record_file(&Config::paper(), &path);
+    let path = path.as_path();
+    damage_report(path, dir.path());
+
+    // Everyone reads the same messages.
+    let count = |r: &dyn Fn(&mut OnMessage) -> Ended| {
+        let (mut n, mut bytes) = (0u64, 0u64);
+        r(&mut |_, _, d| {
+            n += 1;
+            bytes += d.len() as u64;
+        })
+        .unwrap();
+        (n, bytes)
+    };
+    let all = count(&|f| read_ours(path, false, f));
+    assert_eq!(count(&|f| read_crate_messages(path, f)), all);
+    assert_eq!(count(&|f| read_crate_records(path, f)), all);
+    assert_eq!(count(&|f| read_crate_stream(path, f)), all);
+    let topics: BTreeSet<String> = {
+        let b = std::fs::read(path).unwrap();
+        let s = mcap::Summary::read(&b).unwrap().unwrap();
+        s.channels
+            .values()
+            .filter(|c| classify(&c.topic).1 != TopicKind::Scene)
+            .map(|c| c.topic.clone())
+            .collect()
+    };
+    let data = count(&|f| read_ours(path, true, f));
+    assert_eq!(count(&|f| read_crate_indexed(path, Some(&topics), f)), data);
+    eprintln!(
+        "readers: all channels {} messages ({} bytes of data); data channels {} ({} bytes)",
+        all.0, all.1, data.0, data.1
+    );
+
+    let mut g = c.benchmark_group("readers");
+    g.sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    let runs: [(u64, &str, Run); 6] = [
+        (
+            all.0,
+            "all: ours (LogReader)",
+            Box::new(|f| read_ours(path, false, f)),
+        ),
+        (
+            all.0,
+            "all: crate io::MessageReader",
+            Box::new(|f| read_crate_messages(path, f)),
+        ),
+        (
+            all.0,
+            "all: crate sans_io LinearReader + parse_record",
+            Box::new(|f| read_crate_records(path, f)),
+        ),
+        (
+            all.0,
+            "all: crate MessageStream (file read whole)",
+            Box::new(|f| read_crate_stream(path, f)),
+        ),
+        (
+            data.0,
+            "data: ours (scene chunks skipped)",
+            Box::new(|f| read_ours(path, true, f)),
+        ),
+        (
+            data.0,
+            "data: crate IndexedReader (data topics, no CRC)",
+            Box::new(|f| read_crate_indexed(path, Some(&topics), f)),
+        ),
+    ];
+    for (n, name, run) in &runs {
+        g.throughput(Throughput::Elements(*n));
+        g.bench_function(*name, |b| {
+            b.iter(|| {
+                let mut acc = 0u64;
+                run(&mut |_, t, d| acc = acc.wrapping_add(t ^ d.len() as u64)).unwrap();
+                black_box(acc)
+            })
+        });
+    }
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10).measurement_time(Duration::from_secs(8));
-    targets = bench, writers
+    targets = bench, writers, readers
 }
 
 fn main() {
     let rounds = std::env::var("BEDLOAD_BENCH_ROUNDS").ok();
-    if !std::env::args().any(|a| a == "--list") && rounds.as_deref() != Some("0") {
+    if !std::env::args().any(|a| a == "--list")
+        && rounds.as_deref() != Some("0")
+        && wanted("paired")
+    {
         paired();
     }
     if std::env::var_os("BEDLOAD_BENCH_PAIRED_ONLY").is_some() {

@@ -393,6 +393,73 @@ fn repair_skips_damaged_chunks_and_respects_existing_files() {
     assert!(!np.exists());
 }
 
+/// A flipped byte in a data chunk, through the library: the reader yields
+/// exactly the messages of the chunks before it, then an error naming the
+/// chunk's byte offset; `repair` loses exactly that chunk (its byte range
+/// and its messages, counted by its message indexes) and keeps every
+/// message after it. (What the `mcap` crate's readers make of the same
+/// damage: `benches/record.rs`, group `readers`.)
+#[test]
+fn a_flipped_byte_costs_exactly_its_chunk() {
+    use bedload::log::repair::{repair, RepairOptions};
+    let dir = TempDir::new().unwrap();
+    let mut cfg = short_config(2.0, 1.0, 5);
+    cfg.log.chunk_size = 64 << 10;
+    let (_, good) = record_to_bytes(&cfg);
+    let summary = mcap::Summary::read(&good).unwrap().unwrap();
+    let scene = super::common::scene_channel_ids(&summary);
+    let data: Vec<_> = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| c.message_index_offsets.keys().all(|id| !scene.contains(id)))
+        .collect();
+    assert!(data.len() >= 3, "{} data chunks", data.len());
+    let c = data[data.len() / 2];
+    let messages_of = |ci: &mcap::records::ChunkIndex| -> u64 {
+        let m = summary.read_message_indexes(&good, ci).unwrap();
+        m.values().map(|v| v.len() as u64).sum()
+    };
+    let total = summary.stats.as_ref().unwrap().message_count;
+    let before: u64 = summary
+        .chunk_indexes
+        .iter()
+        .filter(|x| x.chunk_start_offset < c.chunk_start_offset)
+        .map(messages_of)
+        .sum();
+    let in_chunk = messages_of(c);
+    assert!(before > 0 && in_chunk > 0 && before + in_chunk < total);
+    let mut bad = good.clone();
+    bad[(c.chunk_start_offset + c.chunk_length - c.compressed_size / 2) as usize] ^= 0x5A;
+    let p = dir.path().join("flipped.mcap");
+    std::fs::write(&p, &bad).unwrap();
+
+    let mut r = LogReader::open(&p).unwrap();
+    let mut n = 0;
+    let err = loop {
+        match r.next_item() {
+            Ok(Some(Item::Message(_))) => n += 1,
+            Ok(Some(Item::Metadata(_))) => {}
+            Ok(None) => panic!("read past the damaged chunk"),
+            Err(e) => break e.to_string(),
+        }
+    };
+    assert_eq!(n, before);
+    assert!(
+        err.starts_with(&format!("chunk at byte {}: ", c.chunk_start_offset)),
+        "{err}"
+    );
+
+    let out = dir.path().join("fixed.mcap");
+    let rep = repair(&p, &out, &RepairOptions::default()).unwrap();
+    assert_eq!(rep.messages, total - in_chunk);
+    assert_eq!(rep.lost.len(), 1, "{:?}", rep.lost);
+    assert_eq!(
+        (rep.lost[0].offset, rep.lost[0].len),
+        (c.chunk_start_offset, c.chunk_length)
+    );
+    check_complete(&out, total - in_chunk, true);
+}
+
 /// Rewrites a real log with `bedload.run` `format` = "2" (everything else
 /// kept), through the `mcap` crate.
 fn with_format(good: &[u8], format: &str) -> Vec<u8> {

@@ -2,11 +2,10 @@
 //! records, for the streaming reader and for `repair` alike.
 //!
 //! Every length read from the input is checked against the bytes actually
-//! present (and [`MAX_RECORD_BYTES`]) before anything is taken or allocated;
-//! the `mcap` crate's `parse_record` allocates what a length field claims,
-//! so it is not used on untrusted input. Record bodies are parsed into the
-//! `mcap` crate's plain record structs. Every error is a [`RecordError`]
-//! naming the byte offset ([`Loc`]) and what was expected.
+//! present (and [`MAX_RECORD_BYTES`]) before anything is taken or allocated.
+//! Record bodies are parsed into the `mcap` crate's plain record structs.
+//! Every error is a [`RecordError`] naming the byte offset ([`Loc`]) and
+//! what was expected.
 //!
 //! The pieces, in the order a reader uses them:
 //! - [`RecordFile`]: the file, read at offsets ([`RecordFile::frame_at`]
@@ -15,6 +14,74 @@
 //! - [`parse_record`]: a record body into an [`mcap::records::Record`].
 //! - [`ChunkDecoder`]: a chunk's records, decompressed and CRC-checked.
 //! - [`next_record`] / [`ChunkRecords`]: the records inside a chunk.
+//!
+//! # Why not the `mcap` crate's readers (decided by measurement)
+//!
+//! The crate (0.26.0) reads records too: `sans_io::LinearReader` (bounded
+//! by `record_length_limit`), `io::MessageReader` and `MessageStream` on
+//! top of it, and `sans_io::IndexedReader` through the summary. The group
+//! `readers` of `benches/record.rs` sets them against this layer (through
+//! `LogReader`) on the recorded paper log (30.6 MB, 95 chunks, 42 of them
+//! data, 188,218 messages), all bounded at [`MAX_RECORD_BYTES`], and first
+//! prints what each makes of the log damaged three ways in a data chunk at
+//! byte 9,759,827 (2,782 messages):
+//! `BEDLOAD_BENCH_ONLY=readers cargo bench --no-default-features --bench record -- readers`.
+//! Measured 2026-12-17 on the shared 2-core machine with four builds
+//! running (load 10-14), criterion medians of 10 samples:
+//!
+//! | | every message (188,218) | data channels (158,214) |
+//! |---|---|---|
+//! | ours (`LogReader`; scene chunks skipped for the data) | 215 ms | 125 ms |
+//! | crate `sans_io::LinearReader` + `parse_record`, CRCs prevalidated | 206 ms | - (reads every chunk) |
+//! | crate `io::MessageReader`, CRCs prevalidated | 260 ms | - |
+//! | crate `MessageStream` (file read whole), CRCs checked | 319 ms | - |
+//! | crate `IndexedReader` (summary, data topics), no CRC | - | 109 ms |
+//!
+//! - **Speed**: no reason either way. The crate's lowest reader is as fast
+//!   as ours (206 against 215 ms, within the machine's noise); its message
+//!   readers, which copy every message, are 1.2-1.5x slower. For the data
+//!   alone the `IndexedReader` is 13 % faster than ours, but checks no CRC.
+//! - **Byte offsets**: ours say where; the crate's errors do not ("Chunk
+//!   CRC failed (expected F329C9DB, got DAE4A9F4)" against ours "chunk at
+//!   byte 9759827: CRC mismatch (...)"; "MCAP file ended in the middle of a
+//!   record" against "truncated log: ends at byte 9759827 of 10193213
+//!   (record 0x06 of 866764 bytes at byte 9759827, 433377 present);
+//!   complete data up to spt at t = 200 s").
+//! - **Damage**: a flipped byte in the chunk. Ours and the crate's
+//!   `io::MessageReader` stop before it (121,921 messages, all intact);
+//!   `MessageStream` yields the chunk's 2,782 messages, one altered, before
+//!   its CRC error; the `IndexedReader` yields all 188,218, one altered, and
+//!   no error at all. A chunk's length field set past the file's end: ours
+//!   stops there with the offset; the crate's linear readers read that chunk
+//!   by its inner size, take the rest of the file for padding after it and
+//!   fail at the end of the file, losing the 63,515 messages after it with
+//!   no offset. No crate reader goes on after an error; `repair`, on this
+//!   layer, resynchronises at the next valid chunk and keeps 185,436 of
+//!   188,218 in both cases (all but the damaged chunk's).
+//! - **Cut files** (a killed recorder: no summary): ours yields exactly the
+//!   complete chunks' 121,921 messages and says where the cut is;
+//!   `io::MessageReader` yields the same but only "ended in the middle of a
+//!   record"; `MessageStream` also yields 1,389 messages of the cut chunk,
+//!   unchecked; the `IndexedReader` cannot read the file at all (no
+//!   summary: "Bad magic number").
+//! - **Skipping viewer chunks**: ours skips them without decompressing, by
+//!   the message-index records after each chunk, in a cut file too
+//!   (`tests/suite/record_log.rs`). The crate's message readers decompress
+//!   every chunk; its `IndexedReader` skips only with a summary, unchecked;
+//!   with its `LinearReader` one would have to emit chunks whole, hold each
+//!   until the message indexes after it are read and decompress it through
+//!   `read::ChunkReader`: what `LogReader` does, on the crate's framing
+//!   instead of ours, with errors still without offsets.
+//! - **Bounds**: the crate's `parse_record` reserves what a string length
+//!   claims (up to 4 GiB) before reading it (binrw 0.15's `count` helper:
+//!   `reserve_exact(n)`), so it is never given untrusted bodies here.
+//!
+//! Verdict: this layer stays. What the crate does as well, reading an
+//! intact file front to back at the same speed and skipping by topic when a
+//! summary is present, does not cover cut or damaged files, which are why
+//! this layer exists; using its `LinearReader` only for the framing would
+//! still need [`RecordFile`]'s offsets and cut detection beside it, so
+//! nothing of it is replaced.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;

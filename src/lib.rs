@@ -7,6 +7,7 @@ pub mod analysis;
 pub mod cli;
 pub mod config;
 pub mod log;
+pub mod output;
 pub mod physics;
 pub mod record;
 pub mod sweep;

@@ -203,7 +203,7 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
         partial |= analyse_group(args, &o, paths, &dir)?;
     }
     if partial {
-        eprintln!("warning: results are partial: at least one log is truncated (exit code 3)");
+        eprintln!("warning: results are partial: at least one log is truncated or not complete (exit code 3)");
         return Ok(ExitCode::from(3));
     }
     Ok(ExitCode::SUCCESS)

@@ -3,7 +3,9 @@
 //! Streams the file once (decompressing chunks, decoding no message) and
 //! prints the format version, software, seed, preset and key config values,
 //! the sizing, per-channel message counts, the simulated duration of each
-//! stage, the file size and compression, and whether the file is complete.
+//! stage, the file size and compression, and whether the file is complete
+//! (the one reading of [`crate::log::complete`], as `analyse`, `--merge`
+//! and a sweep task's reuse decide it).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -14,6 +16,7 @@ use anyhow::Context;
 use crate::log::reader::{Item, LogReader, Metadata};
 use crate::log::run::{check_run, RunError, RunInfo};
 use crate::log::topics;
+use crate::output::describe_partial;
 
 /// Arguments of `bedload info`.
 #[derive(Debug, clap::Args)]
@@ -32,6 +35,11 @@ fn cfg(c: &serde_json::Value, a: &str, b: &str) -> String {
 /// Runs `bedload info`. Exit code 0 for a complete log, 3 for a truncated one (its data up to the last complete chunk was read).
 pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
     let path = &args.log;
+    if !path.exists() {
+        if let Some(state) = describe_partial(path) {
+            anyhow::bail!("{} does not exist, but {state}", path.display());
+        }
+    }
     let mut r = LogReader::open(path).with_context(|| format!("reading {}", path.display()))?;
     let mut metas: Vec<Metadata> = Vec::new();
     while let Some(item) = r
@@ -49,9 +57,16 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
     print_metadata(&metas);
     print_channels(&r);
     print_chunks(&r);
+    if let Some(state) = describe_partial(path) {
+        println!("beside it   {state}");
+    }
     match r.truncation() {
-        Some(tr) => {
+        Some(tr) if tr.cut => {
             println!("status      TRUNCATED: {}", tr.describe());
+            Ok(ExitCode::from(3))
+        }
+        Some(tr) => {
+            println!("status      NOT COMPLETE: {}", tr.describe());
             Ok(ExitCode::from(3))
         }
         None => {
@@ -172,9 +187,9 @@ fn print_channels(r: &LogReader) {
     for (s, (a, b)) in &per_stage {
         println!(
             "simulated   {s}: t = {} s to {} s ({} s)",
-            *a as f64 * 1e-9,
-            *b as f64 * 1e-9,
-            (*b - *a) as f64 * 1e-9
+            *a as f64 / 1e9,
+            *b as f64 / 1e9,
+            (*b - *a) as f64 / 1e9
         );
     }
 }

@@ -1,7 +1,6 @@
 //! `bedload record`: SPT, sizing and MPT into one MCAP log.
 
 use crate::physics::stages::TransportFormula;
-use std::fs::OpenOptions;
 use std::io::BufWriter;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,10 +13,12 @@ use super::config::ConfigSource;
 use super::signals::StopSignal;
 use crate::config::Config;
 use crate::log::encoding::Encoding;
+use crate::log::topics::seconds;
 use crate::log::topics::Stage;
 use crate::log::writer::LogWriter;
+use crate::output::Output;
 use crate::physics::system::System;
-use crate::record::{record, RecordHooks, RunSummary, StageCounts};
+use crate::record::{record, RecordError, RecordHooks, RunSummary, StageCounts};
 
 /// Arguments of `bedload record`.
 #[derive(Debug, clap::Args)]
@@ -111,25 +112,12 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
             c.input, c.value, c.unit, c.derived_from, c.derived, c.unit
         );
     }
-    let file = OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(true)
-        .create_new(!args.force)
-        .open(&args.output)
-        .map_err(|e| {
-            if e.kind() == std::io::ErrorKind::AlreadyExists {
-                anyhow::anyhow!(
-                    "output {} exists: pass --force to overwrite it, or choose another path with -o",
-                    args.output.display()
-                )
-            } else {
-                anyhow::anyhow!("cannot write output {}: {e}", args.output.display())
-            }
-        })?;
+    // written as OUTPUT.partial, renamed into place once finished
+    let mut out = Output::create(&args.output, args.force)?;
+    out.keep_on_failure();
     let opts = cfg.log.writer_options();
-    let log = LogWriter::new(BufWriter::with_capacity(1 << 20, file), &opts)
-        .with_context(|| format!("cannot start the log {}", args.output.display()))?;
+    let log = LogWriter::new(BufWriter::with_capacity(1 << 20, out.writer()?), &opts)
+        .with_context(|| format!("cannot start the log {}", out.partial().display()))?;
 
     let mut progress = Progress {
         quiet: args.quiet,
@@ -140,17 +128,39 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
         stopped_at: None,
     };
     let wall = Instant::now();
-    let (summary, _) = record(&cfg, &args.source.preset, log, &mut progress)
-        .with_context(|| format!("recording into {} failed", args.output.display()))?;
+    let summary = match record(&cfg, &args.source.preset, log, &mut progress) {
+        Ok((summary, w)) => {
+            drop(w);
+            out.commit()?;
+            summary
+        }
+        Err(e @ RecordError::Log(_)) => {
+            // unfinished: the partial file stays for `bedload repair`
+            return Err(anyhow::Error::from(e).context(format!(
+                "recording into {} failed; what was written is left in {} (`bedload repair` recovers its complete chunks)",
+                args.output.display(),
+                out.partial().display()
+            )));
+        }
+        Err(e) => {
+            // a physics error: the file is finished, saying why it stopped
+            out.commit()?;
+            return Err(anyhow::Error::from(e).context(format!(
+                "recording into {} failed (the log is finished, its bedload.end says why)",
+                args.output.display()
+            )));
+        }
+    };
     let size = std::fs::metadata(&args.output)
         .map(|m| m.len())
         .unwrap_or(0);
     print_summary(&cfg, &summary, args, size, wall.elapsed());
     if let Some((stage, t)) = progress.stopped_at {
         eprintln!(
-            "interrupted by {}: stopped in the {} stage at t = {t} s; {} is finished and readable up to there",
+            "interrupted by {}: stopped in the {} stage at t = {} s; {} is finished and readable up to there",
             progress.stop.name(),
             stage.name().to_uppercase(),
+            seconds(t),
             args.output.display()
         );
         return Ok(progress.stop.exit_code());
@@ -213,7 +223,7 @@ fn print_stage_counts(cfg: &Config, name: &str, c: &StageCounts) {
     println!(
         "{name}:     {} steps, t = {} s{}; {} bed contacts ({} stops, {} pick-ups), {} particle collisions, {} steps with multiple events, {} event-cap hits, {} segment corrections",
         c.totals.steps,
-        c.t_end,
+        seconds(c.t_end),
         if c.completed { "" } else { " (stopped early)" },
         c.totals.bed_contacts,
         c.stops,

@@ -54,7 +54,7 @@ pub fn run(args: &RepairArgs) -> anyhow::Result<ExitCode> {
     } else {
         rep.last_log_time
             .iter()
-            .map(|(s, ns)| format!("{s} at t = {} s", *ns as f64 * 1e-9))
+            .map(|(s, ns)| format!("{s} at t = {} s", *ns as f64 / 1e9))
             .collect::<Vec<_>>()
             .join(", ")
     };

@@ -87,11 +87,26 @@ fn task(
         )
     })?;
     let path = sweep::task_manifest(&args.out, k);
+    // the earlier row of this very entry (case, seed and overrides)
     let previous = manifest::read(&path)
         .ok()
         .and_then(|rows| rows.into_iter().next())
-        .filter(|r| r.task == k && r.case == entry.case && r.seed == entry.seed);
-    let out = sweep::run_entry(entry, args.force, stop, previous.as_ref());
+        .filter(|r| {
+            r.task == k
+                && r.case == entry.case
+                && r.seed == entry.seed
+                && r.overrides == entry.overrides_field()
+        });
+    let marker = sweep::running_marker(&args.out, k);
+    let out = sweep::run_entry(entry, args.force, stop, previous.as_ref(), Some(&marker));
+    if out.busy {
+        eprintln!("error: {}: {}", describe(entry), out.row.note);
+        eprintln!(
+            "nothing done: {} and the running task's marker are left to it",
+            path.display()
+        );
+        return Ok(ExitCode::from(1));
+    }
     if let Some(a) = &out.action {
         eprintln!("{a}");
     }
@@ -105,15 +120,22 @@ fn task(
             row.note
         );
     }
-    if row.status != Status::Ok && kept_ok {
+    let written = if row.status != Status::Ok && kept_ok {
         eprintln!(
             "{} (status ok) kept as it was, not replaced by this failure",
             path.display()
         );
+        Ok(())
     } else if !(kept_ok && out.reused) {
         // (a reused log's good task manifest is left as it is)
-        manifest::write(&path, std::slice::from_ref(row))?;
+        manifest::write(&path, std::slice::from_ref(row))
+    } else {
+        Ok(())
+    };
+    if out.marked {
+        let _ = std::fs::remove_file(&marker);
     }
+    written?;
     println!("{}", path.display());
     Ok(match row.status {
         Status::Ok => ExitCode::SUCCESS,
@@ -187,12 +209,17 @@ fn local(
     })
 }
 
-/// `--merge`: what is complete into `manifest.csv`; what is missing or
-/// failed named, with the `--array` list to run again (exit 3).
+/// `--merge`: what is complete into `manifest.csv`; what is missing,
+/// failed or changed named, with the `--array` list to run again (exit 3).
+/// The report is printed first, whether or not writing `manifest.csv`
+/// then succeeds.
 fn merge(args: &SweepArgs, entries: &[Entry]) -> anyhow::Result<ExitCode> {
     let r = sweep::merge(entries, &args.out)?;
     for (p, why) in &r.stale {
         eprintln!("ignored: {}: {why}", p.display());
+    }
+    for (k, why) in &r.notes {
+        eprintln!("note:    {}: {why}", describe(&entries[*k]));
     }
     for (k, why) in &r.missing {
         eprintln!("missing: {}: {why}", describe(&entries[*k]));
@@ -200,18 +227,40 @@ fn merge(args: &SweepArgs, entries: &[Entry]) -> anyhow::Result<ExitCode> {
     for (k, why) in &r.failed {
         eprintln!("failed:  {}: {why}", describe(&entries[*k]));
     }
-    let ok = entries.len() - r.failed.len() - r.missing.len();
+    for (k, why) in &r.changed {
+        eprintln!("changed: {}: {why}", describe(&entries[*k]));
+    }
+    let ok = entries.len() - r.failed.len() - r.missing.len() - r.changed.len();
+    let path = args.out.join("manifest.csv");
     println!(
-        "{} entries: {ok} complete, {} failed, {} missing; {} rows in {}",
+        "{} entries: {ok} complete, {} failed, {} missing, {} changed; {} rows in {}",
         entries.len(),
         r.failed.len(),
         r.missing.len(),
+        r.changed.len(),
         r.rows.len(),
-        args.out.join("manifest.csv").display()
+        path.display()
     );
-    if r.complete() {
-        return Ok(ExitCode::SUCCESS);
+    if !r.to_rerun().is_empty() {
+        println!("run again: --array={}", r.to_rerun());
     }
-    println!("run again: --array={}", r.to_rerun());
-    Ok(ExitCode::from(3))
+    if !r.to_force().is_empty() {
+        println!(
+            "record again (changed entries, replacing their logs): --array={} with `bedload sweep {} --out {} --task $SLURM_ARRAY_TASK_ID --force`",
+            r.to_force(),
+            args.plan.display(),
+            args.out.display()
+        );
+    }
+    manifest::write(&path, &r.rows).with_context(|| {
+        format!(
+            "the report above stands, but {} was not written",
+            path.display()
+        )
+    })?;
+    Ok(if r.complete() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    })
 }

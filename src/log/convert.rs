@@ -23,13 +23,13 @@ use std::path::Path;
 use super::encoding::{Encode, Encoding};
 use super::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
 use super::reader::{Item, LogReader, ReadError};
-use super::repair::tempfile_in;
 use super::schemas;
 use super::topics::{
     Stage, TopicKind, META_END, META_RUN, META_STAGE_PREFIX, SCHEMA_BED, SCHEMA_COLLISION,
     SCHEMA_FLOW, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE,
 };
 use super::writer::{Channel, LogError, LogWriter, WriterOptions};
+use crate::output::{Output, OutputError};
 
 /// Metadata record written by `convert`: its source and options.
 pub const META_CONVERT: &str = "bedload.convert";
@@ -127,6 +127,10 @@ pub enum ConvertError {
         /// What failed.
         source: LogError,
     },
+    /// The output file could not be created or put in place (another
+    /// process writes it, an OS error).
+    #[error(transparent)]
+    Place(OutputError),
 }
 
 /// The kept range of log time, ns (inclusive).
@@ -281,58 +285,45 @@ pub fn convert(
         path: output.display().to_string(),
         source,
     };
-    let dir = output
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = tempfile_in(dir, output).map_err(|e| out_err(e.into()))?;
-    let result = (|| {
-        let mut log = LogWriter::create(&tmp, &o.writer).map_err(out_err)?;
-        log.set_data_encoding(o.encoding);
-        let len = reader.file_len();
-        let rep = copy(&mut reader, &mut log, o, (from, to), &path, || {
-            convert_metadata(input, len, o)
-        })?;
-        if let Some(t) = reader.truncation() {
-            return Err(ConvertError::Truncated {
-                path: path.clone(),
-                what: t.describe(),
-            });
-        }
-        let known: Vec<&str> = reader.channels().iter().map(|c| c.topic.as_str()).collect();
-        for t in o.topics.iter().flatten() {
-            if !known.contains(&t.as_str()) {
-                return Err(ConvertError::Options(format!(
-                    "--topics: {path} has no topic {t} (its topics: {})",
-                    known.join(", ")
-                )));
-            }
-        }
-        let f = log.finish().map_err(out_err)?;
-        let f = f
-            .into_inner()
-            .map_err(|e| out_err(LogError::Io(e.into_error())))?;
-        f.sync_all().map_err(|e| out_err(e.into()))?;
-        let output_len = f.metadata().map_err(|e| out_err(e.into()))?.len();
-        Ok(ConvertReport { output_len, ..rep })
-    })();
-    match result {
-        Ok(rep) => {
-            if output.exists() && !o.force {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(ConvertError::OutputExists(output.display().to_string()));
-            }
-            std::fs::rename(&tmp, output).map_err(|e| {
-                let _ = std::fs::remove_file(&tmp);
-                out_err(e.into())
-            })?;
-            Ok(rep)
-        }
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
+    let out = Output::create(output, o.force).map_err(|e| match e {
+        OutputError::Exists(p) => ConvertError::OutputExists(p),
+        e => ConvertError::Place(e),
+    })?;
+    let file = out.writer().map_err(ConvertError::Place)?;
+    // (a failure drops `out`, which removes the partial output)
+    let mut log = LogWriter::new(std::io::BufWriter::with_capacity(1 << 20, file), &o.writer)
+        .map_err(out_err)?;
+    log.set_data_encoding(o.encoding);
+    let len = reader.file_len();
+    let rep = copy(&mut reader, &mut log, o, (from, to), &path, || {
+        convert_metadata(input, len, o)
+    })?;
+    if let Some(t) = reader.truncation() {
+        return Err(ConvertError::Truncated {
+            path: path.clone(),
+            what: t.describe(),
+        });
+    }
+    let known: Vec<&str> = reader.channels().iter().map(|c| c.topic.as_str()).collect();
+    for t in o.topics.iter().flatten() {
+        if !known.contains(&t.as_str()) {
+            return Err(ConvertError::Options(format!(
+                "--topics: {path} has no topic {t} (its topics: {})",
+                known.join(", ")
+            )));
         }
     }
+    let f = log.finish().map_err(out_err)?;
+    let f = f
+        .into_inner()
+        .map_err(|e| out_err(LogError::Io(e.into_error())))?;
+    let output_len = f.metadata().map_err(|e| out_err(e.into()))?.len();
+    drop(f);
+    out.commit().map_err(|e| match e {
+        OutputError::Exists(p) => ConvertError::OutputExists(p),
+        e => ConvertError::Place(e),
+    })?;
+    Ok(ConvertReport { output_len, ..rep })
 }
 
 /// The walk: every kept metadata record and message, in file order.

@@ -2,6 +2,7 @@
 //! scene messages and the MCAP writer. Nothing here knows the physics beyond
 //! the message types.
 
+pub mod complete;
 pub mod convert;
 pub mod encoding;
 pub mod messages;

@@ -24,6 +24,7 @@ use std::path::Path;
 
 use mcap::records::Record;
 
+use super::complete::{check_file, Completeness};
 use super::records::op;
 use super::records::parse::{next_record, parse_record, ChunkDecoder, Frame, Loc, RecordFile};
 /// The record layer's error and limits, as the reader's callers see them.
@@ -157,18 +158,28 @@ pub struct Truncation {
     /// Last `log_time` of a data message (not a viewer frame) read for
     /// each stage, ns: the same whether scene chunks are read or skipped.
     pub last_log_time: BTreeMap<&'static str, u64>,
+    /// The file ends early (a writer stopped or killed); `false`: it was
+    /// read to its data-end record but is not a complete log
+    /// ([`super::complete`]: bytes after its footer, a summary that does
+    /// not match its data).
+    pub cut: bool,
 }
 
 impl Truncation {
     /// One line for a warning: where the file ends and the simulated time of each stage.
     pub fn describe(&self) -> String {
-        format!(
-            "truncated log: ends at byte {} of {} ({}); complete data up to {}",
-            self.offset,
-            self.file_len,
-            self.what,
-            super::run::describe_times(&self.last_log_time)
-        )
+        let times = super::run::describe_times(&self.last_log_time);
+        if self.cut {
+            format!(
+                "truncated log: ends at byte {} of {} ({}); complete data up to {times}",
+                self.offset, self.file_len, self.what,
+            )
+        } else {
+            format!(
+                "not a complete log: {} (file of {} bytes); its data section read up to {times}",
+                self.what, self.file_len,
+            )
+        }
     }
 }
 
@@ -230,6 +241,8 @@ pub struct LogReader {
     spare_raw: Vec<u8>,
     /// Channel ids of the message indexes after the held chunk.
     index_channels: Vec<u16>,
+    /// Offsets of the first chunks skipped as viewer-only (for messages).
+    skipped_chunks: Vec<u64>,
 }
 
 impl std::fmt::Debug for LogReader {
@@ -291,6 +304,7 @@ impl LogReader {
             lookahead: None,
             spare_raw: Vec::new(),
             index_channels: Vec::new(),
+            skipped_chunks: Vec::new(),
         };
         // The first record must be the header.
         match r.read_top_record()? {
@@ -357,8 +371,58 @@ impl LogReader {
             file_len: self.file.file_len(),
             what,
             last_log_time: self.stage_times.by_name(),
+            cut: true,
         });
         self.done = true;
+    }
+
+    /// At the data-end record: whether the file is a complete log
+    /// ([`super::complete::check_file`], the one reading of "complete"),
+    /// and whether every channel read has the messages the summary's
+    /// Statistics count (scene channels only when their chunks were read).
+    /// If not, the file is reported as not complete ([`Truncation`] with
+    /// `cut = false`), never as a complete one.
+    fn verify_complete(&mut self) -> Result<(), ReadError> {
+        let verdict = check_file(&mut self.file).map_err(|e| io_err(&self.path, e))?;
+        let last_log_time = self.stage_times.by_name();
+        let file_len = self.file.file_len();
+        let (offset, what) = match verdict {
+            Completeness::Incomplete { offset, why, .. } => (offset, why),
+            Completeness::Complete(f) => {
+                let short = self.channels.iter().find(|c| {
+                    let counted = !(self.skip_scene && c.kind == TopicKind::Scene);
+                    counted && f.channel_counts.get(&c.id).copied().unwrap_or(0) != c.message_count
+                });
+                let Some(c) = short else {
+                    return Ok(());
+                };
+                let skipped = match &self.skipped_chunks[..] {
+                    [] => String::new(),
+                    s => format!(
+                        "; chunks skipped as viewer-only at bytes {}",
+                        s.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")
+                    ),
+                };
+                (
+                    f.data_end,
+                    format!(
+                        "channel {} (id {}): {} messages read, the summary's Statistics count {}{skipped}",
+                        c.topic,
+                        c.id,
+                        c.message_count,
+                        f.channel_counts.get(&c.id).copied().unwrap_or(0)
+                    ),
+                )
+            }
+        };
+        self.truncation = Some(Truncation {
+            offset,
+            file_len,
+            what,
+            last_log_time,
+            cut: false,
+        });
+        Ok(())
     }
 
     /// Reads the next top-level record into `self.raw`; returns its opcode and
@@ -598,6 +662,9 @@ impl LogReader {
                 op::CHUNK if self.skip_scene => {
                     if self.scene_only_chunk()? {
                         self.totals.skipped_scene_chunks += 1;
+                        if self.skipped_chunks.len() < 8 {
+                            self.skipped_chunks.push(off);
+                        }
                         if self.done {
                             self.refresh_truncation();
                         }
@@ -624,6 +691,7 @@ impl LogReader {
                 op::DATA_END | op::FOOTER => {
                     self.data_end = true;
                     self.done = true;
+                    self.verify_complete()?;
                     return Ok(None);
                 }
                 op::HEADER => return Err(malformed(at, op, "a second header record")),

@@ -25,7 +25,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use mcap::records::{self, Record};
 use mcap::{Compression, WriteOptions};
@@ -37,6 +37,9 @@ use super::records::parse::{
 };
 use super::run::StageTimes;
 use super::topics::{classify, Stage, TopicKind, META_END};
+use crate::output::{
+    describe_partial, partial_state, Output, OutputError, PartialState, PARTIAL_SUFFIX,
+};
 
 /// Errors that stop a repair (nothing usable was written).
 #[derive(Debug, thiserror::Error)]
@@ -69,8 +72,31 @@ pub enum RepairError {
         /// The output.
         path: String,
         /// What failed.
-        source: anyhow::Error,
+        source: WriteFailure,
     },
+    /// The input does not exist, but the partial file of a recording of
+    /// that name does (a killed or running writer's).
+    #[error("{path} does not exist, but {state}; repair that file instead")]
+    OnlyPartial {
+        /// The input.
+        path: String,
+        /// What the partial file is.
+        state: String,
+    },
+}
+
+/// What failed while writing a repaired log.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteFailure {
+    /// An OS error.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// The MCAP writer.
+    #[error(transparent)]
+    Mcap(#[from] mcap::McapError),
+    /// The output file could not be put in place.
+    #[error(transparent)]
+    Output(#[from] OutputError),
 }
 
 /// A byte range of the input that could not be used.
@@ -387,30 +413,41 @@ pub fn repair(
     output: &Path,
     opts: &RepairOptions,
 ) -> Result<RepairReport, RepairError> {
+    if !input.exists() {
+        if let Some(state) = describe_partial(input) {
+            return Err(RepairError::OnlyPartial {
+                path: input.display().to_string(),
+                state,
+            });
+        }
+    }
     let (mut inp, header) = open_input(input, output, opts)?;
-    let dir = output
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from("."));
-    let tmp = tempfile_in(&dir, output).map_err(|e| output_error(output, e.into()))?;
-    let result = write_repaired(&mut inp, &header, &tmp, output);
-    match result {
-        Ok(rep) => {
-            if output.exists() && !opts.force {
-                let _ = std::fs::remove_file(&tmp);
-                return Err(RepairError::OutputExists(output.display().to_string()));
-            }
-            std::fs::rename(&tmp, output).map_err(|e| {
-                let _ = std::fs::remove_file(&tmp);
-                output_error(output, e.into())
-            })?;
-            Ok(rep)
-        }
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
+    let out = Output::create(output, opts.force).map_err(|e| match e {
+        OutputError::Exists(p) => RepairError::OutputExists(p),
+        e => output_error(output, e.into()),
+    })?;
+    let file = out.writer().map_err(|e| output_error(output, e.into()))?;
+    // (a failure drops `out`, which removes the partial output)
+    let mut rep = write_repaired(&mut inp, &header, file, output)?;
+    if let Some(w) = still_written(input) {
+        rep.warnings.push(w);
+    }
+    out.commit().map_err(|e| match e {
+        OutputError::Exists(p) => RepairError::OutputExists(p),
+        e => output_error(output, e.into()),
+    })?;
+    Ok(rep)
+}
+
+/// A warning if `input` is the partial file of a recording still running.
+fn still_written(input: &Path) -> Option<String> {
+    let name = input.to_str()?.strip_suffix(PARTIAL_SUFFIX)?;
+    match partial_state(Path::new(name)) {
+        PartialState::Writing(who) => Some(format!(
+            "{} is still being written by {who}: this repair holds what it held when read",
+            input.display()
+        )),
+        _ => None,
     }
 }
 
@@ -421,7 +458,7 @@ fn input_error(input: &str, source: std::io::Error) -> RepairError {
     }
 }
 
-fn output_error(output: &Path, source: anyhow::Error) -> RepairError {
+fn output_error(output: &Path, source: WriteFailure) -> RepairError {
     RepairError::Output {
         path: output.display().to_string(),
         source,
@@ -487,16 +524,15 @@ fn open_input(
     Ok((inp, header))
 }
 
-/// Walks the input into a complete log at `tmp` (the `mcap` crate's
+/// Walks the input into a complete log in `f` (the `mcap` crate's
 /// writer), adds `bedload.end` if the input had none, and syncs the file.
 fn write_repaired(
     inp: &mut Input,
     header: &records::Header,
-    tmp: &Path,
+    f: File,
     output: &Path,
 ) -> Result<RepairReport, RepairError> {
-    let out_err = |e: anyhow::Error| output_error(output, e);
-    let f = File::create(tmp).map_err(|e| out_err(e.into()))?;
+    let out_err = |e: WriteFailure| output_error(output, e);
     let w = WriteOptions::new()
         .compression(Some(Compression::Zstd))
         .compression_level(1)
@@ -547,27 +583,6 @@ fn write_repaired(
     f.sync_all().map_err(|e| out_err(e.into()))?;
     rep.output_len = f.metadata().map_err(|e| out_err(e.into()))?.len();
     Ok(rep)
-}
-
-/// A fresh path in `dir` for the temporary output.
-pub(crate) fn tempfile_in(dir: &Path, output: &Path) -> std::io::Result<PathBuf> {
-    let stem = output
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "repair".into());
-    for k in 0..1000u32 {
-        let p = dir.join(format!(".{stem}.repair-{}-{k}.tmp", std::process::id()));
-        match std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&p)
-        {
-            Ok(_) => return Ok(p),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(e),
-        }
-    }
-    Err(std::io::Error::other("no free temporary file name"))
 }
 
 enum WalkError {

@@ -94,7 +94,7 @@ pub fn describe_times(t: &BTreeMap<&'static str, u64>) -> String {
         return "no messages".into();
     }
     t.iter()
-        .map(|(s, ns)| format!("{s} at t = {} s", *ns as f64 * 1e-9))
+        .map(|(s, ns)| format!("{s} at t = {} s", *ns as f64 / 1e9))
         .collect::<Vec<_>>()
         .join(", ")
 }

@@ -152,6 +152,17 @@ pub fn time_to_nanos(t: f64) -> u64 {
     (t * 1e9).round() as u64
 }
 
+/// A simulated time for people, s: rounded to the log's nanoseconds, so
+/// that `63.794000000000004` prints as `63.794` (as `info` and the
+/// summaries print log times).
+pub fn seconds(t: f64) -> f64 {
+    if t.is_finite() && t >= 0.0 {
+        time_to_nanos(t) as f64 / 1e9
+    } else {
+        t
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::output::Output;
+
 /// How a grid entry ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase", from = "String")]
@@ -116,6 +118,9 @@ pub enum ManifestError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The file could not be written in place.
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
     /// Bad CSV or a bad field.
     #[error("manifest {path}: {what}")]
     Csv {
@@ -144,18 +149,16 @@ fn csv_error(path: &Path, e: &csv::Error) -> ManifestError {
     }
 }
 
-/// Write `rows` to `path`: into `path.tmp` first, renamed into place when
-/// complete, so a killed writer never leaves half a manifest.
+/// Write `rows` to `path`: into `path.partial` first, renamed into place
+/// when complete ([`crate::output`]), so a killed writer never leaves half
+/// a manifest, and a failed one leaves nothing.
 pub fn write(path: &Path, rows: &[Row]) -> Result<(), ManifestError> {
     let io = |source| ManifestError::Io {
         path: path.display().to_string(),
         source,
     };
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = std::path::PathBuf::from(tmp);
-    let file = std::fs::File::create(&tmp).map_err(io)?;
-    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(file));
+    let out = Output::create(path, true)?;
+    let mut w = csv::Writer::from_writer(std::io::BufWriter::new(out.writer()?));
     for r in rows {
         w.serialize(r).map_err(|e| csv_error(path, &e))?;
     }
@@ -165,7 +168,7 @@ pub fn write(path: &Path, rows: &[Row]) -> Result<(), ManifestError> {
     }
     w.flush().map_err(io)?;
     drop(w);
-    std::fs::rename(&tmp, path).map_err(io)
+    Ok(out.commit()?)
 }
 
 /// The columns, in order.
@@ -226,7 +229,7 @@ pub fn read(path: &Path) -> Result<Vec<Row>, ManifestError> {
 /// no file is there, relative to the manifest's directory; failing both,
 /// its file name in the manifest's directory (where the sweep wrote it), so
 /// a manifest works from any directory.
-pub fn ok_logs(manifest: &Path) -> anyhow::Result<Vec<(PathBuf, String)>> {
+pub fn ok_logs(manifest: &Path) -> Result<Vec<(PathBuf, String)>, ManifestError> {
     let rows = read(manifest)?;
     let base = manifest.parent().unwrap_or(Path::new(""));
     let mut logs = Vec::new();
@@ -245,19 +248,24 @@ pub fn ok_logs(manifest: &Path) -> anyhow::Result<Vec<(PathBuf, String)>> {
         } else if let Some(b) = beside.filter(|b| b.is_file()) {
             b
         } else {
-            anyhow::bail!(
-                "manifest {} row {} (task {}): log {} found neither relative to the current directory nor as {}",
-                manifest.display(),
-                k + 1,
-                row.task,
-                p.display(),
-                alt.display()
-            );
+            return Err(ManifestError::Csv {
+                path: manifest.display().to_string(),
+                what: format!(
+                    "row {} (task {}): log {} found neither relative to the current directory nor as {}",
+                    k + 1,
+                    row.task,
+                    p.display(),
+                    alt.display()
+                ),
+            });
         };
         logs.push((found, row.case.clone()));
     }
     if logs.is_empty() {
-        anyhow::bail!("manifest {}: no row with status ok", manifest.display());
+        return Err(ManifestError::Csv {
+            path: manifest.display().to_string(),
+            what: "no row with status ok".into(),
+        });
     }
     Ok(logs)
 }
@@ -313,6 +321,7 @@ mod tests {
         write(&path, &rows).unwrap();
         assert_eq!(read(&path).unwrap(), rows);
         assert!(!dir.path().join("manifest.csv.tmp").exists());
+        assert!(!dir.path().join("manifest.csv.partial").exists());
         write(&path, &[]).unwrap();
         assert_eq!(read(&path).unwrap(), []);
         let text = std::fs::read_to_string(&path).unwrap();

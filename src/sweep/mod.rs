@@ -9,18 +9,64 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-use anyhow::{bail, Context};
 use serde::Deserialize;
 
-use crate::config::Config;
+use crate::config::{Config, ConfigError};
 
 pub mod manifest;
 pub mod merge;
 pub mod task;
 
-pub use manifest::{Row, Status};
+pub use manifest::{ManifestError, Row, Status};
 pub use merge::{merge, MergeReport};
 pub use task::{run_entry, EntryOutcome};
+
+/// Why a sweep cannot start or merge, naming the file and the field.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// A file or directory cannot be read.
+    #[error("cannot read {what} {path}: {source}")]
+    Read {
+        /// What it is (`sweep plan`, `config`, ...).
+        what: &'static str,
+        /// The path.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The plan is wrong (the field and what was expected).
+    #[error("sweep plan{path}: {what}")]
+    Plan {
+        /// ` PATH`, or empty.
+        path: String,
+        /// What is wrong.
+        what: String,
+    },
+    /// A case's config does not build.
+    #[error("sweep plan cases[{index}] ({name}): {source}")]
+    Case {
+        /// Index of the case.
+        index: usize,
+        /// Its name.
+        name: String,
+        /// Why.
+        source: ConfigError,
+    },
+    /// A manifest cannot be read or written.
+    #[error(transparent)]
+    Manifest(#[from] ManifestError),
+}
+
+fn read_error<'a>(
+    what: &'static str,
+    path: &'a Path,
+) -> impl Fn(std::io::Error) -> SweepError + 'a {
+    move |source| SweepError::Read {
+        what,
+        path: path.display().to_string(),
+        source,
+    }
+}
 
 /// A sweep plan.
 #[derive(Debug, Deserialize)]
@@ -77,22 +123,25 @@ impl Entry {
 }
 
 /// Read and check a plan.
-pub fn load_plan(path: &Path) -> anyhow::Result<Plan> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read sweep plan {}", path.display()))?;
-    let plan: Plan =
-        toml::from_str(&text).with_context(|| format!("sweep plan {}", path.display()))?;
+pub fn load_plan(path: &Path) -> Result<Plan, SweepError> {
+    let text = std::fs::read_to_string(path).map_err(read_error("sweep plan", path))?;
+    let bad = |with_path: bool, what: String| SweepError::Plan {
+        path: if with_path {
+            format!(" {}", path.display())
+        } else {
+            String::new()
+        },
+        what,
+    };
+    let plan: Plan = toml::from_str(&text).map_err(|e| bad(true, e.to_string()))?;
     if plan.seeds.is_empty() {
-        bail!(
-            "sweep plan {}: `seeds` is empty: expected at least one seed",
-            path.display()
-        );
+        return Err(bad(
+            true,
+            "`seeds` is empty: expected at least one seed".into(),
+        ));
     }
     if plan.cases.is_empty() {
-        bail!(
-            "sweep plan {}: no [[cases]]: expected at least one",
-            path.display()
-        );
+        return Err(bad(true, "no [[cases]]: expected at least one".into()));
     }
     for (k, c) in plan.cases.iter().enumerate() {
         let ok = !c.name.is_empty()
@@ -100,25 +149,30 @@ pub fn load_plan(path: &Path) -> anyhow::Result<Plan> {
                 .chars()
                 .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch));
         if !ok {
-            bail!(
-                "sweep plan: cases[{k}].name = {:?}: expected letters, digits, '-', '_' or '.'",
-                c.name
-            );
+            return Err(bad(
+                false,
+                format!(
+                    "cases[{k}].name = {:?}: expected letters, digits, '-', '_' or '.'",
+                    c.name
+                ),
+            ));
         }
         if plan.cases[..k].iter().any(|o| o.name == c.name) {
-            bail!("sweep plan: cases[{k}].name = {:?} is used twice", c.name);
+            return Err(bad(
+                false,
+                format!("cases[{k}].name = {:?} is used twice", c.name),
+            ));
         }
     }
     Ok(plan)
 }
 
 /// Every grid entry, case-major, with validated configs.
-pub fn entries(plan: &Plan, plan_path: &Path, out: &Path) -> anyhow::Result<Vec<Entry>> {
+pub fn entries(plan: &Plan, plan_path: &Path, out: &Path) -> Result<Vec<Entry>, SweepError> {
     let file = match &plan.config {
         Some(p) => {
             let p = plan_path.parent().unwrap_or(Path::new(".")).join(p);
-            let text = std::fs::read_to_string(&p)
-                .with_context(|| format!("cannot read config {}", p.display()))?;
+            let text = std::fs::read_to_string(&p).map_err(read_error("config", &p))?;
             Some((p.display().to_string(), text))
         }
         None => None,
@@ -133,7 +187,11 @@ pub fn entries(plan: &Plan, plan_path: &Path, out: &Path) -> anyhow::Result<Vec<
                 file.as_ref().map(|(p, t)| (p.as_str(), t.as_str())),
                 &overrides,
             )
-            .with_context(|| format!("sweep plan cases[{k}] ({})", case.name))?;
+            .map_err(|source| SweepError::Case {
+                index: k,
+                name: case.name.clone(),
+                source,
+            })?;
             entries.push(Entry {
                 index: entries.len(),
                 case: case.name.clone(),
@@ -150,6 +208,12 @@ pub fn entries(plan: &Plan, plan_path: &Path, out: &Path) -> anyhow::Result<Vec<
 /// The task manifest of entry `k` in `out`.
 pub fn task_manifest(out: &Path, k: usize) -> PathBuf {
     out.join(format!("manifest-task-{k}.csv"))
+}
+
+/// The running marker of entry `k`'s task in `out`: written once the task
+/// holds its log, removed when its task manifest is written.
+pub fn running_marker(out: &Path, k: usize) -> PathBuf {
+    out.join(format!("manifest-task-{k}.running"))
 }
 
 /// Run `entries` on `jobs` threads, each finished entry reported to
@@ -171,7 +235,7 @@ pub fn run_local(
                 if k >= entries.len() || stop().is_some() {
                     break;
                 }
-                let outcome = run_entry(&entries[k], force, stop, None);
+                let outcome = run_entry(&entries[k], force, stop, None, None);
                 done(&entries[k], &outcome);
                 rows.lock().expect("no worker panics")[k] = Some(outcome.row);
             });

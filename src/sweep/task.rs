@@ -1,19 +1,19 @@
 //! One grid entry: reuse its log if it is complete and of the entry's
 //! config, else record it (again), and describe it as a manifest row.
 
-use std::fs::OpenOptions;
 use std::io::BufWriter;
+use std::path::Path;
 use std::time::Instant;
-
-use anyhow::Context;
 
 use super::manifest::{Row, Status};
 use super::Entry;
-use crate::log::summary::{finished_metadata, MetadataByName};
-use crate::log::topics::{Stage, META_END, META_RUN, META_SIZING};
+use crate::log::complete::{check, Completeness, Problem};
+use crate::log::summary::MetadataByName;
+use crate::log::topics::{seconds, Stage, META_END, META_RUN, META_SIZING};
 use crate::log::writer::LogWriter;
+use crate::output::{Output, OutputError};
 use crate::physics::system::System;
-use crate::record::{record, RecordHooks, RunSummary, StageCounts};
+use crate::record::{record, RecordError, RecordHooks, RunSummary, StageCounts};
 
 /// What is at an entry's log path.
 #[derive(Debug)]
@@ -35,9 +35,22 @@ pub fn inspect(entry: &Entry) -> LogCheck {
     if !path.exists() {
         return LogCheck::Missing;
     }
-    let md = match finished_metadata(path) {
-        Ok(Some(md)) => md,
-        Ok(None) => return LogCheck::Unfinished("it was cut before it was finished".into()),
+    // the one reading of "complete" (as info, analyse and the merge)
+    let md = match check(path) {
+        Ok(Completeness::Complete(f)) => f.metadata,
+        Ok(Completeness::Incomplete {
+            problem: Problem::NotMcap,
+            why,
+            ..
+        }) => return LogCheck::Other(format!("it is not a bedload log: {why}")),
+        Ok(Completeness::Incomplete {
+            problem: Problem::Cut,
+            why,
+            ..
+        }) => return LogCheck::Unfinished(format!("it was cut before it was finished: {why}")),
+        Ok(Completeness::Incomplete { why, .. }) => {
+            return LogCheck::Unfinished(format!("it is not a complete log: {why}"))
+        }
         Err(e) => return LogCheck::Unfinished(format!("it cannot be read ({e})")),
     };
     let Some(run) = md.get(META_RUN) else {
@@ -124,7 +137,10 @@ fn row_from_summary(entry: &Entry, s: &RunSummary, wall_s: f64, stopped_by: &str
         };
         (
             Status::Interrupted,
-            format!("stopped by {stopped_by} in the {stage} stage at t = {t} s"),
+            format!(
+                "stopped by {stopped_by} in the {stage} stage at t = {} s",
+                seconds(t)
+            ),
         )
     };
     let mut row = bare_row(entry, status, Some(wall_s), note);
@@ -156,6 +172,31 @@ pub struct EntryOutcome {
     pub action: Option<String>,
     /// The log was complete and of the entry's config, and was kept.
     pub reused: bool,
+    /// Nothing was done: another process is recording this entry's log
+    /// (the row says who).
+    pub busy: bool,
+    /// A running marker was written (at the path given to [`run_entry`]).
+    pub marked: bool,
+}
+
+/// Write the running marker of a task: its Slurm job, host, pid and start.
+fn write_marker(path: &Path) -> Result<(), OutputError> {
+    let job = match (
+        std::env::var("SLURM_ARRAY_JOB_ID"),
+        std::env::var("SLURM_ARRAY_TASK_ID"),
+    ) {
+        (Ok(j), Ok(t)) => format!("{j}_{t}"),
+        _ => std::env::var("SLURM_JOB_ID").unwrap_or_else(|_| "none".into()),
+    };
+    let since = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let text = format!(
+        "job={job}\nhost={}\npid={}\nstarted={since}\n",
+        crate::output::hostname(),
+        std::process::id()
+    );
+    crate::output::write_whole(path, text.as_bytes())
 }
 
 struct Hooks<'a> {
@@ -175,14 +216,26 @@ impl RecordHooks for Hooks<'_> {
 /// Reuse or record the log of `entry`. `stop` is asked after every step
 /// and names what asked to stop (e.g. `SIGTERM`); `previous` is the entry's
 /// row from an earlier task manifest, whose wall time a reused log keeps.
-/// With `force` the log is recorded again whatever is there.
+/// With `force` the log is recorded again whatever is there. The log is
+/// written as `LOG.partial` and renamed into place when finished; if
+/// another process is writing it, nothing is done (`busy`). Once the log
+/// is locked, a running marker is written at `marker` if given (the
+/// caller removes it when its task manifest is written).
 pub fn run_entry(
     entry: &Entry,
     force: bool,
     stop: &(dyn Fn() -> Option<&'static str> + Sync),
     previous: Option<&Row>,
+    marker: Option<&Path>,
 ) -> EntryOutcome {
     let mut action = None;
+    let done = |row, action, busy| EntryOutcome {
+        row,
+        action,
+        reused: false,
+        busy,
+        marked: false,
+    };
     if !force {
         match inspect(entry) {
             LogCheck::Missing => {}
@@ -196,9 +249,8 @@ pub fn run_entry(
                     entry.log.display()
                 );
                 return EntryOutcome {
-                    row: *row,
-                    action: Some(msg),
                     reused: true,
+                    ..done(*row, Some(msg), false)
                 };
             }
             LogCheck::Unfinished(why) => {
@@ -209,11 +261,7 @@ pub fn run_entry(
                     "{} exists and was kept: {why}; pass --force to replace it, or choose another --out",
                     entry.log.display()
                 );
-                return EntryOutcome {
-                    row: bare_row(entry, Status::Error, None, note),
-                    action: None,
-                    reused: false,
-                };
+                return done(bare_row(entry, Status::Error, None, note), None, false);
             }
         }
     }
@@ -222,31 +270,66 @@ pub fn run_entry(
         stop,
         stopped_by: None,
     };
-    let result = (|| -> anyhow::Result<RunSummary> {
-        let file = OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&entry.log)
-            .with_context(|| format!("cannot create {}", entry.log.display()))?;
-        let opts = entry.config.log.writer_options();
-        let log = LogWriter::new(BufWriter::with_capacity(1 << 20, file), &opts)?;
-        let (summary, _) = record(&entry.config, "sweep", log, &mut hooks)?;
-        Ok(summary)
-    })();
+    // the sweep decided to record: replace what is there (also a partial
+    // file a killed task left), unless another process is writing it now
+    let mut out = match Output::create(&entry.log, true) {
+        Ok(o) => o,
+        Err(e) => {
+            let busy = matches!(e, OutputError::Busy { .. });
+            return done(
+                bare_row(entry, Status::Error, None, e.to_string()),
+                action,
+                busy,
+            );
+        }
+    };
+    out.keep_on_failure();
+    let file = match out.writer() {
+        Ok(f) => f,
+        Err(e) => {
+            return done(
+                bare_row(entry, Status::Error, None, e.to_string()),
+                action,
+                false,
+            )
+        }
+    };
+    let marked = marker.is_some_and(|m| write_marker(m).is_ok());
+    let opts = entry.config.log.writer_options();
+    let result = LogWriter::new(BufWriter::with_capacity(1 << 20, file), &opts)
+        .map_err(RecordError::Log)
+        .and_then(|log| record(&entry.config, "sweep", log, &mut hooks));
     let wall = (started.elapsed().as_secs_f64() * 1e3).round() / 1e3;
+    let partial = out.partial().display().to_string();
     let row = match result {
-        Ok(s) => row_from_summary(
-            entry,
-            &s,
-            wall,
-            hooks.stopped_by.unwrap_or("a stop request"),
-        ),
-        Err(e) => bare_row(entry, Status::Error, Some(wall), format!("{e:#}")),
+        Ok((s, w)) => {
+            drop(w);
+            match out.commit() {
+                Ok(()) => row_from_summary(
+                    entry,
+                    &s,
+                    wall,
+                    hooks.stopped_by.unwrap_or("a stop request"),
+                ),
+                Err(e) => bare_row(entry, Status::Error, Some(wall), e.to_string()),
+            }
+        }
+        Err(e @ RecordError::Log(_)) => {
+            drop(out);
+            let note = format!("{e}; what was written is left in {partial}");
+            bare_row(entry, Status::Error, Some(wall), note)
+        }
+        Err(e) => {
+            // a physics error: the file is finished and says why
+            let note = match out.commit() {
+                Ok(()) => e.to_string(),
+                Err(c) => format!("{e}; {c}"),
+            };
+            bare_row(entry, Status::Error, Some(wall), note)
+        }
     };
     EntryOutcome {
-        row,
-        action,
-        reused: false,
+        marked,
+        ..done(row, action, false)
     }
 }

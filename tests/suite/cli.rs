@@ -308,7 +308,9 @@ fn killed_run_keeps_every_closed_chunk() {
     std::thread::sleep(Duration::from_millis(2500));
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
-    let bytes = std::fs::read(dir.path().join("kill.mcap")).unwrap();
+    // left under its partial name, never at the target as if finished
+    assert!(!dir.path().join("kill.mcap").exists());
+    let bytes = std::fs::read(dir.path().join("kill.mcap.partial")).unwrap();
     assert!(mcap::Summary::read(&bytes).is_err() || mcap::Summary::read(&bytes).unwrap().is_none());
     // read record by record until the torn end
     let mut last_state_time = 0u64;

@@ -3,6 +3,7 @@ mod broad_phase;
 mod cli;
 mod combined;
 mod common;
+mod complete;
 mod convert;
 mod interop;
 mod pin;

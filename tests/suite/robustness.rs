@@ -148,14 +148,15 @@ fn python_check(p: &Path) -> (bool, String) {
 
 /// Runs a long recording for `after`, then sends `signal` (`-KILL`,
 /// `-INT`). Returns the child's output, the wall time it ran, and the
-/// instants (since the start) at which the file grew.
+/// instants (since the start) at which the file grew (written as
+/// `NAME.partial` until it is finished).
 fn run_and_signal(
     dir: &Path,
     name: &str,
     after: Duration,
     signal: &str,
 ) -> (Output, f64, Vec<f64>) {
-    let path = dir.join(name);
+    let path = dir.join(format!("{name}.partial"));
     let start = Instant::now();
     let child = super::common::long_run(dir, name, Stdio::null());
     let mut growth = Vec::new();
@@ -204,17 +205,37 @@ fn killed_recorder_keeps_closed_chunks_and_repairs() {
 
     for (k, ms) in [300u64, 1200, 2500].into_iter().enumerate() {
         let name = format!("kill{k}.mcap");
-        let path = dir.path().join(&name);
+        // a killed recording leaves its partial file, never the target
+        let target = dir.path().join(&name);
+        let path = dir.path().join(format!("{name}.partial"));
         let (o, ran, growth) =
             run_and_signal(dir.path(), &name, Duration::from_millis(ms), "-KILL");
         assert_eq!(o.status.code(), None, "killed by a signal");
+        assert!(!target.exists(), "a killed run's file at the target path");
+        let never = dir.path().join("never.mcap");
+        for cmd in ["info", "repair"] {
+            let mut args = vec![cmd, s(&target)];
+            if cmd == "repair" {
+                args.extend(["-o", s(&never)]);
+            }
+            let o = bedload(&args);
+            let (so, se) = text(&o);
+            assert_eq!(o.status.code(), Some(1), "{so}{se}");
+            assert!(
+                se.contains(&format!("{name} does not exist, but "))
+                    && se.contains(&format!(
+                        "{name}.partial was left by a writer that was killed"
+                    )),
+                "{cmd}: {se}"
+            );
+        }
         let bytes = std::fs::read(&path).unwrap();
         assert!(bytes.len() >= 8, "the header is written at once");
         let r = read_all(&path);
         assert!(r.truncated, "after {ms} ms: not flagged truncated");
         assert_eq!(r.chunks, complete_chunks(&bytes), "every closed chunk read");
         assert!(r.metadata.iter().any(|m| m == "bedload.run"));
-        let t_spt = r.last.get("spt").copied().unwrap_or(0) as f64 * 1e-9;
+        let t_spt = r.last.get("spt").copied().unwrap_or(0) as f64 / 1e9;
         // How much a kill loses is set by the chunk rule (1 MiB or
         // log.chunk_span of simulated time, never the wall clock; tested in
         // the writer's unit tests), not by the machine's speed: the wall-clock

@@ -1,15 +1,25 @@
-//! Issue 14: the README's cluster recipe on a real single-node Slurm 22.05
-//! (`../shared/slurm/setup`, as root). A plan of 2 cases × 2 seeds runs as
-//! a job array with the merge as an `afterany` job; task 1 is cancelled
-//! mid-run (`scancel`: SIGTERM), task 3 is suspended for 2 s mid-run
-//! (`scontrol suspend`/`resume`). The merge must name task 1 and exit 3;
-//! task 1 resubmitted alone, the merge passes, `analyse --by case` runs,
-//! and every log has the sha256 of the same plan's local sweep.
+//! Issues 14 and 20: the README's cluster recipe on a real single-node
+//! Slurm 22.05, provisioned from Debian's packages by `tests/slurm/setup`
+//! (as root). The `sbatch --wrap` commands are the README's own, read from
+//! it (`exec bedload …`, so that Slurm signals and waits for bedload
+//! itself), with the built binary first on `PATH`. A plan of 2 cases × 2
+//! seeds runs as a job array with the merge as an `afterany` job; task 1 is
+//! cancelled mid-run (`scancel`: SIGTERM), task 3 is suspended for 2 s
+//! mid-run (`scontrol suspend`/`resume`). The afterany merge must already
+//! see task 1 as interrupted (not missing), name it and exit 3; task 1
+//! resubmitted alone, the merge passes, `analyse --by case` runs, and every
+//! log has the sha256 of the same plan's local sweep. Then a long entry is
+//! submitted twice, 4 s apart, with a time limit of one minute: the second
+//! copy is refused, naming the first, and leaves its log alone; the first
+//! is stopped by the time limit (SIGTERM), finishes its log and says
+//! `interrupted`, and the merge lists it to run again.
 //!
 //! Every wait has a deadline. The test holds a lock file while it uses the
 //! cluster (another run of it waits) and stops the daemons at the end only
 //! if it started them. If Slurm cannot be started the test fails, saying
-//! why; it never passes without a cluster.
+//! why; it never passes without a cluster. It needs root and Debian's
+//! packages, so `cargo test` skips it (`#[ignore]`) and `tests/run.sh`
+//! runs it when those are there, else names it as not run.
 
 use std::fs::File;
 use std::os::unix::io::AsRawFd;
@@ -80,7 +90,32 @@ struct Cluster {
 }
 
 fn slurm_script(name: &str) -> PathBuf {
-    repo_file(&format!("../shared/slurm/{name}"))
+    repo_file(&format!("tests/slurm/{name}"))
+}
+
+/// The README's `--wrap '…'` command of the cluster recipe that contains
+/// `what` (`--task`, `--merge`): the test submits exactly what users read.
+fn readme_wrap(what: &str) -> String {
+    let readme = std::fs::read_to_string(repo_file("README.md")).unwrap();
+    let wraps: Vec<String> = readme
+        .split("--wrap")
+        .skip(1)
+        .filter_map(|rest| {
+            let rest = rest.trim_start_matches([' ', '\\', '\n']);
+            let rest = rest.strip_prefix('\'')?;
+            rest.split_once('\'').map(|(w, _)| w.to_string())
+        })
+        .filter(|w| w.contains(what))
+        .collect();
+    let first = wraps
+        .first()
+        .unwrap_or_else(|| panic!("the README has no `--wrap '…{what}…'` command"));
+    assert!(
+        wraps.iter().all(|w| w == first),
+        "the README's --wrap commands with {what} differ: {wraps:?}"
+    );
+    assert!(first.starts_with("exec bedload "), "{first}");
+    first.clone()
 }
 
 fn slurm_up() -> bool {
@@ -135,11 +170,25 @@ impl Drop for Cluster {
     }
 }
 
-/// `sbatch --parsable ARGS` in `dir`: the job id.
+/// `sbatch --parsable ARGS` in `dir`, with the built `bedload` first on
+/// the `PATH` the job inherits: the job id.
 fn sbatch(dir: &Path, args: &[&str]) -> String {
     let mut all = vec!["--parsable", "--chdir", dir.to_str().unwrap()];
     all.extend_from_slice(args);
-    let o = run_bounded(60, dir, "sbatch", &all);
+    let bin_dir = bin().parent().unwrap().to_path_buf();
+    let path = format!(
+        "{}:{}",
+        bin_dir.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let o = Command::new("timeout")
+        .arg("60")
+        .arg("sbatch")
+        .args(&all)
+        .env("PATH", path)
+        .current_dir(dir)
+        .output()
+        .expect("run sbatch");
     assert!(o.status.success(), "sbatch {args:?}: {}", text(&o));
     let id = String::from_utf8_lossy(&o.stdout).trim().to_string();
     assert!(
@@ -169,10 +218,10 @@ fn sha256(p: &Path) -> String {
         .collect()
 }
 
-/// Wait until the log of an entry exists and is being written (its task
-/// running), its task manifest not yet.
+/// Wait until the log of an entry is being written (its partial file, its
+/// task running), its task manifest not yet.
 fn wait_running(dir: &Path, log: &str, k: usize) {
-    let log = dir.join("sweep").join(log);
+    let log = dir.join("sweep").join(format!("{log}.partial"));
     let manifest = dir.join(format!("sweep/manifest-task-{k}.csv"));
     wait_for(
         &format!("task {k} to start writing {}", log.display()),
@@ -185,14 +234,32 @@ fn wait_running(dir: &Path, log: &str, k: usize) {
     );
 }
 
+/// One long entry (MPT 100,000 s: it runs until a time limit stops it).
+const LONG_PLAN: &str = r#"
+preset = "paper"
+seeds = [1]
+[[cases]]
+name = "long"
+overrides = ["log.scene=false", "mpt.duration=100000"]
+"#;
+
 #[test]
+#[ignore = "needs root and Debian's slurm and munge: tests/run.sh runs it when present"]
 fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
     let _cluster = Cluster::start();
     let tmp = TempDir::new().unwrap();
     let dir = tmp.path();
     std::fs::write(dir.join("plan.toml"), PLAN).unwrap();
-    let bin = bin();
-    let bin = bin.to_str().unwrap();
+    let wrap = readme_wrap("--task");
+    let merge_wrap = readme_wrap("--merge");
+    assert_eq!(
+        wrap,
+        "exec bedload sweep plan.toml --out sweep --task $SLURM_ARRAY_TASK_ID --quiet"
+    );
+    assert_eq!(
+        merge_wrap,
+        "exec bedload sweep plan.toml --out sweep --merge"
+    );
 
     // the reference: the same plan swept locally
     let local = run_in(dir, &["sweep", "plan.toml", "--out", "local", "--quiet"]);
@@ -201,7 +268,6 @@ fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
     // the README's recipe: the array, then the merge as an afterany job
     let n = run_in(dir, &["sweep", "plan.toml", "--out", "sweep", "--count"]);
     assert_eq!(String::from_utf8_lossy(&n.stdout).trim(), "4");
-    let wrap = format!("{bin} sweep plan.toml --out sweep --task $SLURM_ARRAY_TASK_ID --quiet");
     let job = sbatch(
         dir,
         &[
@@ -213,7 +279,6 @@ fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
             &wrap,
         ],
     );
-    let merge_wrap = format!("{bin} sweep plan.toml --out sweep --merge");
     let merge_job = sbatch(
         dir,
         &[
@@ -245,6 +310,12 @@ fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
     assert!(o.status.success(), "scontrol resume: {}", text(&o));
 
     wait_gone(dir, &job);
+    // `exec bedload`: Slurm waited for bedload itself, so the cancelled
+    // task's manifest exists as soon as the array has left the queue
+    assert!(
+        dir.join("sweep/manifest-task-1.csv").is_file(),
+        "the cancelled task outlived its job: no task manifest when the array ended"
+    );
     wait_gone(dir, &merge_job);
 
     // the cancelled task finished its log and said so in its Slurm output
@@ -263,10 +334,18 @@ fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
         .unwrap()
         .expect("the cancelled task's log has its summary");
     assert_eq!(md["bedload.end"]["completed"], "false");
+    assert!(!dir.join("sweep/base-seed2.mcap.partial").exists());
+    assert!(!dir.join("sweep/manifest-task-1.running").exists());
 
-    // the afterany merge ran, and the merge names task 1 and exits 3
+    // the afterany merge saw task 1 interrupted (not missing), names it and
+    // exits 3; so does a merge run by hand
     let merged = std::fs::read_to_string(dir.join(format!("merge-{merge_job}.out"))).unwrap();
-    assert!(merged.contains("--array=1"), "merge job output: {merged}");
+    assert!(
+        merged.contains("failed:  task 1 (base seed 2): interrupted")
+            && merged.contains("--array=1\n")
+            && !merged.contains("missing:"),
+        "merge job output: {merged}"
+    );
     let m = run_in(dir, &["sweep", "plan.toml", "--out", "sweep", "--merge"]);
     let mt = text(&m);
     assert_eq!(m.status.code(), Some(3), "{mt}");
@@ -274,6 +353,8 @@ fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
         mt.contains("task 1 (base seed 2)") && mt.contains("--array=1\n"),
         "{mt}"
     );
+    let rows = bedload::sweep::manifest::read(&dir.join("sweep/manifest.csv")).unwrap();
+    assert_eq!(rows[1].status, bedload::sweep::Status::Interrupted);
 
     // resubmit task 1 alone, merge again, analyse per case
     let again = sbatch(
@@ -327,4 +408,80 @@ fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
             "{log} differs from the local sweep's"
         );
     }
+
+    duplicate_submission_and_time_limit();
+}
+
+/// The same entry submitted twice, 4 s apart, with a time limit of one
+/// minute: the second copy is refused while the first runs, naming it; the
+/// first is stopped by the time limit (SIGTERM), finishes its log, and the
+/// merge lists it to run again.
+fn duplicate_submission_and_time_limit() {
+    let tmp = TempDir::new().unwrap();
+    let dir = tmp.path();
+    std::fs::write(dir.join("plan.toml"), LONG_PLAN).unwrap();
+    let wrap = readme_wrap("--task");
+    let submit = |extra: &str| {
+        sbatch(
+            dir,
+            &[
+                "--array=0",
+                "--cpus-per-task=1",
+                extra,
+                "-o",
+                "slurm-%A_%a.out",
+                "--wrap",
+                &wrap,
+            ],
+        )
+    };
+    let first = submit("--time=1");
+    wait_for("the first copy to start writing its log", PATIENCE, || {
+        std::fs::metadata(dir.join("sweep/long-seed1.mcap.partial")).is_ok_and(|m| m.len() > 0)
+    });
+    std::thread::sleep(Duration::from_secs(4));
+    let second = submit("--time=5");
+    wait_gone(dir, &second);
+    let out2 = std::fs::read_to_string(dir.join(format!("slurm-{second}_0.out"))).unwrap();
+    assert!(
+        out2.contains("is being written by another process (pid ")
+            && out2.contains("long-seed1.mcap.partial"),
+        "the second copy's Slurm output: {out2}"
+    );
+    assert!(
+        !dir.join("sweep/manifest-task-0.csv").exists(),
+        "the refused copy wrote a task manifest"
+    );
+    // a merge while the first runs says so, with its job and host
+    let m = run_in(dir, &["sweep", "plan.toml", "--out", "sweep", "--merge"]);
+    let mt = text(&m);
+    assert_eq!(m.status.code(), Some(3), "{mt}");
+    assert!(
+        mt.contains("missing: task 0 (long seed 1): no ") && mt.contains("running: "),
+        "{mt}"
+    );
+    // the time limit (1 min; Slurm checks about every 30 s) stops the first
+    let limit = Duration::from_secs(200);
+    wait_for("the time limit to stop the first copy", limit, || {
+        squeue_state(dir, &first).is_empty()
+    });
+    let out1 = std::fs::read_to_string(dir.join(format!("slurm-{first}_0.out"))).unwrap();
+    assert!(
+        out1.contains("interrupted") && out1.contains("SIGTERM"),
+        "the first copy's Slurm output: {out1}"
+    );
+    let log = dir.join("sweep/long-seed1.mcap");
+    let md = bedload::log::summary::finished_metadata(&log)
+        .unwrap()
+        .expect("the time-limited log is finished, one writer's");
+    assert_eq!(md["bedload.end"]["completed"], "false");
+    let info = run_in(dir, &["info", "sweep/long-seed1.mcap"]);
+    assert_eq!(info.status.code(), Some(0), "{}", text(&info));
+    let m = run_in(dir, &["sweep", "plan.toml", "--out", "sweep", "--merge"]);
+    let mt = text(&m);
+    assert_eq!(m.status.code(), Some(3), "{mt}");
+    assert!(
+        mt.contains("failed:  task 0 (long seed 1): interrupted") && mt.contains("--array=0\n"),
+        "{mt}"
+    );
 }

@@ -254,8 +254,10 @@ fn a_task_stopped_by_sigterm_writes_its_manifest() {
         .spawn()
         .unwrap();
     let log = d.join("s/long-seed1.mcap");
+    // (written as LOG.partial, renamed into place when finished)
+    let partial = d.join("s/long-seed1.mcap.partial");
     let start = std::time::Instant::now();
-    while !std::fs::metadata(&log).is_ok_and(|m| m.len() > 100_000) {
+    while !std::fs::metadata(&partial).is_ok_and(|m| m.len() > 100_000) {
         assert!(start.elapsed().as_secs() < 120, "the task never started");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }

@@ -8,7 +8,9 @@
 //!
 //! `look` installs Debian's chromium and npm's puppeteer-core on first use
 //! (1-2 minutes); if that fails, or `look` is missing, this test fails and
-//! says why. It never passes without having run the viewer.
+//! says why. It never passes without having run the viewer. A plain clone
+//! has no `../shared`: the test is `#[ignore]`d in `cargo test`, and
+//! `tests/run.sh` runs it when `look` is there, else names it as not run.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -31,6 +33,7 @@ fn legend_value(panel: &str, path: &str) -> Option<f64> {
 }
 
 #[test]
+#[ignore = "needs ../shared/viewer/look: tests/run.sh runs it when present"]
 fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
     let look = look();
     assert!(

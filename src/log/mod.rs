@@ -6,6 +6,7 @@ pub mod complete;
 pub mod convert;
 pub mod encoding;
 pub mod messages;
+pub mod metadata;
 pub mod reader;
 mod records;
 pub mod repair;

@@ -344,8 +344,13 @@ impl LogReader {
     /// are neither decompressed nor checked, and their messages are not
     /// yielded. A chunk is known to be one by the message-index records the
     /// recorder writes after it; a chunk without them is read as usual.
+    ///
+    /// Message-index records carry no CRC: chunks are skipped on their word
+    /// only in a file that is complete ([`super::complete`]), where they
+    /// were checked against the CRC-protected chunk index; in any other
+    /// file every chunk is read.
     pub fn skip_scene_chunks(&mut self, on: bool) {
-        self.skip_scene = on;
+        self.skip_scene = on && check_file(&mut self.file).is_ok_and(|c| c.is_complete());
     }
 
     /// Chunk totals so far.

@@ -275,7 +275,9 @@ fn viewer_frames_have_chunks_of_their_own() {
 
 /// With `skip_scene_chunks`, the reader yields exactly the non-scene
 /// messages, in the same order, on a whole log and on one cut in the middle
-/// of a chunk, and reports the same cut.
+/// of a chunk, and reports the same cut. It skips scene chunks only in the
+/// whole (complete) log, whose message indexes the CRC-protected chunk
+/// index vouches for; in the cut one it reads every chunk (issue 20).
 #[test]
 fn skipping_scene_chunks_yields_the_same_data() {
     use bedload::log::reader::{Item, LogReader};
@@ -310,7 +312,11 @@ fn skipping_scene_chunks_yields_the_same_data() {
         let (all, cut_all, none_skipped) = read(false);
         let (data, cut_data, skipped) = read(true);
         assert_eq!(none_skipped, 0);
-        assert!(skipped > 0, "{name}: no scene chunk skipped");
+        if name == "whole" {
+            assert!(skipped > 0, "{name}: no scene chunk skipped");
+        } else {
+            assert_eq!(skipped, 0, "{name}: chunks skipped on unchecked indexes");
+        }
         assert!(all.len() > 1000, "{name}: {} items", all.len());
         assert!(all == data, "{name}: skipping changed the data");
         assert_eq!(cut_all, cut_data, "{name}");

@@ -78,6 +78,8 @@ if [ ${#not_run[@]} -gt 0 ]; then
         exit 1
     fi
     echo "all other tests passed; the ${#not_run[@]} above did not run (not passed)"
-else
+elif [ $# -eq 0 ]; then
     echo "all tests ran and passed"
+else
+    echo "the selected tests ran and passed"
 fi

@@ -135,10 +135,17 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
         }
         Err(e @ RecordError::Log(_)) => {
             // unfinished: the partial file stays for `bedload repair`
+            let left = if out.partial() == out.target() {
+                String::new() // a device or FIFO, written in place
+            } else {
+                format!(
+                    "; what was written is left in {} (`bedload repair` recovers its complete chunks)",
+                    out.partial().display()
+                )
+            };
             return Err(anyhow::Error::from(e).context(format!(
-                "recording into {} failed; what was written is left in {} (`bedload repair` recovers its complete chunks)",
+                "recording into {} failed{left}",
                 args.output.display(),
-                out.partial().display()
             )));
         }
         Err(e) => {

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use tempfile::TempDir;
 
-use super::common::{bin, record_to_bytes, run_in, scene_channel_ids, short_config};
+use super::common::{bin, long_run, record_to_bytes, run_in, scene_channel_ids, short_config};
 
 const PLAN: &str = r#"
 preset = "short"
@@ -235,24 +235,6 @@ fn a_data_chunk_relabelled_as_viewer_only_is_caught() {
     assert!(t.contains(&at) && t.contains("partial"), "{t}");
 }
 
-/// A recording that runs far longer than the test, in `dir`.
-fn long_record(dir: &Path, name: &str) -> std::process::Child {
-    Command::new(bin())
-        .args([
-            "record",
-            "--quiet",
-            "--set",
-            "spt.duration=100000",
-            "-o",
-            name,
-        ])
-        .current_dir(dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
 fn wait_for(what: &str, mut ok: impl FnMut() -> bool) {
     let start = Instant::now();
     while !ok() {
@@ -270,7 +252,7 @@ fn wait_for(what: &str, mut ok: impl FnMut() -> bool) {
 fn a_second_writer_of_one_log_is_refused_naming_the_first() {
     let dir = TempDir::new().unwrap();
     let d = dir.path();
-    let mut first = long_record(d, "one.mcap");
+    let mut first = long_run(d, "one.mcap", Stdio::null());
     let partial = d.join("one.mcap.partial");
     wait_for("the first writer", || {
         std::fs::metadata(&partial).is_ok_and(|m| m.len() > 0)

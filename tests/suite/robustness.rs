@@ -147,8 +147,8 @@ fn python_check(p: &Path) -> (bool, String) {
     (o.status.success(), format!("{a}{b}"))
 }
 
-/// Runs a long recording for `after`, then sends `signal` (`-KILL`,
-/// `-INT`). Returns the child's output, the wall time it ran, and the
+/// Runs a long recording for `after` (and until its file has grown twice:
+/// the header, then a chunk), then sends `signal` (`-KILL`, `-INT`). Returns the child's output, the wall time it ran, and the
 /// instants (since the start) at which the file grew (written as
 /// `NAME.partial` until it is finished).
 fn run_and_signal(
@@ -162,7 +162,9 @@ fn run_and_signal(
     let child = super::common::long_run(dir, name, Stdio::null());
     let mut growth = Vec::new();
     let mut size = 0;
-    while start.elapsed() < after {
+    // (on a loaded machine the first chunk may take longer than `after`:
+    // then wait for it, up to 30 s, so that every kill is mid-run)
+    while start.elapsed() < after || (growth.len() < 2 && start.elapsed().as_secs() < 30) {
         std::thread::sleep(Duration::from_millis(10));
         let now = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         if now != size {

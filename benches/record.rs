@@ -22,7 +22,7 @@
 //! both at zstd level 1 (the crate takes no negative level), and ours at
 //! the recorder's default level -3.
 //!
-//! The group `readers` weighs our record layer (`src/log/records/parse.rs`,
+//! The group `readers` weighs our record layer (`src/log/framing/parse.rs`,
 //! through `LogReader`) against the `mcap` crate's readers on the recorded
 //! paper log: every message, each reader decompressing every chunk and
 //! checking its CRC (the crate with `prevalidate_chunk_crcs`, as ours

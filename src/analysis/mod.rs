@@ -60,7 +60,7 @@ impl HeightOrigin {
         match self {
             HeightOrigin::Centres => 0.0,
             HeightOrigin::Crest => 0.5,
-            HeightOrigin::ZeroLevel => 0.5 - zero_level,
+            HeightOrigin::ZeroLevel => crate::formulas::zero_level(1.0, zero_level),
         }
     }
     /// `centres`, `crest`, `zero-level`.
@@ -129,7 +129,8 @@ impl Default for Options {
 }
 
 impl Options {
-    /// Checks the options (ranges, finiteness); the bins are built from them.
+    /// Checks the options (ranges, finiteness) and builds the height bins
+    /// from them: the one check, made by `analyse_log` before it opens a log.
     pub fn validate(&self) -> Result<accumulate::Bins, AnalysisError> {
         let bad = |s: String| Err(AnalysisError::Options(s));
         for (name, v) in [

@@ -418,10 +418,11 @@ pub fn analyse_log(
     o: &Options,
     figures: bool,
 ) -> Result<LogResult, AnalysisError> {
+    // the options checked (and the bins built) before the file is opened
+    let mut replay = Replay::new(o, figures)?;
     let mut reader = LogReader::open(path)?;
     // the analysis never reads viewer frames
     reader.skip_scene_chunks(true);
-    let mut replay = Replay::new(o, figures)?;
     while let Some(item) = reader.next_item()? {
         match item {
             Item::Metadata(m) => replay.metadata(m)?,

@@ -104,7 +104,7 @@ fn parse_range(s: &str) -> anyhow::Result<(f64, f64)> {
 }
 
 impl AnalyseArgs {
-    /// The validated options.
+    /// The options (validated where they are used: `analyse_log`).
     pub fn options(&self) -> anyhow::Result<Options> {
         let o = Options {
             bin_width: self.bin_width,
@@ -123,7 +123,7 @@ impl AnalyseArgs {
             trajectory_grains: self.trajectory_grains,
             trajectory_span: self.trajectory_span,
         };
-        o.validate()?;
+        // checked once, by the analysis of each log before it opens the file
         Ok(o)
     }
 

@@ -197,7 +197,7 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
     println!(
         "log-law zero level: {} d below the crests (y0 = {} m); d = {d} m",
         cfg.flow.zero_level,
-        0.5 * d - cfg.flow.zero_level * d
+        formulas::zero_level(d, cfg.flow.zero_level)
     );
     println!(
         "output:  {} ({:.1} MB, {} data channels) in {:.2} s wall",

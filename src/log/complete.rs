@@ -23,8 +23,8 @@ use std::fs::File;
 use std::io::{BufReader, Read, Seek};
 use std::path::Path;
 
-use super::records::op;
-use super::records::parse::{Cur, Frame, RecordFile, MAGIC, MAX_RECORD_BYTES, RECORD_HEADER};
+use super::framing::op;
+use super::framing::parse::{Cur, Frame, RecordFile, MAGIC, MAX_RECORD_BYTES, RECORD_HEADER};
 
 /// Metadata records by name (the last of each name wins).
 pub type MetadataByName = BTreeMap<String, BTreeMap<String, String>>;

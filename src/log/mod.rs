@@ -5,10 +5,10 @@
 pub mod complete;
 pub mod convert;
 pub mod encoding;
+mod framing;
 pub mod messages;
 pub mod metadata;
 pub mod reader;
-mod records;
 pub mod repair;
 pub mod run;
 pub mod scene;

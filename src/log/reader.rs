@@ -13,7 +13,7 @@
 //! impossible record lengths, undecodable records) gives a typed
 //! [`ReadError`] naming the byte offset and what was expected. No input makes
 //! it panic. The records themselves are read by the bounded record layer
-//! (`records::parse`), shared with `repair`; bedload's own rules (topic
+//! (`framing::parse`), shared with `repair`; bedload's own rules (topic
 //! kinds, the `bedload.run` check, per-stage times) are in `topics` and
 //! `run`.
 
@@ -25,10 +25,10 @@ use std::path::Path;
 use mcap::records::Record;
 
 use super::complete::{check_file, Completeness};
-use super::records::op;
-use super::records::parse::{next_record, parse_record, ChunkDecoder, Frame, Loc, RecordFile};
+use super::framing::op;
+use super::framing::parse::{next_record, parse_record, ChunkDecoder, Frame, Loc, RecordFile};
 /// The record layer's error and limits, as the reader's callers see them.
-pub use super::records::parse::{RecordError, MAGIC, MAX_RECORD_BYTES};
+pub use super::framing::parse::{RecordError, MAGIC, MAX_RECORD_BYTES};
 use super::run::StageTimes;
 use super::topics::{classify, Stage, TopicKind};
 

@@ -30,12 +30,12 @@ use std::path::Path;
 use mcap::records::{self, Record};
 use mcap::{Compression, WriteOptions};
 
-use super::metadata::{EndFields, EndRecord, MetaRecord};
-use super::records::op;
-use super::records::parse::{
+use super::framing::op;
+use super::framing::parse::{
     parse_record, ChunkDecoder, ChunkRecords, Frame, Loc, RecordError, RecordFile, MAGIC,
     MAX_RECORD_BYTES,
 };
+use super::metadata::{EndFields, EndRecord, MetaRecord};
 use super::run::StageTimes;
 use super::topics::{classify, Stage, TopicKind, META_END};
 use crate::output::{

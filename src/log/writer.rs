@@ -15,8 +15,8 @@ use std::thread::JoinHandle;
 use serde::Serialize;
 
 use super::encoding::{Encode, EncodeError, Encoding};
+use super::framing::{self, op, Rec};
 use super::reader::MAGIC;
-use super::records::{self, op, Rec};
 use super::schemas;
 use super::topics::{time_to_nanos, JSONSCHEMA, SCHEMA_SCENE};
 
@@ -293,12 +293,12 @@ impl<W: Write + Send + 'static> LogWriter<W> {
         }
         let chunk_size = self.chunk_size;
         let chunk = self.open_chunk(scene);
-        let at = records::begin_message(&mut chunk.records, ch.0, seq, time);
+        let at = framing::begin_message(&mut chunk.records, ch.0, seq, time);
         if let Err(e) = encode(&mut chunk.records) {
             chunk.records.truncate(at);
             return Err(e.into());
         }
-        records::end_message(&mut chunk.records, at);
+        framing::end_message(&mut chunk.records, at);
         let i = ch.0 as usize;
         if chunk.index.len() <= i {
             chunk.index.resize_with(i + 1, Vec::new);

@@ -676,7 +676,7 @@ impl<'a> Iterator for ChunkRecords<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::log::records::Rec;
+    use crate::log::framing::Rec;
 
     fn chunk_of(records: &[u8], crc: u32) -> Vec<u8> {
         let mut b = Vec::new();

@@ -12,6 +12,7 @@ use serde::Serialize;
 
 use crate::analysis::accumulate::Bins;
 use crate::analysis::spread::mean_sd;
+use crate::analysis::tables::{row, write, Kind, Table};
 use crate::analysis::{AnalysisError, LogResult};
 use crate::config::Config;
 use crate::formulas::{self, LogLaw, TurbulenceModel};
@@ -401,87 +402,107 @@ pub fn write_tables(
     dir: &Path,
     logs: &[LogResult],
 ) -> Result<Vec<(&'static str, DataFrame)>, AnalysisError> {
+    use Kind::{F64, Str, U64};
     let mut out = Vec::new();
     let rows = flow_rows(logs);
     if !rows.is_empty() {
-        let f = |g: &dyn Fn(&FlowRow) -> f64| -> Vec<Option<f64>> {
-            rows.iter().map(|r| fin(g(r))).collect()
-        };
-        let df = DataFrame::new_infer_height(vec![
-            Column::new(
-                "log".into(),
-                rows.iter().map(|r| r.log.as_str()).collect::<Vec<_>>(),
-            ),
-            Column::new(
-                "cell".into(),
-                rows.iter().map(|r| r.cell).collect::<Vec<_>>(),
-            ),
-            Column::new("y_m".into(), f(&|r| r.y_m)),
-            Column::new("y_over_d".into(), f(&|r| r.y_over_d)),
-            Column::new("u_mean_m_s".into(), f(&|r| r.u_mean_m_s)),
-            Column::new("u_sd_m_s".into(), f(&|r| r.u_sd_m_s)),
-            Column::new("u_log_m_s".into(), f(&|r| r.u_log_m_s)),
-            Column::new("u_over_u_star".into(), f(&|r| r.u_over_u_star)),
-            Column::new("u_log_over_u_star".into(), f(&|r| r.u_log_over_u_star)),
-            Column::new("reduction".into(), f(&|r| r.reduction)),
-        ]);
-        out.push(("flow", write_frame(dir, "flow", df)?));
-        out.push((
-            "flow_windows",
-            write_frame(dir, "flow_windows", window_frame(logs))?,
-        ));
+        let mut t = Table::new(
+            "flow",
+            &[
+                ("log", Str),
+                ("cell", U64),
+                ("y_m", F64),
+                ("y_over_d", F64),
+                ("u_mean_m_s", F64),
+                ("u_sd_m_s", F64),
+                ("u_log_m_s", F64),
+                ("u_over_u_star", F64),
+                ("u_log_over_u_star", F64),
+                ("reduction", F64),
+            ],
+        );
+        for r in &rows {
+            t.push(row![
+                log = r.log.as_str(),
+                cell = r.cell,
+                y_m = r.y_m,
+                y_over_d = r.y_over_d,
+                u_mean_m_s = r.u_mean_m_s,
+                u_sd_m_s = r.u_sd_m_s,
+                u_log_m_s = r.u_log_m_s,
+                u_over_u_star = r.u_over_u_star,
+                u_log_over_u_star = r.u_log_over_u_star,
+                reduction = r.reduction,
+            ])?;
+        }
+        out.push(("flow", write(dir, t)?));
+        out.push(("flow_windows", write(dir, window_table(logs)?)?));
     }
-    let turb: Vec<(String, TurbRow)> = logs
-        .iter()
-        .flat_map(|l| {
-            l.stages.iter().filter_map(move |r| {
-                let t = r.turbulence.as_ref()?;
-                Some(
-                    (0..t.bins.n)
-                        .map(move |i| (format!("{}\t{}", r.stage.name(), l.label), t.row(i))),
-                )
-            })
-        })
-        .flatten()
-        .collect();
-    if !turb.is_empty() {
-        let f = |g: &dyn Fn(&TurbRow) -> f64| -> Vec<Option<f64>> {
-            turb.iter().map(|(_, r)| fin(g(r))).collect()
-        };
-        let split = |k: usize| -> Vec<&str> {
-            turb.iter()
-                .map(|(s, _)| s.split('\t').nth(k).unwrap_or(""))
-                .collect()
-        };
-        let df = DataFrame::new_infer_height(vec![
-            Column::new("stage".into(), split(0)),
-            Column::new("log".into(), split(1)),
-            Column::new("bin_lo_d".into(), f(&|r| r.bin_lo_d)),
-            Column::new("bin_hi_d".into(), f(&|r| r.bin_hi_d)),
-            Column::new(
-                "count".into(),
-                turb.iter().map(|(_, r)| r.count).collect::<Vec<_>>(),
-            ),
-            Column::new("mean_uf_m_s".into(), f(&|r| r.mean_uf)),
-            Column::new("mean_vf_m_s".into(), f(&|r| r.mean_vf)),
-            Column::new("rms_uf_m_s".into(), f(&|r| r.rms_uf)),
-            Column::new("rms_vf_m_s".into(), f(&|r| r.rms_vf)),
-            Column::new("correlation".into(), f(&|r| r.correlation)),
-            Column::new("target_sigma_u_m_s".into(), f(&|r| r.target_sigma_u)),
-            Column::new("target_sigma_v_m_s".into(), f(&|r| r.target_sigma_v)),
-            Column::new("target_r".into(), f(&|r| r.target_r)),
-        ]);
-        out.push(("turbulence", write_frame(dir, "turbulence", df)?));
+    let mut t = Table::new(
+        "turbulence",
+        &[
+            ("stage", Str),
+            ("log", Str),
+            ("bin_lo_d", F64),
+            ("bin_hi_d", F64),
+            ("count", U64),
+            ("mean_uf_m_s", F64),
+            ("mean_vf_m_s", F64),
+            ("rms_uf_m_s", F64),
+            ("rms_vf_m_s", F64),
+            ("correlation", F64),
+            ("target_sigma_u_m_s", F64),
+            ("target_sigma_v_m_s", F64),
+            ("target_r", F64),
+        ],
+    );
+    let mut any = false;
+    for l in logs {
+        for r in &l.stages {
+            let Some(tb) = r.turbulence.as_ref() else {
+                continue;
+            };
+            for i in 0..tb.bins.n {
+                let w = tb.row(i);
+                any = true;
+                t.push(row![
+                    stage = r.stage.name(),
+                    log = l.label.as_str(),
+                    bin_lo_d = w.bin_lo_d,
+                    bin_hi_d = w.bin_hi_d,
+                    count = w.count,
+                    mean_uf_m_s = w.mean_uf,
+                    mean_vf_m_s = w.mean_vf,
+                    rms_uf_m_s = w.rms_uf,
+                    rms_vf_m_s = w.rms_vf,
+                    correlation = w.correlation,
+                    target_sigma_u_m_s = w.target_sigma_u,
+                    target_sigma_v_m_s = w.target_sigma_v,
+                    target_r = w.target_r,
+                ])?;
+            }
+        }
+    }
+    if any {
+        out.push(("turbulence", write(dir, t)?));
     }
     Ok(out)
 }
 
 /// `flow_windows`: per log and window, the mean stress partition (its
 /// convergence over windows).
-fn window_frame(logs: &[LogResult]) -> PolarsResult<DataFrame> {
-    let mut log = Vec::new();
-    let mut index = Vec::new();
-    let (mut fluid, mut grains, mut sum) = (Vec::new(), Vec::new(), Vec::new());
+fn window_table(logs: &[LogResult]) -> Result<Table, AnalysisError> {
+    use Kind::{F64, Str, U64};
+    let mut t = Table::new(
+        "flow_windows",
+        &[
+            ("log", Str),
+            ("window", U64),
+            ("tau_wall_share", F64),
+            ("drag_share", F64),
+            ("sum", F64),
+        ],
+    );
     for l in logs {
         let (Some(f), Some(p)) = (
             l.stage(Stage::Mpt).and_then(|r| r.flow.as_ref()),
@@ -494,43 +515,16 @@ fn window_frame(logs: &[LogResult]) -> PolarsResult<DataFrame> {
                 w.mean(w.tau_wall) / p.bed_stress(),
                 w.mean(w.drag) / p.bed_stress(),
             );
-            log.push(l.label.as_str());
-            index.push(w.index);
-            fluid.push(fin(a));
-            grains.push(fin(b));
-            sum.push(fin(a + b));
+            t.push(row![
+                log = l.label.as_str(),
+                window = w.index,
+                tau_wall_share = a,
+                drag_share = b,
+                sum = a + b,
+            ])?;
         }
     }
-    DataFrame::new_infer_height(vec![
-        Column::new("log".into(), log),
-        Column::new("window".into(), index),
-        Column::new("tau_wall_share".into(), fluid),
-        Column::new("drag_share".into(), grains),
-        Column::new("sum".into(), sum),
-    ])
-}
-
-fn write_frame(
-    dir: &Path,
-    name: &str,
-    df: PolarsResult<DataFrame>,
-) -> Result<DataFrame, AnalysisError> {
-    let err = |path: &Path, e: String| AnalysisError::Output {
-        path: path.display().to_string(),
-        what: e,
-    };
-    let mut df = df.map_err(|e| err(dir, e.to_string()))?;
-    let csv = dir.join(format!("{name}.csv"));
-    let mut f = std::fs::File::create(&csv).map_err(|e| err(&csv, e.to_string()))?;
-    CsvWriter::new(&mut f)
-        .finish(&mut df)
-        .map_err(|e| err(&csv, e.to_string()))?;
-    let pq = dir.join(format!("{name}.parquet"));
-    let f = std::fs::File::create(&pq).map_err(|e| err(&pq, e.to_string()))?;
-    ParquetWriter::new(f)
-        .finish(&mut df)
-        .map_err(|e| err(&pq, e.to_string()))?;
-    Ok(df)
+    Ok(t)
 }
 
 /// The §14 scalars of a coupled stage in `summary.json`.

@@ -32,7 +32,7 @@ use crate::analysis::{AnalysisError, LogResult, Options};
 
 /// The type of a column.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
+pub(crate) enum Kind {
     F64,
     U64,
     Str,
@@ -41,7 +41,7 @@ enum Kind {
 
 /// One cell of a row being pushed.
 #[derive(Debug, Clone, Copy)]
-enum Cell<'a> {
+pub(crate) enum Cell<'a> {
     F(f64),
     U(u64),
     S(&'a str),
@@ -84,9 +84,10 @@ impl Cell<'_> {
 /// table's column order; [`Table::push`] checks names and types.
 macro_rules! row {
     ($($name:ident = $v:expr),* $(,)?) => {
-        &[$((stringify!($name), Cell::from($v))),*]
+        &[$((stringify!($name), $crate::analysis::tables::Cell::from($v))),*]
     };
 }
+pub(crate) use row;
 
 enum Col {
     F(Vec<Option<f64>>),
@@ -137,13 +138,13 @@ impl Col {
 }
 
 /// A table being built row by row, with named, typed columns.
-struct Table {
+pub(crate) struct Table {
     name: &'static str,
     cols: Vec<(&'static str, Col)>,
 }
 
 impl Table {
-    fn new(name: &'static str, spec: &[(&'static str, Kind)]) -> Table {
+    pub(crate) fn new(name: &'static str, spec: &[(&'static str, Kind)]) -> Table {
         Table {
             name,
             cols: spec.iter().map(|&(n, k)| (n, Col::empty(k))).collect(),
@@ -153,7 +154,7 @@ impl Table {
     /// Appends one row, its cells named in column order (see [`row!`]). A
     /// missing, extra, misnamed or mistyped cell is an error naming the
     /// table and the column, and nothing of the row is kept.
-    fn push(&mut self, row: &[(&str, Cell<'_>)]) -> Result<(), AnalysisError> {
+    pub(crate) fn push(&mut self, row: &[(&str, Cell<'_>)]) -> Result<(), AnalysisError> {
         let bad = |what: String| AnalysisError::Output {
             path: format!("{}.csv", self.name),
             what: format!("internal table error: {what}"),
@@ -222,7 +223,8 @@ impl Table {
     }
 }
 
-fn write(dir: &Path, t: Table) -> Result<DataFrame, AnalysisError> {
+/// Writes a table as `NAME.csv` and `NAME.parquet` in `dir`.
+pub(crate) fn write(dir: &Path, t: Table) -> Result<DataFrame, AnalysisError> {
     let name = t.name;
     let out_err = |path: &Path, e: String| AnalysisError::Output {
         path: path.display().to_string(),

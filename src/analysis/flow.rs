@@ -402,7 +402,7 @@ pub fn write_tables(
     dir: &Path,
     logs: &[LogResult],
 ) -> Result<Vec<(&'static str, DataFrame)>, AnalysisError> {
-    use Kind::{F64, Str, U64};
+    use Kind::{Str, F64, U64};
     let mut out = Vec::new();
     let rows = flow_rows(logs);
     if !rows.is_empty() {
@@ -492,7 +492,7 @@ pub fn write_tables(
 /// `flow_windows`: per log and window, the mean stress partition (its
 /// convergence over windows).
 fn window_table(logs: &[LogResult]) -> Result<Table, AnalysisError> {
-    use Kind::{F64, Str, U64};
+    use Kind::{Str, F64, U64};
     let mut t = Table::new(
         "flow_windows",
         &[

@@ -97,13 +97,17 @@ TOPICS = {
     "bed": ("bedload.BedCollision", DATA),
     "pickup": ("bedload.Pickup", DATA),
     "collision": ("bedload.ParticleCollision", DATA),  # /mpt only
+    "flow": ("bedload.FlowProfile", DATA),  # /mpt only, coupled runs (MODEL.md 12): JSON Schema checked
     "scene/particles": (SCENE, (JSON,)),
     "scene/bed": (SCENE, (JSON,)),
+    "scene/flow": (SCENE, (JSON,)),  # /mpt only, coupled runs
 }
+MPT_ONLY = {"collision", "flow", "scene/flow"}
 
 F, I, B, LF, LI = "f64", "int", "bool", "[f64]", "[int]"
 FIELDS = {
-    "bedload.State": {"t": F, "step": I, "id": LI, "x": LF, "xu": LF, "y": LF, "u": LF, "v": LF, "multi": I},
+    "bedload.State": {"t": F, "step": I, "id": LI, "x": LF, "xu": LF, "y": LF, "u": LF, "v": LF, "multi": I,
+                      "blocked": I, "capped": I},
     "bedload.BedCollision": {
         "t": F, "step": I, "id": I, "x": F, "xu": F, "y": F, "u_in": F, "v_in": F, "u_out": F,
         "v_out": F, "theta_in": F, "alpha": F, "xi": F, "stopped": B,
@@ -114,7 +118,7 @@ FIELDS = {
         "ui_in": F, "vi_in": F, "uj_in": F, "vj_in": F, "ui_out": F, "vi_out": F, "uj_out": F, "vj_out": F,
     },
 }
-OPTIONAL = {"bedload.BedCollision": {"xi"}}
+OPTIONAL = {"bedload.BedCollision": {"xi"}, "bedload.State": {"blocked", "capped"}}
 
 STAGE_KEYS = ("n_particles", "length", "n_bed", "dt", "duration")
 METADATA = {
@@ -143,7 +147,7 @@ def parse_topic(topic: str):
     parts = topic.split("/", 2)
     if len(parts) != 3 or parts[0] != "" or parts[1] not in STAGES or parts[2] not in TOPICS:
         return None
-    if parts[2] == "collision" and parts[1] != "mpt":
+    if parts[2] in MPT_ONLY and parts[1] != "mpt":
         return None
     return parts[1], parts[2]
 
@@ -258,8 +262,12 @@ class StageState:
         self.dt = meta.get("dt") if meta else None
         self.length = meta.get("length") if meta else None
         self.n = meta.get("n_particles") if meta else None
+        # MODEL.md 15 (bed.exchange = "rate"): N changes, ids are never reused
+        self.exchange = bool(meta) and meta.get("exchange") == "rate"
         self.last_step = None  # step of the last State written
         self.ids: set[int] | None = None
+        self.max_id = -1  # the largest id seen in a State
+        self.entrained: set[int] = set()  # entrained in the current step
         self.xi_seen: dict[str, set[bool]] = defaultdict(set)
         self.spt_start_pickup = False
 
@@ -290,7 +298,21 @@ def semantics(f: Failures, st: StageState, stage: str, kind: str, obj: dict, whe
         if tol is not None:
             f.check(abs(t - step * dt) <= tol, "semantics", f"{where}: t = {t!r} but step * dt = {step * dt!r}")
         f.check(all(a < b for a, b in zip(ids, ids[1:])), "semantics", f"{where}: ids not strictly ascending")
-        if st.n is not None:
+        if st.exchange:
+            # the grains that join are exactly the step's entrainments, with
+            # ids above every id seen before (never reused); the exchange counts
+            if st.ids is not None:
+                new = set(ids) - st.ids
+                f.check(new == st.entrained, "semantics",
+                        f"{where}: grains {sorted(new)} joined, entrained were {sorted(st.entrained)}")
+                f.check(all(i > st.max_id for i in new), "semantics", f"{where}: an id is reused")
+            for key in ("blocked", "capped"):
+                f.check(type(obj.get(key)) is int and obj[key] >= 0, "semantics",
+                        f"{where}: exchange log without a count {key!r}")
+            st.entrained = set()
+            if ids:
+                st.max_id = max(st.max_id, max(ids))
+        elif st.n is not None:
             f.check(len(ids) == st.n, "semantics", f"{where}: {len(ids)} particles, bedload.stage.{stage} n_particles = {st.n}")
         f.check(obj["multi"] <= len(ids), "semantics", f"{where}: multi = {obj['multi']} > {len(ids)} particles")
         if L is not None:
@@ -338,6 +360,12 @@ def semantics(f: Failures, st: StageState, stage: str, kind: str, obj: dict, whe
         st.xi_seen[where.split(" #")[0]].add(has)
         if has:
             f.check(0.0 <= obj["xi"] < 1.0, "semantics", f"{where}: xi = {obj['xi']!r} not in [0, 1)")
+    if st.exchange and kind == "pickup":
+        f.check(obj.get("cause") == "entrainment", "semantics",
+                f"{where}: a pick-up in an exchange stage must be an entrainment, got cause {obj.get('cause')!r}")
+        f.check(obj["id"] > st.max_id, "semantics", f"{where}: entrained grain {obj['id']} reuses an id")
+        st.entrained.add(obj["id"])
+        return
     if st.ids is not None:
         for pid in ids:
             f.check(pid in st.ids, "semantics", f"{where}: particle {pid} is not in the stage's State ids")
@@ -455,6 +483,8 @@ def metadata_checks(f: Failures, reader, summary, path: Path):
             except (ValueError, TypeError):
                 kind = "an integer" if key in INTEGER_KEYS else "a number"
                 f.add("metadata", f"{rec.name}: {key} = {value!r} does not parse as {kind}")
+        if rec.name.startswith("bedload.stage.") and "exchange" in rec.metadata:
+            vals["exchange"] = rec.metadata["exchange"]  # MODEL.md 15
         parsed[rec.name] = vals
     for name, n in seen.items():
         f.check(n == 1, "metadata", f"metadata {name!r} written {n} times")

@@ -73,3 +73,19 @@ fn python_mcap_reads_a_geometric_log_without_scenes() {
         "log.scene=false",
     ]);
 }
+
+/// MODEL.md §15: grains that leave and join, `blocked`/`capped` and
+/// `Pickup.cause`, checked by the Python reader (ids never reused, the
+/// joining grains exactly the step's entrainments), in both encodings, in
+/// clear water and coupled (the `/mpt/flow` messages against their schema).
+#[test]
+fn python_mcap_reads_and_validates_exchange_logs() {
+    record_and_check(&["spt.duration=10", "mpt.duration=8", "bed.exchange=rate"]);
+    record_and_check(&[
+        "spt.duration=10",
+        "mpt.duration=4",
+        "bed.exchange=rate",
+        "flow.coupling=two-way",
+        "log.encoding=json",
+    ]);
+}

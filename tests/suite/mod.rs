@@ -5,6 +5,7 @@ mod combined;
 mod common;
 mod complete;
 mod convert;
+mod exchange;
 mod interop;
 mod pin;
 mod properties;

@@ -163,8 +163,9 @@ fn run_and_signal(
     let mut growth = Vec::new();
     let mut size = 0;
     // (on a loaded machine the first chunk may take longer than `after`:
-    // then wait for it, up to 30 s, so that every kill is mid-run)
-    while start.elapsed() < after || (growth.len() < 2 && start.elapsed().as_secs() < 30) {
+    // then wait for it, up to 30 s, so that every kill is mid-run; the
+    // header and metadata alone are under 4 KiB, a chunk is far more)
+    while start.elapsed() < after || (size < 16 * 1024 && start.elapsed().as_secs() < 30) {
         std::thread::sleep(Duration::from_millis(10));
         let now = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         if now != size {

@@ -5,7 +5,7 @@ mod combined;
 mod common;
 mod complete;
 mod convert;
-mod exchange;
+mod exchange_log;
 mod interop;
 mod pin;
 mod properties;

@@ -289,6 +289,8 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
     let mut seen = 0u16;
     out.uf.clear();
     out.vf.clear();
+    out.blocked = None;
+    out.capped = None;
     for _ in 0..n {
         let k = r.str()?;
         seen |= state_field(&mut r, k, out)?;
@@ -310,7 +312,7 @@ const STATE_FIELDS: [&str; 9] = ["t", "step", "id", "x", "xu", "y", "u", "v", "m
 const STATE_REQUIRED: u16 = (1 << STATE_FIELDS.len()) - 1;
 
 /// Reads the value of field `k` into `out`; its bit in [`STATE_FIELDS`]
-/// (0 for the optional `uf`, `vf` and for unknown keys, which are skipped).
+/// (0 for the optional `uf`, `vf`, `blocked`, `capped` and for unknown keys, which are skipped).
 fn state_field(r: &mut Rd<'_>, k: &[u8], out: &mut StateBuf) -> Result<u16, DecodeError> {
     Ok(match k {
         b"t" => {
@@ -359,6 +361,21 @@ fn state_field(r: &mut Rd<'_>, k: &[u8], out: &mut StateBuf) -> Result<u16, Deco
         }
         b"vf" => {
             r.f64_array(&mut out.vf)?;
+            0
+        }
+        b"blocked" | b"capped" => {
+            let c = r.uint()?;
+            let Ok(c) = u32::try_from(c) else {
+                return r.err(format!(
+                    "{} does not fit in u32",
+                    String::from_utf8_lossy(k)
+                ));
+            };
+            if k == b"blocked" {
+                out.blocked = Some(c);
+            } else {
+                out.capped = Some(c);
+            }
             0
         }
         _ => {
@@ -608,8 +625,14 @@ mod tests {
     use proptest::prelude::*;
 
     fn state_strategy() -> impl Strategy<Value = State> {
-        (0usize..20, any::<u64>(), -1e3f64..1e3, any::<u32>()).prop_flat_map(
-            |(n, step, t, multi)| {
+        (
+            0usize..20,
+            any::<u64>(),
+            -1e3f64..1e3,
+            any::<u32>(),
+            proptest::option::of((any::<u32>(), any::<u32>())),
+        )
+            .prop_flat_map(|(n, step, t, multi, exchange)| {
                 (
                     proptest::collection::vec(any::<u32>(), n),
                     proptest::collection::vec(-1e3f64..1e3, n * 5),
@@ -624,10 +647,11 @@ mod tests {
                         u: f[3 * n..4 * n].to_vec(),
                         v: f[4 * n..5 * n].to_vec(),
                         multi,
+                        blocked: exchange.map(|e| e.0),
+                        capped: exchange.map(|e| e.1),
                         ..State::default()
                     })
-            },
-        )
+            })
     }
 
     proptest! {
@@ -679,6 +703,10 @@ mod tests {
             prop_assert_eq!(&b.u, &back.u);
             prop_assert_eq!(&b.v, &back.v);
             prop_assert_eq!(b.multi, back.multi);
+            prop_assert_eq!(b.blocked, back.blocked);
+            prop_assert_eq!(b.capped, back.capped);
+            prop_assert_eq!(b.blocked, s.blocked);
+            prop_assert_eq!(b.capped, s.capped);
         }
 
         #[test]

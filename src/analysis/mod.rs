@@ -18,6 +18,7 @@
 pub mod accumulate;
 pub mod decode;
 pub mod events;
+pub mod exchange;
 pub mod figures;
 pub mod flow;
 pub mod pool;

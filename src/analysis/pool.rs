@@ -28,6 +28,8 @@ pub fn pool(logs: &[LogResult], stage: Stage) -> Option<Pooled<'_>> {
     // the column is pooled as the spread between the logs' means (flow.rs)
     m.flow = None;
     m.trajectories.clear();
+    // the §16 statistics are per log (summary, tables, figures)
+    m.exchange = None;
     for r in &parts[1..] {
         m.profile.merge(&r.profile);
         m.bed.merge(&r.bed);

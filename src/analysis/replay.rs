@@ -17,6 +17,7 @@ use crate::analysis::decode::{
     DecodeError, StateBuf,
 };
 use crate::analysis::events::{BedStats, CollisionStats};
+use crate::analysis::exchange::{ExchangeAcc, ExchangeParams, ExchangeStats, TrackerEffect};
 use crate::analysis::flow::{FlowAcc, FlowParams, TurbAcc};
 use crate::analysis::saltation::{SaltationTracker, Saltations};
 use crate::analysis::{AnalysisError, LogResult, Options, RunParams};
@@ -104,6 +105,8 @@ pub struct StageResult {
     pub turbulence: Option<TurbAcc>,
     /// The config values of §14 (absent in older logs).
     pub flow_params: Option<FlowParams>,
+    /// The statistics of MODEL.md §16 (MPT stage of exchange logs only).
+    pub exchange: Option<ExchangeStats>,
 }
 
 impl StageResult {
@@ -142,6 +145,9 @@ struct StageAcc {
     traj_to: u64,
     want_traj: bool,
     flow_params: Option<FlowParams>,
+    exchange: Option<ExchangeAcc>,
+    ex_params: Option<ExchangeParams>,
+    deposited: Vec<u32>,
 }
 
 fn steps_of(t: f64, dt: f64) -> f64 {
@@ -156,6 +162,7 @@ impl StageAcc {
         o: &Options,
         p: &RunParams,
         flow_params: Option<FlowParams>,
+        ex_params: Option<ExchangeParams>,
         figures: bool,
     ) -> Result<Self, AnalysisError> {
         let spw = o.window / p.dt;
@@ -200,6 +207,7 @@ impl StageAcc {
                 flow: None,
                 turbulence: None,
                 flow_params,
+                exchange: None,
             },
             k0,
             last_step: None,
@@ -212,12 +220,27 @@ impl StageAcc {
             traj_to,
             want_traj: mpt && o.trajectory_grains > 0,
             flow_params,
+            exchange: (stage == Stage::Mpt && ex_params.is_some_and(|p| p.rate_mode))
+                .then(|| ExchangeAcc::new(ex_params, k0, spw.round() as u64)),
+            ex_params,
+            deposited: Vec::new(),
         })
     }
 
     fn state(&mut self, s: &StateBuf) {
         if self.want_traj {
             self.follow_trajectories(s);
+        }
+        if self.exchange.is_none() && self.r.stage == Stage::Mpt && s.blocked.is_some() {
+            // an exchange log whose config does not say so (LOG-FORMAT.md)
+            let spw = self.r.windows.steps_per_window;
+            self.exchange = Some(ExchangeAcc::new(self.ex_params, self.k0, spw));
+        }
+        if let Some(ex) = &mut self.exchange {
+            ex.state(s, &mut self.deposited);
+            for &id in &self.deposited {
+                self.tracker.end(id);
+            }
         }
         if s.step == 0 || s.step < self.k0 {
             return;
@@ -338,6 +361,20 @@ impl StageAcc {
         }
         self.r.bed.add(b, u_star);
         self.tracker.bed_contact(b.id, b.t, b.xu, b.y, b.stopped);
+        if let Some(ex) = &mut self.exchange {
+            ex.bed(b);
+        }
+    }
+
+    fn pickup(&mut self, k: &Pickup) {
+        if k.step >= self.k0 {
+            self.r.bed.pickups += 1;
+        }
+        if let Some(ex) = &mut self.exchange {
+            if let TrackerEffect::Start(id, t, xu, y) = ex.pickup(k) {
+                self.tracker.start(id, t, xu, y);
+            }
+        }
     }
 
     fn collision(&mut self, c: &ParticleCollision) {
@@ -367,6 +404,9 @@ impl StageAcc {
     }
 
     fn flow(&mut self, m: &FlowProfile) -> Result<(), String> {
+        if let Some(ex) = &mut self.exchange {
+            ex.flow(m);
+        }
         let spw = self.r.windows.steps_per_window;
         let k0 = self.k0;
         self.r
@@ -391,6 +431,7 @@ impl StageAcc {
             self.r.length = Some((nb * self.r.d, "inferred from the first wrap of x".into()));
         }
         self.r.duration = self.r.steps as f64 * self.r.dt;
+        self.r.exchange = self.exchange.map(ExchangeAcc::finish);
         self.r.saltations = self.tracker.done;
         self.r.log_index = log_index;
         Ok(self.r)
@@ -472,6 +513,7 @@ struct Replay<'o> {
     run: Option<crate::log::run::RunInfo>,
     params: Option<RunParams>,
     flow_params: Option<FlowParams>,
+    ex_params: Option<ExchangeParams>,
     sizing: Option<SizingRecord>,
     stage_meta: BTreeMap<&'static str, StageRecord>,
     acc: [Option<StageAcc>; 2],
@@ -488,6 +530,7 @@ impl<'o> Replay<'o> {
             run: None,
             params: None,
             flow_params: None,
+            ex_params: None,
             sizing: None,
             stage_meta: BTreeMap::new(),
             acc: [None, None],
@@ -502,6 +545,7 @@ impl<'o> Replay<'o> {
             let cfg: crate::config::Config = r.typed_config()?;
             self.params = Some(RunParams::from_config(&cfg)?);
             self.flow_params = Some(FlowParams::from_config(&cfg));
+            self.ex_params = ExchangeParams::from_json(&r.config);
             self.run = Some(r);
         } else if m.name == topics::META_SIZING {
             self.sizing = Some(SizingRecord::from_map(&m.map)?);
@@ -536,7 +580,15 @@ impl<'o> Replay<'o> {
         };
         let slot = &mut self.acc[stage as usize];
         if slot.is_none() {
-            let acc = StageAcc::new(stage, self.bins, self.o, &p, self.flow_params, self.figures)?;
+            let acc = StageAcc::new(
+                stage,
+                self.bins,
+                self.o,
+                &p,
+                self.flow_params,
+                self.ex_params,
+                self.figures,
+            )?;
             *slot = Some(acc);
         }
         let a = slot.as_mut().expect("stage accumulator just created");
@@ -551,9 +603,7 @@ impl<'o> Replay<'o> {
             ),
             TopicKind::Pickup => {
                 let k: Pickup = decode_event_as(enc, msg.data, decode_pickup).map_err(bad)?;
-                if k.step >= a.k0 {
-                    a.r.bed.pickups += 1;
-                }
+                a.pickup(&k);
             }
             TopicKind::Collision => {
                 a.collision(&decode_event_as(enc, msg.data, decode_collision).map_err(bad)?)
@@ -597,7 +647,12 @@ impl<'o> Replay<'o> {
             if l.is_some() {
                 a.r.length = l;
             }
-            let r = a.finish(log_index)?;
+            let n_bed = self.stage_meta.get(s.name()).and_then(|r| r.n_bed);
+            let mut r = a.finish(log_index)?;
+            if let Some(ex) = &mut r.exchange {
+                let d = r.d;
+                ex.n_bed = n_bed.or_else(|| r.length.as_ref().map(|x| (x.0 / d).round() as u64));
+            }
             let name = s.name();
             if r.length.is_none() {
                 warnings.push(format!(

@@ -316,6 +316,35 @@ impl SaltationTracker {
         }
     }
 
+    /// A saltation starts without a bed contact: a grain entrained from the
+    /// bed (MODEL.md §15–§16) starts one at its pick-up, as a §7 pick-up
+    /// does (flagged `started_after_stop`: it starts from rest).
+    pub fn start(&mut self, id: u32, t: f64, xu: f64, y: f64) {
+        self.insert(
+            id,
+            Open {
+                t0: t,
+                xu0: xu,
+                max_y: y,
+                after_stop: true,
+                collisions: 0,
+            },
+        );
+    }
+
+    /// A deposited grain (MODEL.md §15): the saltation its stop opened is
+    /// dropped (the grain has left the flow).
+    pub fn end(&mut self, id: u32) {
+        let old = if id < DENSE_IDS {
+            self.dense.get_mut(id as usize).and_then(Option::take)
+        } else {
+            self.sparse.remove(&id)
+        };
+        if old.is_some() {
+            self.n_open -= 1;
+        }
+    }
+
     /// A particle collision point of particle `id` at height `y`.
     pub fn collision(&mut self, id: u32, y: f64) {
         if let Some(o) = self.get_mut(id) {

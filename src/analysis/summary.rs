@@ -140,6 +140,9 @@ pub struct StageSummary {
     /// The fluctuations (MODEL.md §14; turbulent runs only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub turbulence: Option<crate::analysis::flow::TurbulenceSummary>,
+    /// Entrainment and deposition (MODEL.md §16; exchange logs only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub exchange: Option<crate::analysis::exchange::ExchangeSummary>,
 }
 
 /// Consecutive-window L1 distances (complete windows only), in order.
@@ -229,6 +232,10 @@ pub fn stage_summary(
             .turbulence
             .as_ref()
             .map(crate::analysis::flow::turbulence_summary),
+        exchange: r
+            .exchange
+            .as_ref()
+            .map(|x| crate::analysis::exchange::summary(x, r.dt, r.length.as_ref().map(|l| l.0))),
     }
 }
 

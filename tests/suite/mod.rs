@@ -4,6 +4,7 @@ mod cli;
 mod combined;
 mod common;
 mod convert;
+mod exchange;
 mod interop;
 mod pin;
 mod properties;

@@ -1,0 +1,719 @@
+//! MODEL.md §16: the statistics of a changing set of grains (§15,
+//! `bed.exchange = "rate"`), from the log alone.
+//!
+//! A log is an exchange log when its config says `bed.exchange = "rate"` or
+//! its MPT `State` messages carry `blocked` (LOG-FORMAT.md); only then is an
+//! [`ExchangeAcc`] made, so the outputs of other logs do not change.
+//!
+//! - Per analysed step `k`: `N_k` (the state's grains), `Σ_i u_i` (so
+//!   `q_k = A3·d²·Σ_i u_i/L`), the step's `blocked` and `capped` counts and
+//!   the fluid Shields number `θ_f` the step's entrainment saw (§15: clear
+//!   water `u*²/((s − 1)·g·d)`; coupled `τ_w/(ρ·(s − 1)·g·d)` of the last
+//!   `/mpt/flow` update made after a step `≤ k − 1`), with the pick-up
+//!   formula at that `θ_f` when the config gives its coefficients.
+//! - Entrainments: `/mpt/pickup` messages with `cause = "entrainment"`.
+//!   Depositions: stops (`stopped = true`) that no pick-up of the same grain
+//!   follows before the step's `State`.
+//! - Lives: a grain's life runs from its entrainment (or, for a grain
+//!   already moving, from the last state before the span, `t = (k0 − 1)·Δt`)
+//!   to its deposition (or the span's last state). A life is complete when
+//!   its entrainment (step ≥ `k0`) and deposition are both inside the span;
+//!   a life shorter than one saltation is a complete life whose deposition is
+//!   its first bed contact. Every life overlapping the span, clipped to it,
+//!   enters the two identities of §16.
+
+use std::collections::HashMap;
+
+use serde::Serialize;
+
+use crate::analysis::decode::StateBuf;
+use crate::formulas::{self, PickupRate, TransportFormula, A2, A3};
+use crate::log::messages::{BedCollision, FlowProfile, Pickup, PickupCause};
+
+/// The config values §16 needs (from the logged config, read as JSON so
+/// that the keys of §15 are read whatever the config's typed form).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExchangeParams {
+    /// Whether the config says `bed.exchange = "rate"`.
+    pub rate_mode: bool,
+    /// `d`, m.
+    pub d: f64,
+    /// `s = σ/ρ`.
+    pub density_ratio: f64,
+    /// `g`, m/s².
+    pub gravity: f64,
+    /// `ρ`, kg/m³.
+    pub density: f64,
+    /// `u*`, m/s.
+    pub u_star: f64,
+    /// The pick-up formula's coefficients (`exchange.f0`, `k_p`, `theta_c`,
+    /// `m`), when the config has them.
+    pub pickup: Option<PickupRate>,
+}
+
+impl ExchangeParams {
+    /// From the logged config (JSON); `None` if a value the statistics need
+    /// is missing or not a positive finite number.
+    pub fn from_json(c: &serde_json::Value) -> Option<ExchangeParams> {
+        let num = |a: &str, b: &str| c.get(a)?.get(b)?.as_f64().filter(|v| v.is_finite());
+        let pos = |a: &str, b: &str| num(a, b).filter(|v| *v > 0.0);
+        let rate_mode = c
+            .get("bed")
+            .and_then(|b| b.get("exchange"))
+            .and_then(|e| e.as_str())
+            == Some("rate");
+        let pickup = (|| {
+            Some(PickupRate {
+                f0: pos("exchange", "f0")?,
+                k_p: num("exchange", "k_p")?,
+                theta_c: num("exchange", "theta_c")?,
+                m: num("exchange", "m")?,
+            })
+        })();
+        Some(ExchangeParams {
+            rate_mode,
+            d: pos("particle", "diameter")?,
+            density_ratio: num("particle", "density_ratio").filter(|s| *s > 1.0)?,
+            gravity: pos("fluid", "gravity")?,
+            density: pos("fluid", "density")?,
+            u_star: pos("flow", "shear_velocity")?,
+            pickup,
+        })
+    }
+
+    /// `θ = u*²/((s − 1)·g·d)` of the clear-water flow (MODEL.md §15).
+    pub fn theta_clear(&self) -> f64 {
+        formulas::shields_number(self.u_star, self.density_ratio, self.gravity, self.d)
+    }
+
+    /// `θ_f = τ_w/(ρ·(s − 1)·g·d)` (MODEL.md §15, coupled): the Shields
+    /// number of the shear velocity `sqrt(τ_w/ρ)`.
+    pub fn theta_of_tau(&self, tau_w: f64) -> f64 {
+        let u = (tau_w.max(0.0) / self.density).sqrt();
+        formulas::shields_number(u, self.density_ratio, self.gravity, self.d)
+    }
+
+    /// The pick-up rate per surface grain at `θ_f`, 1/s (MODEL.md §15).
+    pub fn p_s(&self, theta_f: f64) -> Option<f64> {
+        self.pickup
+            .map(|p| p.per_grain(theta_f, self.density_ratio, self.gravity, self.d))
+    }
+
+    /// `sqrt((s − 1)·g·d³)`, m²/s.
+    pub fn q_scale(&self) -> f64 {
+        formulas::transport_scale(self.density_ratio, self.gravity, self.d)
+    }
+}
+
+/// One averaging window of the exchange series.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ExWindow {
+    /// Window index (0 from `k0`).
+    pub index: u64,
+    /// Steps in it.
+    pub steps: u64,
+    /// `Σ_k N_k`.
+    pub sum_n: u64,
+    /// `Σ_k Σ_i u_i`, m/s.
+    pub sum_u: f64,
+    /// `Σ_k θ_f`.
+    pub sum_theta: f64,
+    /// Entrainments made.
+    pub entrainments: u64,
+    /// Depositions.
+    pub depositions: u64,
+    /// Blocked candidates.
+    pub blocked: u64,
+    /// Capped candidates.
+    pub capped: u64,
+}
+
+/// A complete life (entrained and deposited inside the span).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Life {
+    /// Grain id.
+    pub id: u32,
+    /// Entrainment time, s.
+    pub t_entrained: f64,
+    /// Deposition (stop) time, s.
+    pub t_deposited: f64,
+    /// Step length `Λ = xu(stop) − xu(entrainment)`, m.
+    pub step_length: f64,
+    /// Bed contacts in the life (the last is the stop).
+    pub contacts: u32,
+}
+
+impl Life {
+    /// Residence time `T_r`, s.
+    pub fn residence(&self) -> f64 {
+        self.t_deposited - self.t_entrained
+    }
+    /// Shorter than one saltation: deposited at its first bed contact.
+    pub fn short(&self) -> bool {
+        self.contacts <= 1
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Open {
+    t0: f64,
+    xu0: f64,
+    /// Entrained inside the span (else cut by its start).
+    entrained: bool,
+    contacts: u32,
+    last_t: f64,
+    last_xu: f64,
+}
+
+/// The accumulated §16 statistics of one MPT stage of one log.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ExchangeStats {
+    /// The config values.
+    pub params: Option<ExchangeParams>,
+    /// Analysed steps.
+    pub steps: u64,
+    /// `Σ N_k`, `Σ N_k²`.
+    pub sum_n: u64,
+    /// `Σ N_k²`.
+    pub sum_nn: f64,
+    /// Steps by `N` (index `N`).
+    pub n_hist: Vec<u64>,
+    /// `Σ_k Σ_i u_i`, m/s.
+    pub sum_u: f64,
+    /// `Σ_k (Σ_i u_i)²`, m²/s².
+    pub sum_uu: f64,
+    /// `Σ_k θ_f`.
+    pub sum_theta: f64,
+    /// Steps whose `θ_f` came from a `/mpt/flow` update (coupled).
+    pub steps_coupled: u64,
+    /// `Σ_k p_s(θ_f)`, 1/s (when the formula's inputs are known).
+    pub sum_p_s: Option<f64>,
+    /// Entrainments made (pick-ups with `cause = "entrainment"`).
+    pub entrainments: u64,
+    /// Depositions.
+    pub depositions: u64,
+    /// Blocked candidates (`State.blocked`).
+    pub blocked: u64,
+    /// Capped candidates (`State.capped`).
+    pub capped: u64,
+    /// Per-window series.
+    pub windows: Vec<ExWindow>,
+    /// Complete lives, in deposition order.
+    pub lives: Vec<Life>,
+    /// Lives cut by the span's start only (moving at its start, deposited inside).
+    pub cut_start: u64,
+    /// Lives cut by the span's end only (entrained inside, moving at its end).
+    pub cut_end: u64,
+    /// Lives cut by both ends.
+    pub cut_both: u64,
+    /// `Σ_lives` time inside the span, s.
+    pub sum_time_inside: f64,
+    /// `Σ_lives` advance of `xu` inside the span, m.
+    pub sum_advance_inside: f64,
+    /// Grains met in a state with no life open (not in the state before the
+    /// span and not entrained: a log missing messages).
+    pub unexplained: u64,
+    /// `n_b` (the stage metadata's `n_bed`, else `L/d`).
+    pub n_bed: Option<u64>,
+}
+
+/// The accumulator, kept by the MPT stage of an exchange log.
+#[derive(Debug, Clone)]
+pub struct ExchangeAcc {
+    /// What is accumulated.
+    pub s: ExchangeStats,
+    params: Option<ExchangeParams>,
+    k0: u64,
+    spw: u64,
+    begun: bool,
+    pre_t: f64,
+    pre_ids: Vec<u32>,
+    pre_xu: Vec<f64>,
+    have_pre: bool,
+    open: HashMap<u32, Open>,
+    pending: Vec<(u32, f64, f64)>,
+    /// `(step, τ_w)` of the latest and the one before of `/mpt/flow`.
+    tau: [Option<(u64, f64)>; 2],
+}
+
+/// What a deposition or entrainment does to the saltation tracker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrackerEffect {
+    /// Nothing.
+    None,
+    /// A saltation starts (entrainment) at `(t, xu, y)`.
+    Start(u32, f64, f64, f64),
+}
+
+impl ExchangeAcc {
+    /// A new accumulator: first analysed step `k0`, `spw` steps per window.
+    pub fn new(params: Option<ExchangeParams>, k0: u64, spw: u64) -> ExchangeAcc {
+        ExchangeAcc {
+            s: ExchangeStats {
+                params,
+                sum_p_s: params.and_then(|p| p.pickup).map(|_| 0.0),
+                ..Default::default()
+            },
+            params,
+            k0,
+            spw: spw.max(1),
+            begun: false,
+            pre_t: f64::NAN,
+            pre_ids: Vec::new(),
+            pre_xu: Vec::new(),
+            have_pre: false,
+            open: HashMap::new(),
+            pending: Vec::new(),
+            tau: [None, None],
+        }
+    }
+
+    /// The span starts: every grain of the last state before it opens a
+    /// life cut by the start.
+    fn begin(&mut self) {
+        if self.begun {
+            return;
+        }
+        self.begun = true;
+        if self.have_pre {
+            for (&id, &xu) in self.pre_ids.iter().zip(&self.pre_xu) {
+                self.open.insert(id, cut_open(self.pre_t, xu));
+            }
+        }
+    }
+
+    fn window(&mut self, step: u64) -> &mut ExWindow {
+        let w = (step - self.k0) / self.spw;
+        while self.s.windows.last().is_none_or(|x| x.index < w) {
+            let index = self.s.windows.last().map_or(0, |x| x.index + 1);
+            self.s.windows.push(ExWindow {
+                index,
+                ..Default::default()
+            });
+        }
+        self.s.windows.last_mut().expect("a window")
+    }
+
+    /// A bed contact of a step `≥ k0`.
+    pub fn bed(&mut self, b: &BedCollision) {
+        if b.step < self.k0 {
+            return;
+        }
+        self.begin();
+        if let Some(o) = self.open.get_mut(&b.id) {
+            o.contacts += 1;
+        }
+        if b.stopped {
+            self.pending.push((b.id, b.t, b.xu));
+        }
+    }
+
+    /// A pick-up of a step `≥ k0`: an entrainment opens a life (and a
+    /// saltation); a rebound pick-up cancels the grain's pending deposition.
+    pub fn pickup(&mut self, p: &Pickup) -> TrackerEffect {
+        if p.step < self.k0 {
+            return TrackerEffect::None;
+        }
+        self.begin();
+        match p.cause {
+            Some(PickupCause::Entrainment) => {
+                self.s.entrainments += 1;
+                self.window(p.step).entrainments += 1;
+                self.open.insert(
+                    p.id,
+                    Open {
+                        t0: p.t,
+                        xu0: p.xu,
+                        entrained: true,
+                        contacts: 0,
+                        last_t: p.t,
+                        last_xu: p.xu,
+                    },
+                );
+                TrackerEffect::Start(p.id, p.t, p.xu, p.y)
+            }
+            Some(PickupCause::Rebound) | None => {
+                self.pending.retain(|x| x.0 != p.id);
+                TrackerEffect::None
+            }
+        }
+    }
+
+    /// A `/mpt/flow` update.
+    pub fn flow(&mut self, m: &FlowProfile) {
+        self.tau = [Some((m.step, m.tau_wall)), self.tau[0]];
+    }
+
+    /// A state: before the span it is kept (the lives cut by the start
+    /// open from the last one); inside, the step's statistics. Returns the
+    /// grains deposited in the step (their saltation tracking ends).
+    pub fn state(&mut self, st: &StateBuf, deposited: &mut Vec<u32>) {
+        deposited.clear();
+        if st.step < self.k0 {
+            self.pre_t = st.t;
+            self.pre_ids.clone_from(&st.id);
+            self.pre_xu.clone_from(&st.xu);
+            self.have_pre = true;
+            return;
+        }
+        self.begin();
+        // the step's depositions
+        for (id, t, xu) in std::mem::take(&mut self.pending) {
+            self.s.depositions += 1;
+            self.window(st.step).depositions += 1;
+            deposited.push(id);
+            if let Some(o) = self.open.remove(&id) {
+                self.s.sum_time_inside += t - o.t0;
+                self.s.sum_advance_inside += xu - o.xu0;
+                if o.entrained {
+                    self.s.lives.push(Life {
+                        id,
+                        t_entrained: o.t0,
+                        t_deposited: t,
+                        step_length: xu - o.xu0,
+                        contacts: o.contacts,
+                    });
+                } else {
+                    self.s.cut_start += 1;
+                }
+            }
+        }
+        // the step's grains
+        let n = st.id.len();
+        let mut su = 0.0;
+        for i in 0..n {
+            su += st.u[i];
+            match self.open.get_mut(&st.id[i]) {
+                Some(o) => {
+                    o.last_t = st.t;
+                    o.last_xu = st.xu[i];
+                }
+                None => {
+                    self.s.unexplained += 1;
+                    let mut o = cut_open(st.t, st.xu[i]);
+                    o.last_t = st.t;
+                    self.open.insert(st.id[i], o);
+                }
+            }
+        }
+        // θ_f of the step's entrainment: the last update after a step ≤ k − 1
+        let tau = self
+            .tau
+            .iter()
+            .flatten()
+            .find(|(j, _)| *j < st.step)
+            .map(|x| x.1);
+        let (theta, p_s) = match self.params {
+            Some(p) => {
+                let th = tau.map_or_else(|| p.theta_clear(), |t| p.theta_of_tau(t));
+                (th, p.p_s(th))
+            }
+            None => (f64::NAN, None),
+        };
+        if tau.is_some() {
+            self.s.steps_coupled += 1;
+        }
+        let (b, c) = (st.blocked.unwrap_or(0), st.capped.unwrap_or(0));
+        let s = &mut self.s;
+        s.steps += 1;
+        s.sum_n += n as u64;
+        s.sum_nn += (n * n) as f64;
+        if s.n_hist.len() <= n {
+            s.n_hist.resize(n + 1, 0);
+        }
+        s.n_hist[n] += 1;
+        s.sum_u += su;
+        s.sum_uu += su * su;
+        s.sum_theta += theta;
+        if let (Some(acc), Some(p)) = (s.sum_p_s.as_mut(), p_s) {
+            *acc += p;
+        }
+        s.blocked += u64::from(b);
+        s.capped += u64::from(c);
+        let w = self.window(st.step);
+        w.steps += 1;
+        w.sum_n += n as u64;
+        w.sum_u += su;
+        w.sum_theta += theta;
+        w.blocked += u64::from(b);
+        w.capped += u64::from(c);
+    }
+
+    /// The end of the log: the lives still open are cut by the span's end.
+    pub fn finish(mut self) -> ExchangeStats {
+        let mut open: Vec<(u32, Open)> = self.open.drain().collect();
+        open.sort_by_key(|x| x.0);
+        for (_, o) in open {
+            self.s.sum_time_inside += o.last_t - o.t0;
+            self.s.sum_advance_inside += o.last_xu - o.xu0;
+            if o.entrained {
+                self.s.cut_end += 1;
+            } else {
+                self.s.cut_both += 1;
+            }
+        }
+        self.s
+    }
+}
+
+fn cut_open(t: f64, xu: f64) -> Open {
+    Open {
+        t0: t,
+        xu0: xu,
+        entrained: false,
+        contacts: 0,
+        last_t: t,
+        last_xu: xu,
+    }
+}
+
+/// Mean, standard deviation (ddof = 0) and variance-to-mean ratio of `N`.
+pub fn n_moments(s: &ExchangeStats) -> (f64, f64, f64) {
+    if s.steps == 0 {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    let k = s.steps as f64;
+    let m = s.sum_n as f64 / k;
+    let var = (s.sum_nn / k - m * m).max(0.0);
+    (m, var.sqrt(), var / m)
+}
+
+/// Both sides of an identity and their ratio (left/right).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sides {
+    /// Left side.
+    pub left: Option<f64>,
+    /// Right side.
+    pub right: Option<f64>,
+    /// left / right.
+    pub ratio: Option<f64>,
+}
+
+fn num(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+impl Sides {
+    fn of(l: f64, r: f64) -> Sides {
+        Sides {
+            left: num(l),
+            right: num(r),
+            ratio: num(l / r),
+        }
+    }
+}
+
+/// Mean and median.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MeanMedian {
+    /// Mean.
+    pub mean: Option<f64>,
+    /// Median.
+    pub median: Option<f64>,
+}
+
+fn mean_median(mut v: Vec<f64>) -> MeanMedian {
+    let (m, med, _) = crate::analysis::saltation::mean_median_max(&mut v);
+    MeanMedian {
+        mean: num(m),
+        median: num(med),
+    }
+}
+
+/// `q*` against one formula.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct AgainstFormula {
+    /// The formula.
+    pub formula: &'static str,
+    /// Its `q*` at the flow's `θ`.
+    pub q_star: Option<f64>,
+    /// Measured `q*` / formula's.
+    pub ratio: Option<f64>,
+}
+
+/// The §16 scalars of a stage (`summary.json`'s `exchange`).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ExchangeSummary {
+    /// Analysed steps.
+    pub steps: u64,
+    /// `T_span`, s.
+    pub duration_s: Option<f64>,
+    /// Mean `N`.
+    pub n_mean: Option<f64>,
+    /// Standard deviation of `N_k` (ddof = 0).
+    pub n_sd: Option<f64>,
+    /// Variance-to-mean ratio of `N_k`.
+    pub n_variance_to_mean: Option<f64>,
+    /// Least and largest `N_k`.
+    pub n_min: Option<u64>,
+    /// Largest `N_k`.
+    pub n_max: Option<u64>,
+    /// Mean `q_k`, m²/s.
+    pub q_mean: Option<f64>,
+    /// Standard deviation of `q_k`, m²/s.
+    pub q_sd: Option<f64>,
+    /// `q* = ⟨q⟩/sqrt((s − 1)·g·d³)`.
+    pub q_star: Option<f64>,
+    /// The flow's `θ = u*²/((s − 1)·g·d)`.
+    pub theta: Option<f64>,
+    /// `q*` against the three formulas at `θ`.
+    pub formulas: Vec<AgainstFormula>,
+    /// Entrainments made.
+    pub entrainments: u64,
+    /// Blocked candidates.
+    pub blocked: u64,
+    /// Capped candidates.
+    pub capped: u64,
+    /// Depositions.
+    pub depositions: u64,
+    /// Per second: entrainments, blocked, capped, depositions.
+    pub per_s: [Option<f64>; 4],
+    /// The same per second per metre of bed.
+    pub per_s_per_m: [Option<f64>; 4],
+    /// Fraction of candidates blocked.
+    pub blocked_fraction: Option<f64>,
+    /// (entrainments + blocked + capped)/(T·n_b/A2), 1/s.
+    pub candidate_rate_per_surface_grain: Option<f64>,
+    /// entrainments/(T·n_b/A2), 1/s.
+    pub entrainment_rate_per_surface_grain: Option<f64>,
+    /// Mean of `p_s(θ_f)` over the steps, 1/s (formula's inputs known).
+    pub formula_rate_per_surface_grain: Option<f64>,
+    /// candidate rate / formula rate.
+    pub candidate_over_formula: Option<f64>,
+    /// `n_b` used.
+    pub n_bed: Option<u64>,
+    /// Mean `θ_f` over the steps.
+    pub theta_f_mean: Option<f64>,
+    /// `exchange.theta_c` of the config.
+    pub theta_c: Option<f64>,
+    /// Steps whose `θ_f` came from the coupled column.
+    pub steps_theta_f_coupled: u64,
+    /// Complete lives.
+    pub lives_complete: usize,
+    /// Of them, shorter than one saltation.
+    pub lives_short: usize,
+    /// Lives cut by the span's start only, end only, both.
+    pub lives_cut_start: u64,
+    /// Cut by the end only.
+    pub lives_cut_end: u64,
+    /// Cut by both ends.
+    pub lives_cut_both: u64,
+    /// Residence time `T_r`, s (complete lives).
+    pub residence_s: MeanMedian,
+    /// Step length `Λ`, in d (complete lives).
+    pub step_length_d: MeanMedian,
+    /// The same, lives shorter than one saltation excluded.
+    pub residence_s_without_short: MeanMedian,
+    /// The same.
+    pub step_length_d_without_short: MeanMedian,
+    /// Little's law over clipped lives: `⟨N⟩·T_span` (particle-seconds)
+    /// against `Σ_lives` time inside the span, s.
+    pub little_clipped: Sides,
+    /// Transport identity over clipped lives: `⟨q⟩·T_span` against
+    /// `(A3·d²/L)·Σ_lives` advance inside the span, m².
+    pub transport_clipped: Sides,
+    /// `⟨N⟩` against (entrainments per second)·⟨T_r⟩ (complete lives).
+    pub little_complete: Sides,
+    /// `⟨q⟩` against (entrainments per second)·⟨Λ⟩·A3·d²/L (complete lives).
+    pub transport_complete: Sides,
+    /// Grains met with no life open (should be 0).
+    pub unexplained_grains: u64,
+}
+
+/// The §16 summary of `s` with `L` and `n_b` when known.
+pub fn summary(s: &ExchangeStats, dt: f64, length: Option<f64>) -> ExchangeSummary {
+    let n_bed = s.n_bed;
+    let t = s.steps as f64 * dt;
+    let (n_mean, n_sd, vmr) = n_moments(s);
+    let p = s.params;
+    let d = p.map_or(f64::NAN, |p| p.d);
+    let l = length.unwrap_or(f64::NAN);
+    let qk = A3 * d * d / l;
+    let q_mean = qk * s.sum_u / s.steps as f64;
+    let q_var = qk * qk * (s.sum_uu / s.steps as f64) - q_mean * q_mean;
+    let q_star = p.map_or(f64::NAN, |p| q_mean / p.q_scale());
+    let theta = p.map_or(f64::NAN, |p| p.theta_clear());
+    let formulas = TransportFormula::ALL
+        .iter()
+        .map(|f| {
+            let v = f.dimensionless_rate(theta);
+            AgainstFormula {
+                formula: f.name(),
+                q_star: num(v),
+                ratio: num(q_star / v),
+            }
+        })
+        .collect();
+    let counts = [s.entrainments, s.blocked, s.capped, s.depositions];
+    let per_s = counts.map(|c| num(c as f64 / t));
+    let per_s_per_m = counts.map(|c| num(c as f64 / t / l));
+    let surface = n_bed.map_or(f64::NAN, |n| n as f64 / A2);
+    let cand = (s.entrainments + s.blocked + s.capped) as f64 / (t * surface);
+    let formula = s.sum_p_s.map_or(f64::NAN, |x| x / s.steps as f64);
+    let ent_rate = s.entrainments as f64 / t;
+    let res = |f: &dyn Fn(&Life) -> bool| {
+        mean_median(
+            s.lives
+                .iter()
+                .filter(|x| f(x))
+                .map(Life::residence)
+                .collect(),
+        )
+    };
+    let len = |f: &dyn Fn(&Life) -> bool| {
+        mean_median(
+            s.lives
+                .iter()
+                .filter(|x| f(x))
+                .map(|x| x.step_length / d)
+                .collect(),
+        )
+    };
+    let all = |_: &Life| true;
+    let long = |x: &Life| !x.short();
+    let tr_mean = mean_median(s.lives.iter().map(Life::residence).collect()).mean;
+    let lam_mean = mean_median(s.lives.iter().map(|x| x.step_length).collect()).mean;
+    ExchangeSummary {
+        steps: s.steps,
+        duration_s: num(t),
+        n_mean: num(n_mean),
+        n_sd: num(n_sd),
+        n_variance_to_mean: num(vmr),
+        n_min: s.n_hist.iter().position(|&c| c > 0).map(|x| x as u64),
+        n_max: s.n_hist.iter().rposition(|&c| c > 0).map(|x| x as u64),
+        q_mean: num(q_mean),
+        q_sd: num(q_var.max(0.0).sqrt()),
+        q_star: num(q_star),
+        theta: num(theta),
+        formulas,
+        entrainments: s.entrainments,
+        blocked: s.blocked,
+        capped: s.capped,
+        depositions: s.depositions,
+        per_s,
+        per_s_per_m,
+        blocked_fraction: num(s.blocked as f64 / (s.entrainments + s.blocked + s.capped) as f64),
+        candidate_rate_per_surface_grain: num(cand),
+        entrainment_rate_per_surface_grain: num(s.entrainments as f64 / (t * surface)),
+        formula_rate_per_surface_grain: num(formula),
+        candidate_over_formula: num(cand / formula),
+        n_bed,
+        theta_f_mean: num(s.sum_theta / s.steps as f64),
+        theta_c: p.and_then(|p| p.pickup).map(|x| x.theta_c),
+        steps_theta_f_coupled: s.steps_coupled,
+        lives_complete: s.lives.len(),
+        lives_short: s.lives.iter().filter(|x| x.short()).count(),
+        lives_cut_start: s.cut_start,
+        lives_cut_end: s.cut_end,
+        lives_cut_both: s.cut_both,
+        residence_s: res(&all),
+        step_length_d: len(&all),
+        residence_s_without_short: res(&long),
+        step_length_d_without_short: len(&long),
+        little_clipped: Sides::of(s.sum_n as f64 * dt, s.sum_time_inside),
+        transport_clipped: Sides::of(q_mean * t, qk * s.sum_advance_inside),
+        little_complete: Sides::of(n_mean, ent_rate * tr_mean.unwrap_or(f64::NAN)),
+        transport_complete: Sides::of(q_mean, ent_rate * lam_mean.unwrap_or(f64::NAN) * qk),
+        unexplained_grains: s.unexplained,
+    }
+}

@@ -11,6 +11,9 @@
 //! | `contact_heights` | histogram of particle-collision contact heights |
 //! | `saltation_lengths`, `saltation_heights` | saltation histograms |
 //! | `window_convergence` | L1 distance of consecutive windows' p |
+//! | `exchange_series` | exchange logs (MODEL.md §16): mean N and q per window against time |
+//! | `lives_step_lengths`, `lives_residence_times` | histograms of the complete lives' Λ and T_r |
+//! | `q_star_formulas` | q* of exchange logs at the flow's θ against MPM, Wong & Parker and FLvB |
 //!
 //! With several logs, the pooled curve is drawn thick with a band of ±1
 //! standard deviation between logs, and each log thin. Profile points come
@@ -750,6 +753,7 @@ pub fn write_all(
     contact_height_figure(&mut sink, &cs, o, &caption)?;
     snapshot_and_trajectory_figures(&mut sink, logs, o, &caption)?;
     flow_figures(&mut sink, logs, &caption)?;
+    exchange_figures(&mut sink, logs, &caption)?;
     if logs
         .iter()
         .any(|l| l.stages.iter().any(|r| !window_l1(r).is_empty()))
@@ -1162,4 +1166,274 @@ fn turbulence_figure<DB: DrawingBackend>(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(1)));
     }
     legend(&mut chart)
+}
+
+/// The exchange logs' MPT results with their §16 summaries.
+fn exchange_logs(
+    logs: &[LogResult],
+) -> Vec<(
+    &str,
+    &StageResult,
+    &crate::analysis::exchange::ExchangeStats,
+    crate::analysis::exchange::ExchangeSummary,
+)> {
+    logs.iter()
+        .filter_map(|l| {
+            let r = l.stage(Stage::Mpt)?;
+            let x = r.exchange.as_ref()?;
+            let s = crate::analysis::exchange::summary(x, r.dt, r.length.as_ref().map(|l| l.0));
+            Some((l.label.as_str(), r, x, s))
+        })
+        .collect()
+}
+
+/// MODEL.md §16: `N(t)` and `q(t)` by window, the lives' histograms and
+/// `q*` against the three formulas (exchange logs only).
+fn exchange_figures(
+    sink: &mut Sink<'_>,
+    logs: &[LogResult],
+    caption: &str,
+) -> Result<(), AnalysisError> {
+    let ex = exchange_logs(logs);
+    if ex.is_empty() {
+        return Ok(());
+    }
+    render!(sink.fmt, &sink.path("exchange_series"), SIZE, |root: &_| {
+        exchange_series_figure(root, &ex, caption)
+    })?;
+    type Of = dyn Fn(&crate::analysis::exchange::Life, f64) -> f64;
+    let hists: [(&str, &str, &str, &str, &Of); 2] = [
+        (
+            "lives_step_lengths",
+            "Step lengths Λ of complete lives (entrainment to deposition)",
+            "step length Λ (d)",
+            "probability density (1/d)",
+            &|l, d| l.step_length / d,
+        ),
+        (
+            "lives_residence_times",
+            "Residence times T_r of complete lives",
+            "residence time T_r (s)",
+            "probability density (1/s)",
+            &|l, _| l.residence(),
+        ),
+    ];
+    for (name, title, xd, yd, f) in hists {
+        let vals: Vec<Vec<f64>> = ex
+            .iter()
+            .map(|(_, r, x, _)| x.lives.iter().map(|l| f(l, r.d)).collect())
+            .collect();
+        let hi = vals
+            .iter()
+            .flatten()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        let lo = vals.iter().flatten().copied().fold(0.0f64, f64::min);
+        if !hi.is_finite() {
+            continue;
+        }
+        let n = 30usize;
+        let width = ((hi - lo) / n as f64).max(1e-9);
+        let Ok(bins) = Bins::new(lo, lo + n as f64 * width, width) else {
+            continue;
+        };
+        let series: Vec<(String, RGBColor, Bins, Vec<f64>)> = ex
+            .iter()
+            .zip(&vals)
+            .enumerate()
+            .filter(|(_, (_, v))| !v.is_empty())
+            .map(|(k, ((label, _, x, s), v))| {
+                let mut count = vec![0u64; n];
+                for &y in v {
+                    count[bins.locate(y).unwrap_or(n - 1).min(n - 1)] += 1;
+                }
+                let dens = count
+                    .iter()
+                    .map(|&c| c as f64 / v.len() as f64 / width)
+                    .collect();
+                (
+                    format!(
+                        "{label} ({} lives, {} shorter than one saltation)",
+                        x.lives.len(),
+                        s.lives_short
+                    ),
+                    GRAIN_C[k % GRAIN_C.len()],
+                    bins,
+                    dens,
+                )
+            })
+            .collect();
+        render!(sink.fmt, &sink.path(name), SIZE, |root: &_| {
+            histogram_figure(root, title, xd, yd, caption, &series)
+        })?;
+    }
+    render!(sink.fmt, &sink.path("q_star_formulas"), SIZE, |root: &_| {
+        q_star_figure(root, &ex, caption)
+    })?;
+    Ok(())
+}
+
+type ExLog<'a> = (
+    &'a str,
+    &'a StageResult,
+    &'a crate::analysis::exchange::ExchangeStats,
+    crate::analysis::exchange::ExchangeSummary,
+);
+
+/// Mean `N` (top) and `q` (bottom) per window against the window's end.
+fn exchange_series_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    ex: &[ExLog<'_>],
+    caption: &str,
+) -> R {
+    let area = with_caption(root, caption)?;
+    let (_, h) = area.dim_in_pixel();
+    let (top, bottom) = area.split_vertically(h / 2);
+    type Val = dyn Fn(&crate::analysis::exchange::ExWindow, &StageResult) -> f64;
+    let panels: [(&DrawingArea<DB, Shift>, &str, &str, &Val); 2] = [
+        (
+            &top,
+            "Moving grains N per window (MODEL.md §16)",
+            "mean N",
+            &|w, _| w.sum_n as f64 / w.steps as f64,
+        ),
+        (
+            &bottom,
+            "Transport rate q per window",
+            "mean q (m²/s)",
+            &|w, r| {
+                let l = r.length.as_ref().map_or(f64::NAN, |l| l.0);
+                crate::formulas::A3 * r.d * r.d / l * w.sum_u / w.steps as f64
+            },
+        ),
+    ];
+    for (panel, title, yd, val) in panels {
+        let series: Vec<Vec<(f64, f64)>> = ex
+            .iter()
+            .map(|(_, r, x, _)| {
+                let spw = r.windows.steps_per_window;
+                x.windows
+                    .iter()
+                    .filter(|w| w.steps > 0)
+                    .map(|w| {
+                        let t = ((r.k0 - 1) + w.index * spw + w.steps) as f64 * r.dt;
+                        (t, val(w, r))
+                    })
+                    .filter(|p| p.1.is_finite())
+                    .collect()
+            })
+            .collect();
+        let tmax = series.iter().flatten().map(|p| p.0).fold(1e-9, f64::max);
+        let tmin = series.iter().flatten().map(|p| p.0).fold(tmax, f64::min);
+        let ymax = series.iter().flatten().map(|p| p.1).fold(1e-12, f64::max);
+        let mut chart = ChartBuilder::on(panel)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(tmin.min(0.0)..tmax * 1.02, 0.0..ymax * 1.15)
+            .s()?;
+        chart
+            .configure_mesh()
+            .x_desc("end of window t (s)")
+            .y_desc(yd)
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
+            .draw()
+            .s()?;
+        for (k, ((label, ..), pts)) in ex.iter().zip(&series).enumerate() {
+            line_with_points(
+                &mut chart,
+                pts,
+                GRAIN_C[k % GRAIN_C.len()],
+                label.to_string(),
+            )?;
+        }
+        legend(&mut chart)?;
+    }
+    Ok(())
+}
+
+/// `q*(θ)` of MPM, Wong & Parker and FLvB, and each exchange log's
+/// measured `q*` at the flow's `θ` (coupled: also at its mean `θ_f`).
+fn q_star_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    ex: &[ExLog<'_>],
+    caption: &str,
+) -> R {
+    use crate::formulas::TransportFormula;
+    let area = with_caption(root, caption)?;
+    let th_max = ex.iter().filter_map(|x| x.3.theta).fold(0.25f64, f64::max) * 1.3;
+    let q_max = ex
+        .iter()
+        .filter_map(|x| x.3.q_star)
+        .chain([TransportFormula::MeyerPeterMuller.dimensionless_rate(th_max)])
+        .fold(1e-6f64, f64::max)
+        * 1.1;
+    let mut chart = ChartBuilder::on(&area)
+        .caption(
+            "Dimensionless transport q* = q/sqrt((s−1)gd³) against bed-load formulas",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..th_max, 0.0..q_max)
+        .s()?;
+    chart
+        .configure_mesh()
+        .x_desc("Shields number θ = u*²/((s−1)gd)")
+        .y_desc("q*")
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .s()?;
+    let formula_c = [
+        RGBColor(0, 0, 0),
+        RGBColor(120, 120, 120),
+        RGBColor(44, 160, 44),
+    ];
+    for (f, col) in TransportFormula::ALL.iter().zip(formula_c) {
+        let pts: Vec<(f64, f64)> = (0..=200)
+            .map(|i| {
+                let th = th_max * i as f64 / 200.0;
+                (th, f.dimensionless_rate(th))
+            })
+            .collect();
+        chart
+            .draw_series(LineSeries::new(pts, col.stroke_width(2)))
+            .s()?
+            .label(f.name())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+    }
+    for (k, (label, _, _, s)) in ex.iter().enumerate() {
+        let col = GRAIN_C[(k + 1) % GRAIN_C.len()];
+        if let (Some(th), Some(q)) = (s.theta, s.q_star) {
+            let ratio = s.formulas.first().and_then(|f| f.ratio);
+            let name = format!(
+                "{label}: q* {q:.3} at θ {th:.3} ({} × MPM)",
+                ratio.map_or("n/a".into(), |r| format!("{r:.2}"))
+            );
+            chart
+                .draw_series([Circle::new((th, q), 6, col.filled())])
+                .s()?
+                .label(name)
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, col.filled()));
+        }
+        if let (true, Some(th), Some(q)) = (s.steps_theta_f_coupled > 0, s.theta_f_mean, s.q_star) {
+            chart
+                .draw_series([TriangleMarker::new((th, q), 7, col.filled())])
+                .s()?
+                .label(format!("{label}: at the mean θ_f {th:.3} of the column"))
+                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, col.filled()));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .s()
 }

@@ -13,6 +13,12 @@
 //! | `saltations` | saltation |
 //! | `windows` | window: samples, mean u, q, L1 to previous and cumulative-to-final |
 //! | `window_profiles` | window × height bin: count, p, mean u |
+//! | `exchange_windows` | window of an exchange log (MODEL.md §16): mean N, q, θ_f, entrainments, depositions, blocked, capped |
+//! | `exchange_n` | value of N of an exchange log: steps, fraction |
+//! | `lives` | complete life of an exchange log: times, residence time, step length, short |
+//!
+//! The three `exchange_*`/`lives` tables are written only when a log is an
+//! exchange log (`bed.exchange = "rate"`), per log (no pooled rows).
 //!
 //! The tables whose length grows with the log's (`saltations`, `windows`,
 //! `window_profiles`) are streamed: built and written in batches of
@@ -395,7 +401,123 @@ pub fn write_all(
     ];
     write_saltations(dir, logs)?;
     write_windows(dir, logs)?;
+    write_exchange(dir, logs)?;
     Ok(out)
+}
+
+/// The exchange tables of MODEL.md §16 (`exchange_windows`, `exchange_n`,
+/// `lives`), written only when some log is an exchange log.
+fn write_exchange(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
+    let ex: Vec<(
+        &str,
+        &StageResult,
+        &crate::analysis::exchange::ExchangeStats,
+    )> = logs
+        .iter()
+        .flat_map(|l| {
+            l.stages
+                .iter()
+                .filter_map(move |r| Some((l.label.as_str(), r, r.exchange.as_ref()?)))
+        })
+        .collect();
+    if ex.is_empty() {
+        return Ok(());
+    }
+    let mut w = Table::new(
+        "exchange_windows",
+        &[
+            ("stage", Str),
+            ("log", Str),
+            ("window", U64),
+            ("t_start_s", F64),
+            ("t_end_s", F64),
+            ("steps", U64),
+            ("mean_n", F64),
+            ("q_m2_s", F64),
+            ("mean_theta_f", F64),
+            ("entrainments", U64),
+            ("depositions", U64),
+            ("blocked", U64),
+            ("capped", U64),
+        ],
+    );
+    let mut nt = Table::new(
+        "exchange_n",
+        &[
+            ("stage", Str),
+            ("log", Str),
+            ("n", U64),
+            ("steps", U64),
+            ("fraction", F64),
+        ],
+    );
+    let mut lt = Table::new(
+        "lives",
+        &[
+            ("stage", Str),
+            ("log", Str),
+            ("particle", U64),
+            ("t_entrained_s", F64),
+            ("t_deposited_s", F64),
+            ("residence_s", F64),
+            ("step_length_d", F64),
+            ("bed_contacts", U64),
+            ("shorter_than_one_saltation", Bool),
+        ],
+    );
+    for (label, r, x) in ex {
+        let stage = r.stage.name();
+        let spw = r.windows.steps_per_window;
+        let qk = r
+            .length
+            .as_ref()
+            .map_or(f64::NAN, |l| crate::formulas::A3 * r.d * r.d / l.0);
+        for win in &x.windows {
+            let t0 = ((r.k0 - 1) + win.index * spw) as f64 * r.dt;
+            let k = win.steps as f64;
+            w.push(row![
+                stage = stage,
+                log = label,
+                window = win.index,
+                t_start_s = t0,
+                t_end_s = t0 + k * r.dt,
+                steps = win.steps,
+                mean_n = win.sum_n as f64 / k,
+                q_m2_s = qk * win.sum_u / k,
+                mean_theta_f = win.sum_theta / k,
+                entrainments = win.entrainments,
+                depositions = win.depositions,
+                blocked = win.blocked,
+                capped = win.capped,
+            ])?;
+        }
+        for (n, &c) in x.n_hist.iter().enumerate() {
+            nt.push(row![
+                stage = stage,
+                log = label,
+                n = n as u64,
+                steps = c,
+                fraction = c as f64 / x.steps as f64,
+            ])?;
+        }
+        for life in &x.lives {
+            lt.push(row![
+                stage = stage,
+                log = label,
+                particle = u64::from(life.id),
+                t_entrained_s = life.t_entrained,
+                t_deposited_s = life.t_deposited,
+                residence_s = life.residence(),
+                step_length_d = life.step_length / r.d,
+                bed_contacts = u64::from(life.contacts),
+                shorter_than_one_saltation = life.short(),
+            ])?;
+        }
+    }
+    write(dir, w)?;
+    write(dir, nt)?;
+    write(dir, lt)?;
+    Ok(())
 }
 
 /// `profile`: one row per stage, log and height bin.

@@ -243,6 +243,9 @@ fn analyse_group(
         .collect();
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     tables::write_all(dir, &logs, &pooled, &o)?;
+    let has_exchange = logs
+        .iter()
+        .any(|l| l.stages.iter().any(|r| r.exchange.is_some()));
     let flow_tables = crate::analysis::flow::write_tables(dir, &logs)?;
     let written = figures::write_all(dir, args.plots, &logs, &pooled, &o)?;
     let s = summary::build(&logs, &pooled, &o);
@@ -256,7 +259,7 @@ fn analyse_group(
     }
     println!(
         "wrote {} tables (csv + parquet), {} figures and summary.json to {} in {:.2} s",
-        6 + flow_tables.len(),
+        6 + flow_tables.len() + if has_exchange { 3 } else { 0 },
         written.len(),
         dir.display(),
         started.elapsed().as_secs_f64()
@@ -323,6 +326,81 @@ fn print_stage(label: &str, stage: &str, st: &summary::StageSummary, partial: bo
             fmt_opt(t.rms_vf_over_target_below_5d),
             fmt_opt(t.correlation_below_5d),
             fmt_opt(t.target_r_below_5d),
+        );
+    }
+    if let Some(x) = &st.exchange {
+        print_exchange(&format!("{label} {stage}"), x);
+    }
+}
+
+/// The printed lines of MODEL.md §16 (exchange logs).
+fn print_exchange(at: &str, x: &crate::analysis::exchange::ExchangeSummary) {
+    let f3 = |v: Option<f64>| v.map_or("n/a".into(), |v| format!("{v:.3}"));
+    let f4 = |v: Option<f64>| v.map_or("n/a".into(), |v| format!("{v:.4}"));
+    println!(
+        "{at}: N mean {} sd {} (min {}, max {}), variance/mean {}; q {} m²/s, q* {} at θ {}",
+        f3(x.n_mean),
+        f3(x.n_sd),
+        x.n_min.map_or("n/a".into(), |v| v.to_string()),
+        x.n_max.map_or("n/a".into(), |v| v.to_string()),
+        f3(x.n_variance_to_mean),
+        fmt_opt(x.q_mean),
+        f4(x.q_star),
+        f4(x.theta),
+    );
+    println!(
+        "{at}: q* / formula: {}",
+        x.formulas
+            .iter()
+            .map(|f| format!("{} {} (q* {})", f.formula, f3(f.ratio), f4(f.q_star)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!(
+        "{at}: exchange per s: {} entrained, {} blocked ({} of candidates), {} capped, {} deposited; candidate rate per surface grain {} /s (made {} /s) against the formula's {} /s: ratio {}",
+        f3(x.per_s[0]),
+        f3(x.per_s[1]),
+        f3(x.blocked_fraction),
+        f3(x.per_s[2]),
+        f3(x.per_s[3]),
+        f4(x.candidate_rate_per_surface_grain),
+        f4(x.entrainment_rate_per_surface_grain),
+        f4(x.formula_rate_per_surface_grain),
+        f3(x.candidate_over_formula),
+    );
+    println!(
+        "{at}: lives: {} complete ({} shorter than one saltation), cut by the start {}, the end {}, both {}; residence mean {} s median {} s; step length mean {} d median {} d",
+        x.lives_complete,
+        x.lives_short,
+        x.lives_cut_start,
+        x.lives_cut_end,
+        x.lives_cut_both,
+        f3(x.residence_s.mean),
+        f3(x.residence_s.median),
+        f3(x.step_length_d.mean),
+        f3(x.step_length_d.median),
+    );
+    println!(
+        "{at}: Little (clipped lives) ⟨N⟩·T {} = Σ time {} grain-s (ratio {}); transport ⟨q⟩·T {} = (A3·d²/L)·Σ advance {} m² (ratio {}); complete lives: ⟨N⟩ {} vs rate·⟨T_r⟩ {} (ratio {}), ⟨q⟩ {} vs rate·⟨Λ⟩·A3·d²/L {} (ratio {})",
+        f4(x.little_clipped.left),
+        f4(x.little_clipped.right),
+        f4(x.little_clipped.ratio),
+        fmt_opt(x.transport_clipped.left),
+        fmt_opt(x.transport_clipped.right),
+        f4(x.transport_clipped.ratio),
+        f3(x.little_complete.left),
+        f3(x.little_complete.right),
+        f4(x.little_complete.ratio),
+        fmt_opt(x.transport_complete.left),
+        fmt_opt(x.transport_complete.right),
+        f4(x.transport_complete.ratio),
+    );
+    if x.steps_theta_f_coupled > 0 {
+        println!(
+            "{at}: mean θ_f {} (coupled column, {} steps) against θ_c {}",
+            f4(x.theta_f_mean),
+            x.steps_theta_f_coupled,
+            f4(x.theta_c),
         );
     }
 }

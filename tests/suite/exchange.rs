@@ -365,3 +365,54 @@ fn a_log_without_exchange_has_no_exchange_statistics() {
     let json = serde_json::to_string(&sum).unwrap();
     assert!(!json.contains("exchange"), "{json}");
 }
+
+#[test]
+fn tables_and_figures_of_an_exchange_log() {
+    use bedload::analysis::figures::PlotFormat;
+    use bedload::analysis::{figures, pool, tables};
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("x.mcap");
+    write(&p, true);
+    let logs = vec![analyse_log(&p, 0, &opts(0.0), true).unwrap()];
+    let pooled: Vec<_> = [Stage::Mpt]
+        .iter()
+        .filter_map(|&s| pool::pool(&logs, s))
+        .collect();
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    tables::write_all(&out, &logs, &pooled, &opts(0.0)).unwrap();
+    let written = figures::write_all(&out, PlotFormat::Svg, &logs, &pooled, &opts(0.0)).unwrap();
+    let lives = std::fs::read_to_string(out.join("lives.csv")).unwrap();
+    // header + lives of grains 2 (0.045 s, 27/4 d, not short) and 3 (short), in deposition order
+    let rows: Vec<&str> = lives.lines().collect();
+    assert_eq!(rows.len(), 3, "{lives}");
+    assert!(
+        rows[1].starts_with("mpt,x.mcap,3,") && rows[1].ends_with(",1,true"),
+        "{lives}"
+    );
+    assert!(
+        rows[2].starts_with("mpt,x.mcap,2,") && rows[2].ends_with(",2,false"),
+        "{lives}"
+    );
+    let n = std::fs::read_to_string(out.join("exchange_n.csv")).unwrap();
+    assert!(n.contains("mpt,x.mcap,2,6,0.6"), "{n}");
+    let w = std::fs::read_to_string(out.join("exchange_windows.csv")).unwrap();
+    assert_eq!(w.lines().count(), 3, "{w}");
+    assert!(w.lines().nth(1).unwrap().contains(",5,2.8,"), "{w}"); // 14/5
+    for f in [
+        "exchange_series",
+        "lives_step_lengths",
+        "lives_residence_times",
+        "q_star_formulas",
+    ] {
+        assert!(
+            written.iter().any(|p| p.ends_with(format!("{f}.svg"))),
+            "{f}: {written:?}"
+        );
+    }
+    for ext in ["csv", "parquet"] {
+        for t in ["exchange_windows", "exchange_n", "lives"] {
+            assert!(out.join(format!("{t}.{ext}")).exists(), "{t}.{ext}");
+        }
+    }
+}

@@ -717,3 +717,93 @@ pub fn summary(s: &ExchangeStats, dt: f64, length: Option<f64>) -> ExchangeSumma
         unexplained_grains: s.unexplained,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> ExchangeParams {
+        let c = serde_json::json!({
+            "bed": {"exchange": "rate"},
+            "particle": {"diameter": 0.004, "density_ratio": 2.6},
+            "fluid": {"gravity": 9.81, "density": 1000.0},
+            "flow": {"shear_velocity": 0.116},
+            "exchange": {"f0": 0.03, "k_p": 0.7, "theta_c": 0.05, "m": 3},
+        });
+        ExchangeParams::from_json(&c).unwrap()
+    }
+
+    fn state(k: u64, ids: &[u32]) -> StateBuf {
+        StateBuf {
+            t: k as f64 * 0.01,
+            step: k,
+            id: ids.to_vec(),
+            x: vec![0.0; ids.len()],
+            xu: vec![0.0; ids.len()],
+            y: vec![0.004; ids.len()],
+            u: vec![0.5; ids.len()],
+            v: vec![0.0; ids.len()],
+            blocked: Some(0),
+            capped: Some(0),
+            ..StateBuf::default()
+        }
+    }
+
+    #[test]
+    fn config_keys_and_the_paper_pick_up_rate() {
+        let p = params();
+        assert!(p.rate_mode);
+        // MODEL.md §15: θ_f = 0.2143, p_s = 0.2359 /s in clear water
+        assert!(
+            (p.theta_clear() - 0.2143).abs() < 1e-4,
+            "{}",
+            p.theta_clear()
+        );
+        let ps = p.p_s(p.theta_clear()).unwrap();
+        assert!((ps - 0.2359).abs() < 1e-4, "{ps}");
+        // τ_w = ρu*² gives the clear-water θ
+        assert!((p.theta_of_tau(1000.0 * 0.116f64.powi(2)) - p.theta_clear()).abs() < 1e-12);
+        let mut c = serde_json::json!({"bed": {"exchange": "immediate"},
+            "particle": {"diameter": 0.004, "density_ratio": 2.6},
+            "fluid": {"gravity": 9.81, "density": 1000.0},
+            "flow": {"shear_velocity": 0.116}});
+        let q = ExchangeParams::from_json(&c).unwrap();
+        assert!(!q.rate_mode);
+        assert!(q.pickup.is_none());
+        c["particle"]["diameter"] = serde_json::json!(0.0);
+        assert!(ExchangeParams::from_json(&c).is_none());
+    }
+
+    #[test]
+    fn theta_f_of_each_step_is_the_last_update_before_it() {
+        let p = params();
+        let mut a = ExchangeAcc::new(Some(p), 1, 10);
+        let mut dep = Vec::new();
+        let flow = |step: u64, tau: f64| FlowProfile {
+            step,
+            t: step as f64 * 0.01,
+            tau_wall: tau,
+            ..FlowProfile::default()
+        };
+        let (t0, t2) = (13.456, 6.0);
+        a.flow(&flow(0, t0));
+        a.state(&state(0, &[0]), &mut dep);
+        a.state(&state(1, &[0]), &mut dep); // τ of step 0
+        a.flow(&flow(2, t2)); // written in step 2, before its state
+        a.state(&state(2, &[0]), &mut dep); // still τ of step 0
+        a.state(&state(3, &[0]), &mut dep); // τ of step 2
+        let s = a.finish();
+        let want = 2.0 * p.theta_of_tau(t0) + p.theta_of_tau(t2);
+        assert!(
+            (s.sum_theta - want).abs() < 1e-12,
+            "{} vs {want}",
+            s.sum_theta
+        );
+        assert_eq!(s.steps_coupled, 3);
+        let ps = 2.0 * p.p_s(p.theta_of_tau(t0)).unwrap() + p.p_s(p.theta_of_tau(t2)).unwrap();
+        assert!((s.sum_p_s.unwrap() - ps).abs() < 1e-12);
+        let sum = summary(&s, 0.01, Some(0.1));
+        assert!((sum.formula_rate_per_surface_grain.unwrap() - ps / 3.0).abs() < 1e-12);
+        assert_eq!(sum.steps_theta_f_coupled, 3);
+    }
+}

@@ -416,3 +416,50 @@ fn tables_and_figures_of_an_exchange_log() {
         }
     }
 }
+
+/// A recorded exchange run (MODEL.md §15), analysed after a skip: both
+/// identities over clipped lives within 1 %, every grain accounted for,
+/// and the candidates (made + blocked + capped) against the formula's
+/// `λ·T` within four Poisson standard deviations.
+#[test]
+fn a_recorded_exchange_run_satisfies_both_identities() {
+    let cfg = bedload::config::Config::build(
+        "exchange",
+        None,
+        &[
+            "spt.duration=20".to_string(),
+            "mpt.duration=25".to_string(),
+            "seed=4".to_string(),
+        ],
+    )
+    .expect("valid config");
+    let (_, bytes) = crate::suite::common::record_to_bytes(&cfg);
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("x.mcap");
+    std::fs::write(&p, bytes).unwrap();
+    let r = analyse_log(&p, 0, &opts(5.0), false).unwrap();
+    let st = r.stage(Stage::Mpt).unwrap();
+    let ex = st.exchange.as_ref().expect("an exchange log");
+    let s = summary(ex, st.dt, st.length.as_ref().map(|x| x.0));
+    assert_eq!(s.unexplained_grains, 0);
+    assert!(s.lives_complete > 50, "{}", s.lives_complete);
+    assert!(s.lives_cut_start > 0 && s.lives_cut_end > 0);
+    for (what, x) in [
+        ("Little", s.little_clipped),
+        ("transport", s.transport_clipped),
+    ] {
+        let ratio = x.ratio.unwrap();
+        assert!((ratio - 1.0).abs() < 0.01, "{what}: {x:?}");
+    }
+    let candidates = (s.entrainments + s.blocked + s.capped) as f64;
+    let expected =
+        s.formula_rate_per_surface_grain.unwrap() * s.duration_s.unwrap() * s.n_bed.unwrap() as f64
+            / A2;
+    assert!(
+        (candidates - expected).abs() < 4.0 * expected.sqrt(),
+        "{candidates} candidates, λ·T = {expected}"
+    );
+    // N's mean agrees with §11's
+    close(s.n_mean, st.n_mean(), "mean N");
+    close(s.q_mean, st.q().unwrap(), "mean q");
+}

@@ -217,6 +217,42 @@ pub struct ExchangeStats {
     pub n_bed: Option<u64>,
 }
 
+impl ExchangeStats {
+    /// Adds another log's statistics (pooling: sums, the N histogram and
+    /// the lives; the per-window series are per log and left out).
+    pub fn merge(&mut self, o: &ExchangeStats) {
+        self.windows.clear();
+        self.steps += o.steps;
+        self.sum_n += o.sum_n;
+        self.sum_nn += o.sum_nn;
+        if self.n_hist.len() < o.n_hist.len() {
+            self.n_hist.resize(o.n_hist.len(), 0);
+        }
+        for (a, b) in self.n_hist.iter_mut().zip(&o.n_hist) {
+            *a += b;
+        }
+        self.sum_u += o.sum_u;
+        self.sum_uu += o.sum_uu;
+        self.sum_theta += o.sum_theta;
+        self.steps_coupled += o.steps_coupled;
+        self.sum_p_s = self.sum_p_s.zip(o.sum_p_s).map(|(a, b)| a + b);
+        self.entrainments += o.entrainments;
+        self.depositions += o.depositions;
+        self.blocked += o.blocked;
+        self.capped += o.capped;
+        self.lives.extend_from_slice(&o.lives);
+        self.cut_start += o.cut_start;
+        self.cut_end += o.cut_end;
+        self.cut_both += o.cut_both;
+        self.sum_time_inside += o.sum_time_inside;
+        self.sum_advance_inside += o.sum_advance_inside;
+        self.unexplained += o.unexplained;
+        if self.n_bed != o.n_bed {
+            self.n_bed = None;
+        }
+    }
+}
+
 /// The accumulator, kept by the MPT stage of an exchange log.
 #[derive(Debug, Clone)]
 pub struct ExchangeAcc {

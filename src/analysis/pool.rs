@@ -28,8 +28,11 @@ pub fn pool(logs: &[LogResult], stage: Stage) -> Option<Pooled<'_>> {
     // the column is pooled as the spread between the logs' means (flow.rs)
     m.flow = None;
     m.trajectories.clear();
-    // the §16 statistics are per log (summary, tables, figures)
-    m.exchange = None;
+    // §16: sums and lives pooled (the window series stay per log); a mix
+    // of exchange and other logs has none
+    if let Some(x) = &mut m.exchange {
+        x.windows.clear();
+    }
     for r in &parts[1..] {
         m.profile.merge(&r.profile);
         m.bed.merge(&r.bed);
@@ -40,6 +43,10 @@ pub fn pool(logs: &[LogResult], stage: Stage) -> Option<Pooled<'_>> {
         m.duration += r.duration;
         m.max_particles = m.max_particles.max(r.max_particles);
         m.step_gaps += r.step_gaps;
+        match (&mut m.exchange, &r.exchange) {
+            (Some(a), Some(b)) => a.merge(b),
+            _ => m.exchange = None,
+        }
         match (&mut m.turbulence, &r.turbulence) {
             (Some(a), Some(b)) => a.merge(b),
             (None, Some(b)) => m.turbulence = Some(b.clone()),

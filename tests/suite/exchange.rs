@@ -463,3 +463,33 @@ fn a_recorded_exchange_run_satisfies_both_identities() {
     close(s.n_mean, st.n_mean(), "mean N");
     close(s.q_mean, st.q().unwrap(), "mean q");
 }
+
+#[test]
+fn pooled_logs_add_their_counts_and_lives() {
+    use bedload::analysis::pool;
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.mcap"), dir.path().join("b.mcap"));
+    write(&a, true);
+    write(&b, true);
+    let logs = vec![
+        analyse_log(&a, 0, &opts(0.0), false).unwrap(),
+        analyse_log(&b, 1, &opts(0.0), false).unwrap(),
+    ];
+    let p = pool::pool(&logs, Stage::Mpt).unwrap();
+    let x = p
+        .merged
+        .exchange
+        .as_ref()
+        .expect("pooled exchange statistics");
+    let s = summary(x, DT, p.merged.length.as_ref().map(|l| l.0));
+    assert_eq!(s.steps, 20);
+    assert_eq!(
+        (s.entrainments, s.blocked, s.capped, s.depositions),
+        (6, 4, 4, 6)
+    );
+    assert_eq!(s.lives_complete, 4);
+    close(s.n_mean, 2.3, "pooled mean N");
+    close(s.little_clipped.ratio, 0.23 / 0.215, "pooled Little ratio");
+    close(s.per_s[0], 30.0, "pooled entrainments per second");
+    assert!(x.windows.is_empty());
+}

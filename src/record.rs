@@ -10,7 +10,7 @@ use rand_pcg::Pcg64;
 
 use crate::config::{Config, Coupling as CouplingMode, Turbulence as TurbulenceMode};
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
-use crate::log::scene::{bed_scene, flow_scene, GrainFrames, Time};
+use crate::log::scene::{bed_scene, flow_scene, Framing, GrainFrames, StageNote, Time};
 use crate::log::topics::{
     time_to_nanos, Stage, FORMAT_VERSION, META_END, META_RUN, META_SIZING, SCHEMA_BED,
     SCHEMA_COLLISION, SCHEMA_FLOW, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE, TOPIC_MPT_FLOW,
@@ -435,10 +435,18 @@ fn open_stage<'a, W: Write + Seek + Send + 'static>(
         let bed = log.add_channel(&stage.scene_bed_topic(), SCHEMA_SCENE)?;
         let d = cfg.particle.diameter;
         let n_bed = (sys.length / d).round() as u32;
+        let (note, framing) = viewer_note(cfg, stage, fluid, sys.length);
         log.write_json(
             bed,
             0.0,
-            &bed_scene(Time { sec: 0, nsec: 0 }, d, n_bed, sys.length),
+            &bed_scene(
+                Time { sec: 0, nsec: 0 },
+                d,
+                n_bed,
+                sys.length,
+                &note,
+                &framing,
+            ),
         )?;
     }
     Ok(StageRecorder {
@@ -457,6 +465,28 @@ fn open_stage<'a, W: Write + Seek + Send + 'static>(
         },
         fluct_sums: [0.0; 3],
     })
+}
+
+/// The note of a stage's bed scene (its span on the time axis, the data
+/// encoding) and the 3-D panel's window it is placed for, as `bedload
+/// layout --log` frames it: to the flow depth when the profile is drawn.
+fn viewer_note(cfg: &Config, stage: Stage, fluid: &Fluid, length: f64) -> (StageNote, Framing) {
+    let (duration, other) = match stage {
+        Stage::Spt => (cfg.spt.duration, ("mpt", cfg.mpt.duration)),
+        Stage::Mpt => (cfg.mpt.duration, ("spt", cfg.spt.duration)),
+    };
+    let note = StageNote {
+        stage: stage.name(),
+        duration,
+        other: Some(other),
+        encoding: cfg.log.encoding.name(),
+    };
+    let top = if fluid.coupling.is_some() {
+        cfg.flow.depth
+    } else {
+        0.0
+    };
+    (note, Framing::new(cfg.particle.diameter, length, top))
 }
 
 impl<W: Write + Seek + Send + 'static> StageRecorder<'_, W> {

@@ -8,6 +8,7 @@ pub mod analyse;
 pub mod config;
 pub mod convert;
 pub mod info;
+pub mod layout;
 pub mod record;
 pub mod repair;
 pub mod signals;
@@ -40,6 +41,8 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Transcode a recorded log (encoding, one stage, a time range, topics) without rerunning it.
     Convert(convert::ConvertArgs),
+    /// Write a Lichtblick/Foxglove layout for a stage, framed for a log (or the paper's preset).
+    Layout(layout::LayoutArgs),
 }
 
 /// Parse the command line and run the subcommand.
@@ -53,5 +56,6 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Repair(a) => repair::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Convert(a) => convert::run(a),
+        Command::Layout(a) => layout::run(a),
     }
 }

@@ -185,7 +185,7 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
         cfg.log.encoding.name(),
         wall.as_secs_f64()
     );
-    println!("viewer:  {}", viewer_hint(cfg, &args.output));
+    println!("viewer:  {}", viewer_hint(s, &args.output));
 }
 
 /// The sizing of MODEL.md §8.2.
@@ -279,21 +279,27 @@ fn print_checks(cfg: &Config) {
     }
 }
 
-/// The one command that makes the run open in Foxglove or Lichtblick.
-fn viewer_hint(cfg: &Config, output: &std::path::Path) -> String {
-    let layout = "viewer/bedload-mpt.json (Layouts → Import)";
-    match cfg.log.encoding {
-        Encoding::Json => format!(
-            "open {} in Foxglove or Lichtblick (File → Open local file), layout {layout}",
-            output.display()
-        ),
-        Encoding::Msgpack => {
-            let out = output.with_extension("json.mcap");
-            format!(
-                "bedload convert {} --encoding json -o {}   (Foxglove and Lichtblick do not decode msgpack), then open it with layout {layout}",
-                output.display(),
-                out.display()
-            )
-        }
-    }
+/// The commands that make the run open in Foxglove or Lichtblick, to paste
+/// as printed (paths quoted for the shell; `--force` so that they work again
+/// after a second `record --force`): the stage alone in json (one time axis,
+/// the plots decode) and a layout framed for the log.
+fn viewer_hint(s: &RunSummary, output: &std::path::Path) -> String {
+    let stage = if s.mpt.is_some() { "mpt" } else { "spt" };
+    let log = output.with_extension(format!("{stage}.json.mcap"));
+    let layout = output.with_extension(format!("{stage}.layout.json"));
+    format!(
+        "bedload convert {} --stage {stage} -o {} --force && bedload layout {stage} --log {} -o {}\n         \
+         then open {} in Foxglove or Lichtblick (File → Open local file) and import {} (Layouts → Import layout)",
+        quoted(output),
+        quoted(&log),
+        quoted(output),
+        quoted(&layout),
+        log.display(),
+        layout.display()
+    )
+}
+
+/// A path in single quotes for a POSIX shell (a `'` in it as `'\''`).
+fn quoted(p: &std::path::Path) -> String {
+    format!("'{}'", p.display().to_string().replace('\'', "'\\''"))
 }

@@ -11,7 +11,8 @@
 //! Filters: one stage (its channels and metadata only, so the viewer's time
 //! axis is that stage's), a range of log time, a list of topics, no scene
 //! channels. The bed scene, written once at t = 0, is kept at the start of
-//! the range so that a viewer still draws the bed.
+//! the range so that a viewer still draws the bed; its note is rewritten for
+//! the output (the data encoding, and the other stage dropped with `stage`).
 //!
 //! A damaged or truncated input is an error (run `bedload repair` first); the
 //! output is written to a temporary file beside it and renamed into place
@@ -24,6 +25,7 @@ use super::encoding::{Encode, Encoding};
 use super::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
 use super::reader::{Item, LogReader, ReadError};
 use super::repair::tempfile_in;
+use super::scene::renote_bed_scene;
 use super::schemas;
 use super::topics::{
     Stage, TopicKind, META_END, META_RUN, META_STAGE_PREFIX, SCHEMA_BED, SCHEMA_COLLISION,
@@ -397,7 +399,12 @@ fn copy<W: std::io::Write + Send + 'static>(
                 };
                 let log_time = msg.log_time.max(from);
                 if scene {
-                    log.write_encoded_at(ch, log_time, |b| b.extend_from_slice(msg.data))
+                    // the bed scene's note names the data encoding and the stages
+                    let renoted = bed_scene
+                        .then(|| renote_bed_scene(msg.data, o.encoding.name(), o.stage.is_some()))
+                        .flatten();
+                    let data = renoted.as_deref().unwrap_or(msg.data);
+                    log.write_encoded_at(ch, log_time, |b| b.extend_from_slice(data))
                         .map_err(out_err)?;
                 } else if let Err(what) =
                     transcode(log, ch, &c.schema_name, enc, log_time, msg.data).map_err(out_err)?

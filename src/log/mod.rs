@@ -4,6 +4,7 @@
 
 pub mod convert;
 pub mod encoding;
+pub mod layout;
 pub mod messages;
 pub mod reader;
 mod records;

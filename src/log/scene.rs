@@ -3,10 +3,10 @@
 //! Frame `world`: x streamwise, y across the slot, z up. Only the fields the
 //! published schema requires are written, all of them.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// `{sec, nsec}` time stamp or duration.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 pub struct Time {
     /// Whole seconds.
     pub sec: u64,
@@ -284,7 +284,7 @@ pub struct LineScene {
 pub const FLOW_SCALE: f64 = 0.05;
 
 /// Flow profile: blue.
-const FLOW_COLOR: Color = Color {
+pub const FLOW_COLOR: Color = Color {
     r: 0.12,
     g: 0.47,
     b: 0.85,
@@ -360,8 +360,235 @@ pub fn flow_scene(t: Time, x0: f64, y: &[f64], u: &[f64], every: usize) -> LineS
     }
 }
 
-/// The bed: `n_bed` spheres of diameter `d` centred at `(k·d, 0, 0)`.
-pub fn bed_scene(t: Time, d: f64, n_bed: u32, length: f64) -> SceneUpdate {
+/// What the 3-D panel of a stage shows: a window of the domain, from the
+/// side (x to the right, z up), used by the layouts ([`super::layout`]) for
+/// the camera and the grid, and by the bed scene for its notes.
+///
+/// The window is the whole domain up to [`Framing::MAX_WINDOW_D`] grain
+/// diameters (1.2 m at d = 4 mm, where a grain is still about 6 pixels wide
+/// across a 1,900-pixel panel), else the first that much of it; its height
+/// reaches `top` (the flow depth of a coupled run, whose profile is drawn,
+/// or [`Framing::LAYER_TOP_D`] diameters for the saltation layer).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Framing {
+    /// Grain diameter, m.
+    pub d: f64,
+    /// Domain length `L`, m.
+    pub length: f64,
+    /// Streamwise extent shown: `[0, width]`, m.
+    pub width: f64,
+    /// Visible height of the panel, m.
+    pub height: f64,
+    /// Camera target (centre of the view): x, z, m.
+    pub centre: [f64; 2],
+    /// Grid spacing, m.
+    pub grid_step: f64,
+}
+
+impl Framing {
+    /// Widest window, grain diameters.
+    pub const MAX_WINDOW_D: f64 = 300.0;
+    /// Top of the window without a drawn flow profile, grain diameters.
+    pub const LAYER_TOP_D: f64 = 8.0;
+    /// Width over height of the 3-D panel the layouts assume (it spans the
+    /// window's width at the top of a 1920 × 1080 screen: about 1,680 by
+    /// 260 pixels beside Lichtblick's sidebar).
+    pub const ASPECT: f64 = 6.0;
+    /// Vertical field of view, degrees (narrow: nearly orthographic).
+    pub const FOVY_DEG: f64 = 15.0;
+
+    /// The window for grains of diameter `d` in a domain of length `length`
+    /// whose drawn content reaches `top` (m above the bed-sphere centres).
+    pub fn new(d: f64, length: f64, top: f64) -> Framing {
+        let width = length.min(Self::MAX_WINDOW_D * d);
+        let (left, bottom) = (-2.0 * d, -1.5 * d);
+        // room above the content for the notes of the bed scene
+        let z_span = top.max(Self::LAYER_TOP_D * d) + 4.0 * d - bottom;
+        let height = ((width + 3.0 * d) / Self::ASPECT).max(z_span);
+        let centre = [left + 0.5 * Self::ASPECT * height, bottom + 0.5 * height];
+        // the smallest of 1, 2, 5 × 10^k m giving at most 60 lines across
+        let raw = width / 60.0;
+        let decade = 10f64.powf(raw.log10().floor());
+        let grid_step = [1.0, 2.0, 5.0, 10.0]
+            .iter()
+            .map(|m| m * decade)
+            .find(|s| *s >= raw)
+            .unwrap_or(10.0 * decade);
+        Framing {
+            d,
+            length,
+            width,
+            height,
+            centre,
+            grid_step,
+        }
+    }
+
+    /// Camera distance for [`Framing::height`] at [`Framing::FOVY_DEG`].
+    pub fn distance(&self) -> f64 {
+        0.5 * self.height / (0.5 * Self::FOVY_DEG).to_radians().tan()
+    }
+
+    /// Where the notes of the bed scene go: near the top of the view.
+    fn note_anchor(&self, line: usize) -> Pose {
+        let z = self.centre[1] + 0.5 * self.height - (1.5 + 1.3 * line as f64) * self.d;
+        Pose::at(0.5 * self.width, 0.0, z)
+    }
+}
+
+/// What the bed scene's notes say: the stage's span on the time axis, and
+/// when the data channels cannot be plotted by Foxglove or Lichtblick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageNote {
+    /// `spt` or `mpt`.
+    pub stage: &'static str,
+    /// Planned duration of the stage, s.
+    pub duration: f64,
+    /// The other stage of the log and its duration, s, when it has one.
+    pub other: Option<(&'static str, f64)>,
+    /// Message encoding of the data channels (`msgpack`, `json`).
+    pub encoding: &'static str,
+}
+
+impl StageNote {
+    /// The lines of the note.
+    pub fn lines(&self) -> Vec<String> {
+        let up = |s: &str| s.to_uppercase();
+        let mut lines = vec![match self.other {
+            Some((other, t)) if t > self.duration => format!(
+                "{} stage: t = 0 to {} s. The {} stage plays on to {t} s on this time axis: after {} s these grains stand still",
+                up(self.stage), self.duration, up(other), self.duration
+            ),
+            _ => format!("{} stage: t = 0 to {} s", up(self.stage), self.duration),
+        }];
+        if self.encoding != super::topics::JSON {
+            lines.push(format!(
+                "The data channels are {}, which Foxglove and Lichtblick do not decode (plots stay empty): bedload convert LOG --stage {} -o {}.json.mcap",
+                self.encoding, self.stage, self.stage
+            ));
+        }
+        lines
+    }
+
+    /// The note as an entity of the bed scene (`note`), its fields in the
+    /// metadata so that `convert` can rewrite it ([`renote_bed_scene`]).
+    fn entity(&self, t: Time, framing: &Framing) -> Entity {
+        let mut metadata = vec![
+            KeyValue {
+                key: "stage",
+                value: self.stage.to_string(),
+            },
+            KeyValue {
+                key: "duration",
+                value: self.duration.to_string(),
+            },
+            KeyValue {
+                key: "encoding",
+                value: self.encoding.to_string(),
+            },
+            KeyValue {
+                key: "d",
+                value: framing.d.to_string(),
+            },
+            KeyValue {
+                key: "length",
+                value: framing.length.to_string(),
+            },
+            KeyValue {
+                key: "top",
+                value: (framing.centre[1] + 0.5 * framing.height).to_string(),
+            },
+        ];
+        if let Some((other, t)) = self.other {
+            metadata.push(KeyValue {
+                key: "other_stage",
+                value: other.to_string(),
+            });
+            metadata.push(KeyValue {
+                key: "other_duration",
+                value: t.to_string(),
+            });
+        }
+        let texts = self
+            .lines()
+            .into_iter()
+            .enumerate()
+            .map(|(k, text)| Text {
+                pose: framing.note_anchor(k),
+                billboard: true,
+                font_size: 14.0,
+                scale_invariant: true,
+                color: NOTE_COLOR,
+                text,
+            })
+            .collect();
+        entity(t, "note".into(), metadata, Vec::new(), texts)
+    }
+}
+
+/// Notes: dark grey.
+const NOTE_COLOR: Color = Color {
+    r: 0.2,
+    g: 0.2,
+    b: 0.2,
+    a: 1.0,
+};
+
+/// The bed scene of `convert`'s output: its note rewritten for the output's
+/// data `encoding`, without the other stage when only one is kept. `None`
+/// when `data` is not a bed scene with a note (copied as it is).
+pub fn renote_bed_scene(data: &[u8], encoding: &'static str, alone: bool) -> Option<Vec<u8>> {
+    let mut v: serde_json::Value = serde_json::from_slice(data).ok()?;
+    let entities = v.get_mut("entities")?.as_array_mut()?;
+    let note = entities
+        .iter_mut()
+        .find(|e| e.get("id").and_then(|i| i.as_str()) == Some("note"))?;
+    let meta: std::collections::BTreeMap<String, String> = note
+        .get("metadata")?
+        .as_array()?
+        .iter()
+        .filter_map(|kv| {
+            Some((
+                kv.get("key")?.as_str()?.to_string(),
+                kv.get("value")?.as_str()?.to_string(),
+            ))
+        })
+        .collect();
+    let num = |k: &str| meta.get(k)?.parse::<f64>().ok();
+    let stage = |k: &str| match meta.get(k).map(String::as_str) {
+        Some("spt") => Some("spt"),
+        Some("mpt") => Some("mpt"),
+        _ => None,
+    };
+    let other = match (alone, stage("other_stage"), num("other_duration")) {
+        (false, Some(s), Some(t)) => Some((s, t)),
+        _ => None,
+    };
+    let note_v = StageNote {
+        stage: stage("stage")?,
+        duration: num("duration")?,
+        other,
+        encoding,
+    };
+    // the framing the note was placed with: the same anchors
+    let (d, length, top) = (num("d")?, num("length")?, num("top")?);
+    let mut framing = Framing::new(d, length, 0.0);
+    framing.centre[1] = top - 0.5 * framing.height;
+    let t: Time = serde_json::from_value(note.get("timestamp")?.clone()).ok()?;
+    *note = serde_json::to_value(note_v.entity(t, &framing)).ok()?;
+    serde_json::to_vec(&v).ok()
+}
+
+/// The bed: `n_bed` spheres of diameter `d` centred at `(k·d, 0, 0)`, and
+/// the stage's note ([`StageNote`]) placed for `framing`.
+pub fn bed_scene(
+    t: Time,
+    d: f64,
+    n_bed: u32,
+    length: f64,
+    note: &StageNote,
+    framing: &Framing,
+) -> SceneUpdate {
     let spheres = (0..n_bed)
         .map(|k| Sphere {
             pose: Pose::at(f64::from(k) * d, 0.0, 0.0),
@@ -385,7 +612,10 @@ pub fn bed_scene(t: Time, d: f64, n_bed: u32, length: f64) -> SceneUpdate {
     ];
     SceneUpdate {
         deletions: [],
-        entities: vec![entity(t, "bed".into(), metadata, spheres, Vec::new())],
+        entities: vec![
+            entity(t, "bed".into(), metadata, spheres, Vec::new()),
+            note.entity(t, framing),
+        ],
     }
 }
 

@@ -1,10 +1,14 @@
-//! The real viewer (issue 11): a short log with json data channels, opened
-//! with the shipped layout `viewer/bedload-mpt.json` in Lichtblick 1.10.8
-//! (the open-source Foxglove Studio fork) in headless Chromium by
+//! The real viewer (issues 11 and 21): a short coupled and turbulent log
+//! (the `combined` preset) with json data channels, opened with the shipped
+//! layout `viewer/bedload-mpt-combined.json` in Lichtblick 1.10.8 (the
+//! open-source Foxglove Studio fork) in headless Chromium by
 //! `../shared/viewer/look --strict`. Asserts that the viewer decodes every
 //! data topic (its Data Source Info panel lists each with its schema and
-//! message count), lists no problem, and that a plotted value (the legend of
-//! `/mpt/state.y[2]` at t = 5 s) is the log's own value, bit for bit.
+//! message count), lists no problem, that the plotted values at t = 5 s
+//! (the legends of the windowed heights and fluctuations plots, the event
+//! plots and the stress plot) are the log's own values, bit for bit, and
+//! that the 3-D panel draws the grains and the flow line (pixels of their
+//! colours in its screenshot).
 //!
 //! `look` installs Debian's chromium and npm's puppeteer-core on first use
 //! (1-2 minutes); if that fails, or `look` is missing, this test fails and
@@ -17,17 +21,41 @@ use serde_json::Value;
 use tempfile::TempDir;
 
 use super::common::{record_to_bytes, repo_file};
+use bedload::log::messages::{BedCollision, FlowProfile, ParticleCollision, State};
 
 /// `look`, beside the repository in `shared/viewer/`.
 fn look() -> PathBuf {
     repo_file("../shared/viewer/look")
 }
 
-/// The value the viewer's Plot legend shows for `path`: the line after it.
-fn legend_value(panel: &str, path: &str) -> Option<f64> {
+/// The value the viewer's Plot legend shows for the series labelled
+/// `label` (its path when it has no label): the line after it.
+fn legend_value(panel: &str, label: &str) -> Option<f64> {
     let mut lines = panel.lines().map(str::trim);
-    lines.find(|l| *l == path)?;
+    lines.find(|l| *l == label)?;
     lines.next()?.parse().ok()
+}
+
+/// Pixels of a screenshot within 12 of `rgb` in each channel.
+fn pixels_of(png_path: &std::path::Path, rgb: [u8; 3]) -> usize {
+    let file = std::fs::File::open(png_path)
+        .unwrap_or_else(|e| panic!("no screenshot {}: {e}", png_path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let step = info.color_type.samples();
+    assert!(step >= 3, "{:?}", info.color_type);
+    buf[..info.buffer_size()]
+        .chunks(step)
+        .filter(|p| (0..3).all(|k| p[k].abs_diff(rgb[k]) <= 12))
+        .count()
+}
+
+/// A scene colour as 8-bit RGB.
+fn rgb(c: bedload::log::scene::Color) -> [u8; 3] {
+    [c.r, c.g, c.b].map(|v| (v * 255.0).round() as u8)
 }
 
 #[test]
@@ -40,7 +68,7 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
         look.display()
     );
     let cfg = bedload::config::Config::build(
-        "paper",
+        "combined",
         None,
         &[
             "spt.duration=2".into(),
@@ -54,7 +82,7 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
     let log = dir.path().join("viewer.mcap");
     std::fs::write(&log, &bytes).unwrap();
     let out_dir = dir.path().join("look");
-    let layout = repo_file("viewer/bedload-mpt.json");
+    let layout = repo_file("viewer/bedload-mpt-combined.json");
     let out = Command::new(&look)
         .arg(&log)
         .arg("--layout")
@@ -106,56 +134,139 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
         );
         data_topics += usize::from(!ch.topic.contains("/scene/"));
     }
-    assert_eq!(data_topics, 7, "state, bed and pickup per stage, collision");
+    assert_eq!(
+        data_topics, 8,
+        "state, bed and pickup per stage, collision, flow"
+    );
 
     // 2. no problem listed
     assert_eq!(report["problems"], Value::Array(Vec::new()), "{text}");
 
-    // 3. the plotted value at 5 s is the log's: the last state at or before it
-    let mut want = None;
+    // 3. the plotted values at 5 s are the log's: the last message at or
+    //    before it, on the windowed and the event and flow plots
+    let (mut state, mut bed, mut coll, mut flow) = (None, None, None, None);
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        if m.channel.topic == "/mpt/state" && m.log_time <= 5_000_000_000 {
-            let s: bedload::log::messages::State = serde_json::from_slice(&m.data).unwrap();
-            want = Some(s.y[2]);
+        if m.log_time > 5_000_000_000 {
+            continue;
+        }
+        match m.channel.topic.as_str() {
+            "/mpt/state" => state = Some(serde_json::from_slice::<State>(&m.data).unwrap()),
+            "/mpt/bed" => bed = Some(serde_json::from_slice::<BedCollision>(&m.data).unwrap()),
+            "/mpt/collision" => {
+                coll = Some(serde_json::from_slice::<ParticleCollision>(&m.data).unwrap())
+            }
+            "/mpt/flow" => flow = Some(serde_json::from_slice::<FlowProfile>(&m.data).unwrap()),
+            _ => {}
         }
     }
-    let want = want.expect("an MPT state before 5 s");
-    let panel = report["panels"]["Plot!heights"]
-        .as_str()
-        .expect("the heights plot panel");
-    let shown = legend_value(panel, "/mpt/state.y[2]")
-        .unwrap_or_else(|| panic!("no value for /mpt/state.y[2] in the plot: {panel:?}"));
-    assert_eq!(
-        shown.to_bits(),
-        want.to_bits(),
-        "shown {shown}, logged {want}"
+    let (state, bed) = (state.expect("a state"), bed.expect("a bed contact"));
+    let (coll, flow) = (coll.expect("a collision"), flow.expect("a flow profile"));
+    let checks: [(&str, &str, f64); 8] = [
+        ("Plot!heights", "grain 2", state.y[2]),
+        ("Plot!velocities", "grain 0", state.u[0]),
+        ("Plot!fluctuations", "u' grain 1", state.uf[1]),
+        ("Plot!event_heights", "/mpt/bed.y", bed.y),
+        ("Plot!event_heights", "/mpt/collision.yi", coll.yi),
+        ("Plot!event_velocities", "/mpt/bed.v_out", bed.v_out),
+        ("Plot!stress", "/mpt/flow.tau_wall", flow.tau_wall),
+        ("Plot!stress", "/mpt/flow.drag", flow.drag),
+    ];
+    for (id, label, want) in checks {
+        let panel = report["panels"][id]
+            .as_str()
+            .unwrap_or_else(|| panic!("no panel {id} in the page"));
+        let shown = legend_value(panel, label)
+            .unwrap_or_else(|| panic!("no value for {label} in {id}: {panel:?}"));
+        assert_eq!(
+            shown.to_bits(),
+            want.to_bits(),
+            "{id} {label}: shown {shown}, logged {want}"
+        );
+    }
+    // the two x-y plots of the current message: their series are listed
+    for (id, path) in [
+        ("Plot!grains", "/mpt/state.y[:]"),
+        ("Plot!profile", "/mpt/flow.y[:]"),
+    ] {
+        let panel = report["panels"][id].as_str().unwrap_or("");
+        assert!(panel.contains(path), "{id}: {panel:?}");
+    }
+
+    // 4. the 3-D panel draws the grains and the mean flow line
+    let shot = out_dir.join("panel-3D_scene.png");
+    use bedload::log::scene::{FLOW_COLOR, GRAIN_COLOR};
+    let (grains, line) = (
+        pixels_of(&shot, rgb(GRAIN_COLOR)),
+        pixels_of(&shot, rgb(FLOW_COLOR)),
     );
+    assert!(
+        grains > 100,
+        "{grains} grain-coloured pixels in {}",
+        shot.display()
+    );
+    assert!(line > 100, "{line} flow-line pixels in {}", shot.display());
 }
 
-/// The two shipped layouts: the same panels, each on its own stage's topics.
+/// The layouts shipped in `viewer/` are `bedload layout`'s output, byte for
+/// byte, and a log's layout is its variant's.
 #[test]
-fn shipped_layouts_cover_one_stage_each() {
-    let read = |stage: &str| -> Value {
-        let p = repo_file(&format!("viewer/bedload-{stage}.json"));
-        serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap()
-    };
-    let ids = |v: &Value| -> Vec<String> {
-        v["configById"]
-            .as_object()
-            .unwrap()
-            .keys()
-            .cloned()
-            .collect()
-    };
-    let (mpt, spt) = (read("mpt"), read("spt"));
-    assert_eq!(ids(&mpt), ids(&spt));
-    for (v, stage, other) in [(&mpt, "/mpt/", "/spt/"), (&spt, "/spt/", "/mpt/")] {
-        let text = v.to_string();
-        assert!(text.contains(&format!("{stage}state.y[0]")), "{stage}");
-        assert!(!text.contains(other), "{stage} layout names {other} topics");
-        for id in ["3D!scene", "Plot!heights", "Plot!events", "Table!state"] {
-            assert!(text.contains(&format!("\"{id}\"")), "{stage}: {id}");
-        }
+fn shipped_layouts_are_the_generated_ones() {
+    use bedload::cli::layout::{shipped_command, shipped_spec, SHIPPED};
+    use bedload::log::layout::layout_text;
+    let mut names = Vec::new();
+    for (stage, coupled, turbulent) in SHIPPED {
+        let spec = shipped_spec(stage, coupled, turbulent).unwrap();
+        let path = repo_file(&format!("viewer/{}", spec.file_name()));
+        let shipped =
+            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(
+            shipped == layout_text(&spec),
+            "{} is not what `{} > {}` writes: run that",
+            path.display(),
+            shipped_command(stage, coupled, turbulent),
+            path.display()
+        );
+        names.push(spec.file_name());
+    }
+    let mut listed: Vec<String> = std::fs::read_dir(repo_file("viewer"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".json"))
+        .collect();
+    listed.sort();
+    names.sort();
+    assert_eq!(listed, names, "viewer/ holds exactly the shipped layouts");
+
+    // a log's layout: its variant, its own L, d and depth
+    use bedload::cli::layout::spec_of_log;
+    use bedload::log::topics::Stage;
+    for (preset, coupled, turbulent) in [("short", false, false), ("combined", true, true)] {
+        let cfg = bedload::config::Config::build(
+            preset,
+            None,
+            &["spt.duration=0.2".into(), "mpt.duration=0.1".into()],
+        )
+        .unwrap();
+        let (summary, bytes) = record_to_bytes(&cfg);
+        let dir = TempDir::new().unwrap();
+        let log = dir.path().join("a log.mcap");
+        std::fs::write(&log, &bytes).unwrap();
+        let spec = spec_of_log(&log, Stage::Mpt).unwrap();
+        assert_eq!(
+            (spec.coupled, spec.turbulent),
+            (coupled, turbulent),
+            "{preset}"
+        );
+        let z = summary.sizing.as_ref().expect("sizing");
+        assert_eq!(spec.length, z.length, "{preset}");
+        assert_eq!(spec.diameter, cfg.particle.diameter);
+        assert_eq!(spec.depth, cfg.flow.depth);
+        let spt = spec_of_log(&log, Stage::Spt).unwrap();
+        assert_eq!(
+            (spt.coupled, spt.length),
+            (false, cfg.spt_length()),
+            "{preset}"
+        );
     }
 }

@@ -1,0 +1,164 @@
+//! `bedload layout [STAGE] [--log LOG]`: write a Lichtblick / Foxglove
+//! layout (see [`crate::log::layout`]), framed for a recorded log or, without
+//! one, for the paper's preset (what `viewer/` ships).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+
+use super::convert::StageArg;
+use crate::config::Config;
+use crate::log::layout::{layout_text, LayoutSpec};
+use crate::log::reader::{Item, LogReader};
+use crate::log::summary::{finished_metadata, MetadataByName};
+use crate::log::topics::{Stage, META_RUN};
+
+/// Arguments of `bedload layout`.
+#[derive(Debug, clap::Args)]
+pub struct LayoutArgs {
+    /// The stage whose topics the layout shows.
+    #[arg(value_enum, default_value = "mpt")]
+    pub stage: StageArg,
+    /// Frame the 3-D view for this log (its L, d and flow depth) and add the
+    /// panels of its variant (coupled, turbulent).
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Without --log: the panels of a coupled run (MODEL.md §12; MPT only).
+    #[arg(long)]
+    pub coupled: bool,
+    /// Without --log: the panels of a turbulent run (MODEL.md §13).
+    #[arg(long)]
+    pub turbulent: bool,
+    /// Write the layout here instead of to standard output (overwritten).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+}
+
+/// Runs `bedload layout`.
+pub fn run(args: &LayoutArgs) -> anyhow::Result<ExitCode> {
+    let stage = match args.stage {
+        StageArg::Spt => Stage::Spt,
+        StageArg::Mpt => Stage::Mpt,
+    };
+    let spec = match &args.log {
+        Some(log) => {
+            if args.coupled || args.turbulent {
+                bail!(
+                    "--coupled and --turbulent are read from the log: give them only without --log"
+                );
+            }
+            spec_of_log(log, stage)?
+        }
+        None => {
+            if args.coupled && stage == Stage::Spt {
+                bail!("--coupled: only the MPT stage has a coupled flow column");
+            }
+            shipped_spec(stage, args.coupled, args.turbulent)?
+        }
+    };
+    let text = layout_text(&spec);
+    match &args.output {
+        Some(p) => std::fs::write(p, text)
+            .with_context(|| format!("cannot write the layout {}", p.display()))?,
+        None => print!("{text}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The layouts shipped in `viewer/`: stage, coupled, turbulent.
+pub const SHIPPED: [(Stage, bool, bool); 5] = [
+    (Stage::Mpt, false, false),
+    (Stage::Mpt, true, false),
+    (Stage::Mpt, false, true),
+    (Stage::Mpt, true, true),
+    (Stage::Spt, false, false),
+];
+
+/// The `bedload layout` arguments that write a shipped layout.
+pub fn shipped_command(stage: Stage, coupled: bool, turbulent: bool) -> String {
+    let mut c = format!("bedload layout {}", stage.name());
+    if coupled {
+        c.push_str(" --coupled");
+    }
+    if turbulent {
+        c.push_str(" --turbulent");
+    }
+    c
+}
+
+/// The spec of a shipped layout: the paper's preset (its nominal length
+/// `L0`, since the MPT length comes from the sizing of a run).
+pub fn shipped_spec(stage: Stage, coupled: bool, turbulent: bool) -> anyhow::Result<LayoutSpec> {
+    let cfg = Config::preset("paper")?;
+    let length = match stage {
+        Stage::Spt => cfg.spt_length(),
+        Stage::Mpt => cfg.sizing.nominal_length,
+    };
+    Ok(LayoutSpec {
+        stage,
+        diameter: cfg.particle.diameter,
+        length,
+        depth: cfg.flow.depth,
+        coupled,
+        turbulent,
+    })
+}
+
+/// The metadata records of a log: through its summary when it is finished,
+/// else by reading it through.
+fn log_metadata(log: &Path) -> anyhow::Result<MetadataByName> {
+    if let Some(m) = finished_metadata(log).map_err(anyhow::Error::msg)? {
+        return Ok(m);
+    }
+    let mut r = LogReader::open(log).with_context(|| format!("reading {}", log.display()))?;
+    let mut out = BTreeMap::new();
+    while let Some(item) = r
+        .next_item()
+        .with_context(|| format!("reading {}", log.display()))?
+    {
+        if let Item::Metadata(m) = item {
+            out.insert(m.name, m.map);
+        }
+    }
+    Ok(out)
+}
+
+/// The spec for `stage` of the log at `path`, from its `bedload.run` config
+/// (d, flow depth) and its stage record (L, coupling, turbulence).
+pub fn spec_of_log(path: &Path, stage: Stage) -> anyhow::Result<LayoutSpec> {
+    let meta = log_metadata(path)?;
+    let name = path.display();
+    let run = meta
+        .get(META_RUN)
+        .with_context(|| format!("{name} has no {META_RUN} record: not a bedload log"))?;
+    let cfg: serde_json::Value = serde_json::from_str(run.get("config").map_or("", |s| s))
+        .with_context(|| format!("{name}: the config of {META_RUN} is not JSON"))?;
+    let number = |v: Option<&serde_json::Value>, what: &str| -> anyhow::Result<f64> {
+        v.and_then(serde_json::Value::as_f64)
+            .with_context(|| format!("{name}: {META_RUN} config has no number {what}"))
+    };
+    let diameter = number(cfg.pointer("/particle/diameter"), "particle.diameter")?;
+    let depth = number(cfg.pointer("/flow/depth"), "flow.depth")?;
+    let rec = meta.get(&stage.metadata_name()).with_context(|| {
+        format!(
+            "{name} has no {} record: it holds no {} stage",
+            stage.metadata_name(),
+            stage.name().to_uppercase()
+        )
+    })?;
+    let length: f64 = rec
+        .get("length")
+        .and_then(|l| l.parse().ok())
+        .with_context(|| format!("{name}: {} has no number `length`", stage.metadata_name()))?;
+    let key = |k: &str| rec.get(k).map(String::as_str);
+    Ok(LayoutSpec {
+        stage,
+        diameter,
+        length,
+        depth,
+        coupled: key("coupling") == Some("two-way"),
+        turbulent: key("turbulence") == Some("langevin"),
+    })
+}

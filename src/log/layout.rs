@@ -1,0 +1,455 @@
+//! Lichtblick / Foxglove layouts for a stage of a log (`bedload layout`,
+//! and the files shipped in `viewer/`, which are this module's output for
+//! the paper's presets; `tests/suite/viewer.rs` checks they are equal).
+//!
+//! One layout per stage and variant: the panels every run has (the 3-D
+//! view, every grain's height against x now, windowed plots of three
+//! grains' heights and velocities, the events split by unit, Data Source
+//! Info), plus the flow panels of a coupled run (the profile line in the
+//! 3-D view, `U(y)` of the current `/mpt/flow` message, `tau_wall` and
+//! `drag` over time) and the fluctuations of a turbulent one (`uf`, `vf`).
+//! The 3-D camera and grid come from [`Framing`]: the log's `L`, `d` and,
+//! when the profile is drawn, the flow depth. Panel ids are stable: the
+//! viewer test reads the panels by id.
+
+use serde_json::{json, Value};
+
+use super::scene::Framing;
+use super::topics::{Stage, TOPIC_MPT_FLOW, TOPIC_MPT_SCENE_FLOW};
+
+/// Width of the following window of the heights, velocities and
+/// fluctuation plots, s (about seven hops of a grain).
+pub const HOP_WINDOW_S: f64 = 2.0;
+/// Width of the following window of the event plots, s.
+pub const EVENT_WINDOW_S: f64 = 10.0;
+
+/// What a layout is for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LayoutSpec {
+    /// The stage whose topics it shows.
+    pub stage: Stage,
+    /// Grain diameter `d`, m.
+    pub diameter: f64,
+    /// The stage's domain length `L`, m.
+    pub length: f64,
+    /// Flow depth `h`, m (the top of the drawn profile of a coupled run).
+    pub depth: f64,
+    /// A coupled MPT stage (`/mpt/flow`, `/mpt/scene/flow`; MODEL.md §12).
+    pub coupled: bool,
+    /// Turbulent fluctuations (`uf`, `vf` in the state; MODEL.md §13).
+    pub turbulent: bool,
+}
+
+impl LayoutSpec {
+    /// The window the 3-D panel shows (and the bed scene's note is placed
+    /// for: the recorder frames the same way).
+    pub fn framing(&self) -> Framing {
+        let top = if self.coupled { self.depth } else { 0.0 };
+        Framing::new(self.diameter, self.length, top)
+    }
+
+    /// The file name of a shipped layout: `bedload-mpt.json`,
+    /// `bedload-mpt-coupled.json`, ...
+    pub fn file_name(&self) -> String {
+        let variant = match (self.coupled, self.turbulent) {
+            (false, false) => "",
+            (true, false) => "-coupled",
+            (false, true) => "-turbulent",
+            (true, true) => "-combined",
+        };
+        format!("bedload-{}{variant}.json", self.stage.name())
+    }
+}
+
+const COLOURS: [&str; 4] = ["#e6194b", "#3cb44b", "#4363d8", "#f58231"];
+
+/// One series of a plot.
+struct Series {
+    path: String,
+    /// Legend label (empty: the path).
+    label: String,
+    line: bool,
+}
+
+fn series(path: String, label: &str) -> Series {
+    Series {
+        path,
+        label: label.to_string(),
+        line: true,
+    }
+}
+
+fn points(path: String) -> Series {
+    Series {
+        path,
+        label: String::new(),
+        line: false,
+    }
+}
+
+/// A Plot panel against time; `window`: a following view of that many s.
+fn plot(title: &str, series: &[Series], window: Option<f64>) -> Value {
+    let paths: Vec<Value> = series
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let mut p = json!({
+                "value": s.path,
+                "enabled": true,
+                "timestampMethod": "receiveTime",
+                "color": COLOURS[i % COLOURS.len()],
+            });
+            if !s.label.is_empty() {
+                p["label"] = json!(s.label);
+            }
+            if !s.line {
+                p["showLine"] = json!(false);
+            }
+            p
+        })
+        .collect();
+    let mut v = json!({
+        "paths": paths,
+        "showXAxisLabels": true,
+        "showYAxisLabels": true,
+        "showLegend": true,
+        "legendDisplay": "left",
+        "showPlotValuesInLegend": true,
+        "isSynced": true,
+        "xAxisVal": "timestamp",
+        "sidebarDimension": 240,
+        "foxglovePanelTitle": title,
+    });
+    if let Some(w) = window {
+        v["followingViewWidth"] = json!(w);
+    }
+    v
+}
+
+/// An x–y Plot of the latest message: `y` against `x`, paired by index.
+fn current_xy(title: &str, x: &str, y: &str, line: bool) -> Value {
+    let mut v = plot(title, &[series(y.to_string(), "")], None);
+    v["paths"][0]["showLine"] = json!(line);
+    v["xAxisVal"] = json!("currentCustom");
+    v["xAxisPath"] = json!({"value": x, "enabled": true});
+    v["legendDisplay"] = json!("top");
+    v["sidebarDimension"] = json!(0);
+    v
+}
+
+fn three_d(spec: &LayoutSpec) -> Value {
+    let s = spec.stage.name();
+    let f = spec.framing();
+    let distance = f.distance();
+    let mut topics = json!({
+        format!("/{s}/scene/bed"): {"visible": true},
+        format!("/{s}/scene/particles"): {"visible": true},
+    });
+    if spec.coupled {
+        topics[TOPIC_MPT_SCENE_FLOW] = json!({"visible": true});
+    }
+    // the grid: a square in the x–z plane (rolled 90° about x), behind the
+    // grains (y = d, the camera looks along +y), from x = 0 to its size
+    let size = (f.width / f.grid_step).ceil() * f.grid_step;
+    let divisions = (size / f.grid_step).round() as u64;
+    let shown = if f.width < spec.length {
+        format!(
+            "x = 0 to {} m of L = {} m (pan to see the rest)",
+            round3(f.width),
+            round3(spec.length)
+        )
+    } else {
+        format!("the whole L = {} m", round3(spec.length))
+    };
+    let flow = if spec.coupled {
+        ", mean flow U(y) (blue)"
+    } else {
+        ""
+    };
+    json!({
+        "followTf": "world",
+        "followMode": "follow-none",
+        "cameraState": {
+            // from the side (phi 90: horizontal, looking along +y, x to the
+            // right, z up), a narrow field of view: nearly orthographic
+            "distance": distance,
+            "perspective": true,
+            "phi": 90,
+            "thetaOffset": 0,
+            "target": [0, 0, 0],
+            "targetOffset": [f.centre[0], 0, f.centre[1]],
+            "targetOrientation": [0, 0, 0, 1],
+            "fovy": Framing::FOVY_DEG,
+            "near": distance / 20.0,
+            "far": distance * 20.0,
+        },
+        "scene": {"backgroundColor": "#ffffff", "enableStats": false},
+        "transforms": {"frame:world": {"visible": false}},
+        "layers": {
+            "grid": {
+                "layerId": "foxglove.Grid",
+                "instanceId": "grid",
+                "label": format!("grid {} m", f.grid_step),
+                "visible": true,
+                "frameLocked": true,
+                "frameId": "world",
+                "size": size,
+                "divisions": divisions,
+                "lineWidth": 1,
+                "color": "#d0d0d0",
+                "position": [0.5 * size, spec.diameter, 0],
+                "rotation": [90, 0, 0],
+                "order": 1,
+            }
+        },
+        "topics": topics,
+        "foxglovePanelTitle": format!(
+            "{}: grains (orange), bed (grey){flow}, from the side; grid {} m; {shown}",
+            s.to_uppercase(),
+            f.grid_step
+        ),
+    })
+}
+
+/// Three significant decimals of a length, for titles.
+fn round3(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
+/// Split `panels` into a row (or column) of equal parts.
+fn split(direction: &str, panels: &[Value]) -> Value {
+    match panels {
+        [] => Value::Null,
+        [one] => one.clone(),
+        [first, rest @ ..] => json!({
+            "direction": direction,
+            "splitPercentage": 100.0 / panels.len() as f64,
+            "first": first,
+            "second": split(direction, rest),
+        }),
+    }
+}
+
+/// The layout for `spec` (Lichtblick / Foxglove layout JSON: Layouts →
+/// Import).
+pub fn layout(spec: &LayoutSpec) -> Value {
+    let s = format!("/{}", spec.stage.name());
+    let grains: &[usize] = match spec.stage {
+        Stage::Spt => &[0],
+        Stage::Mpt => &[0, 1, 2],
+    };
+    let mut config = serde_json::Map::new();
+    let mut panels: Vec<&str> = Vec::new();
+    let mut add = |id: &'static str, v: Value, panels: &mut Vec<&str>| {
+        config.insert(id.to_string(), v);
+        panels.push(id);
+    };
+    add("3D!scene", three_d(spec), &mut panels);
+    add(
+        "Plot!grains",
+        current_xy(
+            &format!("every grain now: height y (m) against x (m), 0 to L, {s}/state"),
+            &format!("{s}/state.x[:]"),
+            &format!("{s}/state.y[:]"),
+            false,
+        ),
+        &mut panels,
+    );
+    // short legend labels, so that the legend has room for the values
+    let per_grain = |field: &str, prefix: &str| -> Vec<Series> {
+        grains
+            .iter()
+            .map(|i| {
+                series(
+                    format!("{s}/state.{field}[{i}]"),
+                    &format!("{prefix}grain {i}"),
+                )
+            })
+            .collect()
+    };
+    add(
+        "Plot!heights",
+        plot(
+            &format!("heights y (m) of grains 0-2, last {HOP_WINDOW_S} s, {s}/state"),
+            &per_grain("y", ""),
+            Some(HOP_WINDOW_S),
+        ),
+        &mut panels,
+    );
+    add(
+        "Plot!velocities",
+        plot(
+            &format!("velocities u (m/s) of grains 0-2, last {HOP_WINDOW_S} s, {s}/state"),
+            &per_grain("u", ""),
+            Some(HOP_WINDOW_S),
+        ),
+        &mut panels,
+    );
+    let mut heights = vec![points(format!("{s}/bed.y"))];
+    let mut which = "bed contacts";
+    if spec.stage == Stage::Mpt {
+        heights.push(points(format!("{s}/collision.yi")));
+        which = "bed contacts (bed.y), particle collisions (collision.yi)";
+    }
+    add(
+        "Plot!event_heights",
+        plot(
+            &format!("event heights (m): {which}; last {EVENT_WINDOW_S} s"),
+            &heights,
+            Some(EVENT_WINDOW_S),
+        ),
+        &mut panels,
+    );
+    add(
+        "Plot!event_velocities",
+        plot(
+            &format!("bed contacts: velocities out (m/s); last {EVENT_WINDOW_S} s"),
+            &[
+                points(format!("{s}/bed.u_out")),
+                points(format!("{s}/bed.v_out")),
+            ],
+            Some(EVENT_WINDOW_S),
+        ),
+        &mut panels,
+    );
+    if spec.turbulent {
+        let mut fl = per_grain("uf", "u' ");
+        fl.extend(
+            grains
+                .iter()
+                .take(1)
+                .map(|i| series(format!("{s}/state.vf[{i}]"), "v' grain 0")),
+        );
+        add(
+            "Plot!fluctuations",
+            plot(
+                &format!("fluctuations seen u', v' (m/s), last {HOP_WINDOW_S} s, {s}/state"),
+                &fl,
+                Some(HOP_WINDOW_S),
+            ),
+            &mut panels,
+        );
+    }
+    if spec.coupled {
+        add(
+            "Plot!profile",
+            current_xy(
+                &format!("mean flow now: height y (m) against U (m/s), {TOPIC_MPT_FLOW}"),
+                &format!("{TOPIC_MPT_FLOW}.u[:]"),
+                &format!("{TOPIC_MPT_FLOW}.y[:]"),
+                true,
+            ),
+            &mut panels,
+        );
+        add(
+            "Plot!stress",
+            plot(
+                &format!("stress partition (Pa): tau_wall, drag, {TOPIC_MPT_FLOW}"),
+                &[
+                    series(format!("{TOPIC_MPT_FLOW}.tau_wall"), ""),
+                    series(format!("{TOPIC_MPT_FLOW}.drag"), ""),
+                ],
+                None,
+            ),
+            &mut panels,
+        );
+    }
+    add("SourceInfo!info", json!({}), &mut panels);
+    // the 3-D view across the top; the rest in two rows below it
+    let rest: Vec<Value> = panels[1..].iter().map(|p| json!(p)).collect();
+    let half = rest.len().div_ceil(2);
+    let rows = json!({
+        "direction": "column",
+        "splitPercentage": 50,
+        "first": split("row", &rest[..half]),
+        "second": split("row", &rest[half..]),
+    });
+    json!({
+        "configById": config,
+        "globalVariables": {},
+        "userNodes": {},
+        "playbackConfig": {"speed": 1.0},
+        "layout": {
+            "direction": "column",
+            "splitPercentage": 30,
+            "first": "3D!scene",
+            "second": rows,
+        },
+    })
+}
+
+/// The layout as the shipped files hold it: pretty JSON, one trailing
+/// newline.
+pub fn layout_text(spec: &LayoutSpec) -> String {
+    let mut s = serde_json::to_string_pretty(&layout(spec)).expect("a layout serialises");
+    s.push('\n');
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(stage: Stage, length: f64, coupled: bool, turbulent: bool) -> LayoutSpec {
+        LayoutSpec {
+            stage,
+            diameter: 0.004,
+            length,
+            depth: 0.0605,
+            coupled,
+            turbulent,
+        }
+    }
+
+    #[test]
+    fn the_window_is_the_domain_up_to_its_widest_and_reaches_the_depth() {
+        let short = spec(Stage::Mpt, 0.2, false, false).framing();
+        assert_eq!(short.width, 0.2);
+        let long = spec(Stage::Mpt, 54.0, false, false).framing();
+        assert!((long.width - 1.2).abs() < 1e-12, "{}", long.width);
+        // the camera sees the window: its width at the assumed aspect
+        for f in [short, long] {
+            let half_w = 0.5 * Framing::ASPECT * f.height;
+            assert!(f.centre[0] - half_w <= 0.0 && f.centre[0] + half_w >= f.width);
+            assert!(f.centre[1] - 0.5 * f.height < -0.002);
+            assert!(f.width / f.grid_step <= 60.0 && f.width / f.grid_step >= 12.0);
+        }
+        let coupled = spec(Stage::Mpt, 0.2, true, false).framing();
+        assert!(coupled.centre[1] + 0.5 * coupled.height > 0.0605 + 0.004);
+        let distance = coupled.distance();
+        let seen = 2.0 * distance * (0.5 * Framing::FOVY_DEG).to_radians().tan();
+        assert!((seen - coupled.height).abs() < 1e-12);
+    }
+
+    #[test]
+    fn variants_add_their_panels_on_their_topics() {
+        let ids = |v: &Value| -> Vec<String> {
+            v["configById"]
+                .as_object()
+                .unwrap()
+                .keys()
+                .cloned()
+                .collect()
+        };
+        let base = layout(&spec(Stage::Mpt, 0.2, false, false));
+        let both = layout(&spec(Stage::Mpt, 0.2, true, true));
+        for id in ["Plot!profile", "Plot!stress", "Plot!fluctuations"] {
+            assert!(!ids(&base).contains(&id.to_string()), "{id}");
+            assert!(ids(&both).contains(&id.to_string()), "{id}");
+        }
+        let text = both.to_string();
+        assert!(text.contains("\"/mpt/scene/flow\":{\"visible\":true}"));
+        assert!(text.contains("/mpt/flow.tau_wall") && text.contains("/mpt/state.uf[0]"));
+        assert!(!base.to_string().contains("/mpt/flow"));
+        let spt = layout(&spec(Stage::Spt, 0.2, false, true)).to_string();
+        assert!(spt.contains("/spt/state.uf[0]") && !spt.contains("/mpt/"));
+        assert!(!spt.contains("collision"));
+        // every panel of the configs is placed in the layout tree, once
+        for v in [&base, &both] {
+            let tree = v["layout"].to_string();
+            for id in ids(v) {
+                assert_eq!(tree.matches(&format!("\"{id}\"")).count(), 1, "{id}");
+            }
+        }
+    }
+}

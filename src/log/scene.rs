@@ -284,7 +284,7 @@ pub struct LineScene {
 pub const FLOW_SCALE: f64 = 0.05;
 
 /// Flow profile: blue.
-pub const FLOW_COLOR: Color = Color {
+const FLOW_COLOR: Color = Color {
     r: 0.12,
     g: 0.47,
     b: 0.85,
@@ -307,6 +307,7 @@ pub fn flow_scene(t: Time, x0: f64, y: &[f64], u: &[f64], every: usize) -> LineS
         })
         .collect();
     let top = y.last().copied().unwrap_or(0.0);
+    let u_top = u.last().copied().unwrap_or(0.0);
     let axis = vec![
         Vector3 {
             x: x0 as f32,
@@ -348,7 +349,9 @@ pub fn flow_scene(t: Time, x0: f64, y: &[f64], u: &[f64], every: usize) -> LineS
             lines: vec![line(pts, 3.0, FLOW_COLOR), line(axis, 1.0, BED_COLOR)],
             triangles: [],
             texts: vec![Text {
-                pose: Pose::at(x0, 0.0, top),
+                // centred over the line's top half, so that it stays in a
+                // view that starts just left of x0
+                pose: Pose::at(x0 + 0.5 * FLOW_SCALE * u_top, 0.0, top),
                 billboard: true,
                 font_size: 14.0,
                 scale_invariant: true,
@@ -405,7 +408,12 @@ impl Framing {
         // room above the content for the notes of the bed scene
         let z_span = top.max(Self::LAYER_TOP_D * d) + 4.0 * d - bottom;
         let height = ((width + 3.0 * d) / Self::ASPECT).max(z_span);
-        let centre = [left + 0.5 * Self::ASPECT * height, bottom + 0.5 * height];
+        // the window's left edge at `left`, or the window centred when the
+        // height (the flow depth) makes the view wider than it
+        let centre = [
+            (left + 0.5 * Self::ASPECT * height).min(0.5 * width),
+            bottom + 0.5 * height,
+        ];
         // the smallest of 1, 2, 5 × 10^k m giving at most 60 lines across
         let raw = width / 60.0;
         let decade = 10f64.powf(raw.log10().floor());

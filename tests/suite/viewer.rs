@@ -36,8 +36,9 @@ fn legend_value(panel: &str, label: &str) -> Option<f64> {
     lines.next()?.parse().ok()
 }
 
-/// Pixels of a screenshot within 12 of `rgb` in each channel.
-fn pixels_of(png_path: &std::path::Path, rgb: [u8; 3]) -> usize {
+/// Pixels of a screenshot that `hue` accepts (by r, g, b): the panel
+/// lights its spheres, so their pixels are shades of the entity's colour.
+fn pixels_where(png_path: &std::path::Path, hue: impl Fn(i32, i32, i32) -> bool) -> usize {
     let file = std::fs::File::open(png_path)
         .unwrap_or_else(|e| panic!("no screenshot {}: {e}", png_path.display()));
     let mut reader = png::Decoder::new(std::io::BufReader::new(file))
@@ -49,13 +50,8 @@ fn pixels_of(png_path: &std::path::Path, rgb: [u8; 3]) -> usize {
     assert!(step >= 3, "{:?}", info.color_type);
     buf[..info.buffer_size()]
         .chunks(step)
-        .filter(|p| (0..3).all(|k| p[k].abs_diff(rgb[k]) <= 12))
+        .filter(|p| hue(i32::from(p[0]), i32::from(p[1]), i32::from(p[2])))
         .count()
-}
-
-/// A scene colour as 8-bit RGB.
-fn rgb(c: bedload::log::scene::Color) -> [u8; 3] {
-    [c.r, c.g, c.b].map(|v| (v * 255.0).round() as u8)
 }
 
 #[test]
@@ -193,19 +189,14 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
         assert!(panel.contains(path), "{id}: {panel:?}");
     }
 
-    // 4. the 3-D panel draws the grains and the mean flow line
+    // 4. the 3-D panel draws the grains (orange: GRAIN_COLOR, lit) and the
+    //    mean flow line (blue: FLOW_COLOR) with its label; the bed and the
+    //    grid are grey, the background white
     let shot = out_dir.join("panel-3D_scene.png");
-    use bedload::log::scene::{FLOW_COLOR, GRAIN_COLOR};
-    let (grains, line) = (
-        pixels_of(&shot, rgb(GRAIN_COLOR)),
-        pixels_of(&shot, rgb(FLOW_COLOR)),
-    );
-    assert!(
-        grains > 100,
-        "{grains} grain-coloured pixels in {}",
-        shot.display()
-    );
-    assert!(line > 100, "{line} flow-line pixels in {}", shot.display());
+    let grains = pixels_where(&shot, |r, g, b| r > g + 40 && g > b + 20);
+    let line = pixels_where(&shot, |r, g, b| b > r + 80 && b > g + 40);
+    assert!(grains > 300, "{grains} orange pixels in {}", shot.display());
+    assert!(line > 300, "{line} blue pixels in {}", shot.display());
 }
 
 /// The layouts shipped in `viewer/` are `bedload layout`'s output, byte for

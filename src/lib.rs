@@ -6,7 +6,14 @@ pub mod analysis;
 #[cfg(feature = "analysis")]
 pub mod cli;
 pub mod config;
+pub mod formulas;
 pub mod log;
 pub mod physics;
 pub mod record;
+pub mod stage;
 pub mod sweep;
+
+/// The software name and version written into the header and metadata.
+pub fn software() -> String {
+    format!("bedload {}", env!("CARGO_PKG_VERSION"))
+}

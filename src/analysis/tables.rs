@@ -25,8 +25,9 @@ use std::path::Path;
 use polars::prelude::*;
 
 use crate::analysis::accumulate::{l1_distance, mean, WindowRow};
-use crate::analysis::pool::{mean_sd, Pooled};
+use crate::analysis::pool::Pooled;
 use crate::analysis::replay::StageResult;
+use crate::analysis::spread::mean_sd;
 use crate::analysis::{AnalysisError, LogResult, Options};
 
 /// The type of a column.
@@ -663,7 +664,9 @@ fn push_window(
     let mu = mean(x.sum_u, x.total);
     // q = (samples per step)·A3·d²·ū / L
     let q = match &r.length {
-        Some((len, _)) => (x.total as f64 / x.steps as f64) * super::A3 * r.d * r.d * mu / len,
+        Some((len, _)) => {
+            (x.total as f64 / x.steps as f64) * crate::formulas::A3 * r.d * r.d * mu / len
+        }
         None => f64::NAN,
     };
     t.push(row![

@@ -11,7 +11,9 @@ use anyhow::{bail, Context};
 use super::convert::StageArg;
 use crate::config::Config;
 use crate::log::layout::{layout_text, LayoutSpec};
+use crate::log::metadata::{MetaRecord, StageRecord};
 use crate::log::reader::{Item, LogReader};
+use crate::log::run::check_run;
 use crate::log::summary::{finished_metadata, MetadataByName};
 use crate::log::topics::{Stage, META_RUN};
 
@@ -130,17 +132,8 @@ fn log_metadata(log: &Path) -> anyhow::Result<MetadataByName> {
 pub fn spec_of_log(path: &Path, stage: Stage) -> anyhow::Result<LayoutSpec> {
     let meta = log_metadata(path)?;
     let name = path.display();
-    let run = meta
-        .get(META_RUN)
-        .with_context(|| format!("{name} has no {META_RUN} record: not a bedload log"))?;
-    let cfg: serde_json::Value = serde_json::from_str(run.get("config").map_or("", |s| s))
-        .with_context(|| format!("{name}: the config of {META_RUN} is not JSON"))?;
-    let number = |v: Option<&serde_json::Value>, what: &str| -> anyhow::Result<f64> {
-        v.and_then(serde_json::Value::as_f64)
-            .with_context(|| format!("{name}: {META_RUN} config has no number {what}"))
-    };
-    let diameter = number(cfg.pointer("/particle/diameter"), "particle.diameter")?;
-    let depth = number(cfg.pointer("/flow/depth"), "flow.depth")?;
+    let run = check_run(meta.get(META_RUN)).with_context(|| format!("{name}"))?;
+    let cfg: Config = run.typed_config().with_context(|| format!("{name}"))?;
     let rec = meta.get(&stage.metadata_name()).with_context(|| {
         format!(
             "{name} has no {} record: it holds no {} stage",
@@ -148,17 +141,19 @@ pub fn spec_of_log(path: &Path, stage: Stage) -> anyhow::Result<LayoutSpec> {
             stage.name().to_uppercase()
         )
     })?;
-    let length: f64 = rec
-        .get("length")
-        .and_then(|l| l.parse().ok())
-        .with_context(|| format!("{name}: {} has no number `length`", stage.metadata_name()))?;
-    let key = |k: &str| rec.get(k).map(String::as_str);
+    let rec = StageRecord::from_map(rec).with_context(|| format!("{name}"))?;
+    let length = rec.length.with_context(|| {
+        format!(
+            "{name}: {} has no `length` (the stage's L)",
+            stage.metadata_name()
+        )
+    })?;
     Ok(LayoutSpec {
         stage,
-        diameter,
+        diameter: cfg.particle.diameter,
         length,
-        depth,
-        coupled: key("coupling") == Some("two-way"),
-        turbulent: key("turbulence") == Some("langevin"),
+        depth: cfg.flow.depth,
+        coupled: rec.coupling.as_deref() == Some("two-way"),
+        turbulent: rec.turbulence.as_deref() == Some("langevin"),
     })
 }

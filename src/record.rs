@@ -10,7 +10,7 @@ use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup,
 use crate::log::metadata::{
     EndFields, EndRecord, MetaRecord, RunRecord, SizingRecord, StageEnd, StageRecord,
 };
-use crate::log::scene::{bed_scene, flow_scene, Framing, GrainFrames, StageNote, Time};
+use crate::log::scene::{bed_scene, flow_scene, Framing, GrainFrames, NotePlace, StageNote, Time};
 use crate::log::topics::{
     time_to_nanos, Stage, FORMAT_VERSION, META_END, META_RUN, META_SIZING, SCHEMA_BED,
     SCHEMA_COLLISION, SCHEMA_FLOW, SCHEMA_PICKUP, SCHEMA_SCENE, SCHEMA_STATE, TOPIC_MPT_FLOW,
@@ -354,11 +354,10 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
     }
 }
 
-/// `bedload.stage.STAGE`.
 /// The note of a stage's bed scene (its span on the time axis, the data
 /// encoding) and the 3-D panel's window it is placed for, as `bedload
 /// layout --log` frames it: to the flow depth when the profile is drawn.
-fn viewer_note(cfg: &Config, stage: Stage, fluid: &Fluid, length: f64) -> (StageNote, Framing) {
+fn viewer_note(cfg: &Config, stage: Stage, fluid: &Fluid, length: f64) -> (StageNote, NotePlace) {
     let (duration, other) = match stage {
         Stage::Spt => (cfg.spt.duration, ("mpt", cfg.mpt.duration)),
         Stage::Mpt => (cfg.mpt.duration, ("spt", cfg.spt.duration)),
@@ -374,9 +373,11 @@ fn viewer_note(cfg: &Config, stage: Stage, fluid: &Fluid, length: f64) -> (Stage
     } else {
         0.0
     };
-    (note, Framing::new(cfg.particle.diameter, length, top))
+    let framing = Framing::new(cfg.particle.diameter, length, top);
+    (note, framing.note_place())
 }
 
+/// `bedload.stage.STAGE`.
 fn stage_record(
     sys: &System,
     cfg: &Config,
@@ -459,15 +460,8 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
             let bed = log.add_channel(&stage.scene_bed_topic(), SCHEMA_SCENE)?;
             let d = cfg.particle.diameter;
             let n_bed = (sys.length / d).round() as u32;
-            let (note, framing) = viewer_note(cfg, stage, fluid, sys.length);
-            let scene = bed_scene(
-                Time { sec: 0, nsec: 0 },
-                d,
-                n_bed,
-                sys.length,
-                &note,
-                &framing,
-            );
+            let (note, place) = viewer_note(cfg, stage, fluid, sys.length);
+            let scene = bed_scene(Time { sec: 0, nsec: 0 }, d, n_bed, sys.length, &note, place);
             log.write_json(bed, 0.0, &scene)?;
         }
         self.hooks.stage_started(stage, steps);

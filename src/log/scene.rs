@@ -438,9 +438,31 @@ impl Framing {
     }
 
     /// Where the notes of the bed scene go: near the top of the view.
-    fn note_anchor(&self, line: usize) -> Pose {
-        let z = self.centre[1] + 0.5 * self.height - (1.5 + 1.3 * line as f64) * self.d;
-        Pose::at(0.5 * self.width, 0.0, z)
+    pub fn note_place(&self) -> NotePlace {
+        NotePlace {
+            x: 0.5 * self.width,
+            top: self.centre[1] + 0.5 * self.height,
+            d: self.d,
+        }
+    }
+}
+
+/// The anchor of the bed scene's notes: centred at `x`, the first line
+/// 1.5 `d` below `top` (m), the next ones 1.3 `d` apart. Kept in the note's
+/// metadata, so that `convert` writes its note at the same place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NotePlace {
+    /// Centre of the lines, m.
+    pub x: f64,
+    /// Top of the view, m.
+    pub top: f64,
+    /// Grain diameter, m (the line spacing).
+    pub d: f64,
+}
+
+impl NotePlace {
+    fn line(&self, k: usize) -> Pose {
+        Pose::at(self.x, 0.0, self.top - (1.5 + 1.3 * k as f64) * self.d)
     }
 }
 
@@ -480,7 +502,7 @@ impl StageNote {
 
     /// The note as an entity of the bed scene (`note`), its fields in the
     /// metadata so that `convert` can rewrite it ([`renote_bed_scene`]).
-    fn entity(&self, t: Time, framing: &Framing) -> Entity {
+    fn entity(&self, t: Time, place: NotePlace) -> Entity {
         let mut metadata = vec![
             KeyValue {
                 key: "stage",
@@ -495,16 +517,16 @@ impl StageNote {
                 value: self.encoding.to_string(),
             },
             KeyValue {
-                key: "d",
-                value: framing.d.to_string(),
-            },
-            KeyValue {
-                key: "length",
-                value: framing.length.to_string(),
+                key: "x",
+                value: place.x.to_string(),
             },
             KeyValue {
                 key: "top",
-                value: (framing.centre[1] + 0.5 * framing.height).to_string(),
+                value: place.top.to_string(),
+            },
+            KeyValue {
+                key: "d",
+                value: place.d.to_string(),
             },
         ];
         if let Some((other, t)) = self.other {
@@ -522,7 +544,7 @@ impl StageNote {
             .into_iter()
             .enumerate()
             .map(|(k, text)| Text {
-                pose: framing.note_anchor(k),
+                pose: place.line(k),
                 billboard: true,
                 font_size: 14.0,
                 scale_invariant: true,
@@ -543,59 +565,78 @@ const NOTE_COLOR: Color = Color {
 };
 
 /// The bed scene of `convert`'s output: its note rewritten for the output's
-/// data `encoding`, without the other stage when only one is kept. `None`
-/// when `data` is not a bed scene with a note (copied as it is).
+/// data `encoding`, without the other stage when only one is kept; the
+/// scene is written again from its metadata, so that it is byte for byte
+/// the recorder's in that encoding. `None` when `data` is not a bed scene
+/// with a note (it is then copied as it is).
 pub fn renote_bed_scene(data: &[u8], encoding: &'static str, alone: bool) -> Option<Vec<u8>> {
-    let mut v: serde_json::Value = serde_json::from_slice(data).ok()?;
-    let entities = v.get_mut("entities")?.as_array_mut()?;
-    let note = entities
-        .iter_mut()
-        .find(|e| e.get("id").and_then(|i| i.as_str()) == Some("note"))?;
-    let meta: std::collections::BTreeMap<String, String> = note
-        .get("metadata")?
-        .as_array()?
-        .iter()
-        .filter_map(|kv| {
+    let v: serde_json::Value = serde_json::from_slice(data).ok()?;
+    let entities = v.get("entities")?.as_array()?;
+    let find = |id: &str| {
+        entities
+            .iter()
+            .find(|e| e.get("id").and_then(|i| i.as_str()) == Some(id))
+    };
+    let meta = |e: &serde_json::Value| -> Option<std::collections::BTreeMap<String, String>> {
+        let kvs = e.get("metadata")?.as_array()?.iter();
+        kvs.map(|kv| {
             Some((
                 kv.get("key")?.as_str()?.to_string(),
                 kv.get("value")?.as_str()?.to_string(),
             ))
         })
-        .collect();
-    let num = |k: &str| meta.get(k)?.parse::<f64>().ok();
-    let stage = |k: &str| match meta.get(k).map(String::as_str) {
+        .collect()
+    };
+    let (bed, note) = (find("bed")?, find("note")?);
+    let (bed_meta, note_meta) = (meta(bed)?, meta(note)?);
+    let num =
+        |m: &std::collections::BTreeMap<String, String>, k: &str| m.get(k)?.parse::<f64>().ok();
+    let stage = |k: &str| match note_meta.get(k).map(String::as_str) {
         Some("spt") => Some("spt"),
         Some("mpt") => Some("mpt"),
         _ => None,
     };
-    let other = match (alone, stage("other_stage"), num("other_duration")) {
+    let other = match (
+        alone,
+        stage("other_stage"),
+        num(&note_meta, "other_duration"),
+    ) {
         (false, Some(s), Some(t)) => Some((s, t)),
         _ => None,
     };
     let note_v = StageNote {
         stage: stage("stage")?,
-        duration: num("duration")?,
+        duration: num(&note_meta, "duration")?,
         other,
         encoding,
     };
-    // the framing the note was placed with: the same anchors
-    let (d, length, top) = (num("d")?, num("length")?, num("top")?);
-    let mut framing = Framing::new(d, length, 0.0);
-    framing.centre[1] = top - 0.5 * framing.height;
-    let t: Time = serde_json::from_value(note.get("timestamp")?.clone()).ok()?;
-    *note = serde_json::to_value(note_v.entity(t, &framing)).ok()?;
-    serde_json::to_vec(&v).ok()
+    let place = NotePlace {
+        x: num(&note_meta, "x")?,
+        top: num(&note_meta, "top")?,
+        d: num(&note_meta, "d")?,
+    };
+    let n_bed: u32 = bed_meta.get("n_bed")?.parse().ok()?;
+    let length = num(&bed_meta, "length_m")?;
+    let t: Time = serde_json::from_value(bed.get("timestamp")?.clone()).ok()?;
+    let d = bed
+        .get("spheres")?
+        .get(0)
+        .map_or(Some(place.d), |s| s.get("size")?.get("x")?.as_f64())?;
+    if (d as f32) != (place.d as f32) {
+        return None;
+    }
+    serde_json::to_vec(&bed_scene(t, place.d, n_bed, length, &note_v, place)).ok()
 }
 
 /// The bed: `n_bed` spheres of diameter `d` centred at `(k·d, 0, 0)`, and
-/// the stage's note ([`StageNote`]) placed for `framing`.
+/// the stage's note ([`StageNote`]) at `place` ([`Framing::note_place`]).
 pub fn bed_scene(
     t: Time,
     d: f64,
     n_bed: u32,
     length: f64,
     note: &StageNote,
-    framing: &Framing,
+    place: NotePlace,
 ) -> SceneUpdate {
     let spheres = (0..n_bed)
         .map(|k| Sphere {
@@ -622,7 +663,7 @@ pub fn bed_scene(
         deletions: [],
         entities: vec![
             entity(t, "bed".into(), metadata, spheres, Vec::new()),
-            note.entity(t, framing),
+            note.entity(t, place),
         ],
     }
 }
@@ -907,6 +948,93 @@ mod tests {
             plain.write(&mut out, t, grains.iter().copied());
             assert_eq!(String::from_utf8(out).unwrap(), serde);
         }
+    }
+
+    fn note_texts(data: &[u8]) -> Vec<(String, f64, f64)> {
+        let v: serde_json::Value = serde_json::from_slice(data).unwrap();
+        let note = v["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["id"] == "note")
+            .expect("a note entity")
+            .clone();
+        note["texts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| {
+                let p = &t["pose"]["position"];
+                (
+                    t["text"].as_str().unwrap().to_string(),
+                    p["x"].as_f64().unwrap(),
+                    p["z"].as_f64().unwrap(),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_bed_note_marks_the_stage_end_and_msgpack_and_convert_rewrites_it() {
+        let framing = Framing::new(0.004, 0.2, 0.0605);
+        let note = StageNote {
+            stage: "mpt",
+            duration: 100.0,
+            other: Some(("spt", 200.0)),
+            encoding: "msgpack",
+        };
+        let t = Time { sec: 0, nsec: 0 };
+        let place = framing.note_place();
+        let bed = serde_json::to_vec(&bed_scene(t, 0.004, 50, 0.2, &note, place)).unwrap();
+        let texts = note_texts(&bed);
+        assert_eq!(texts.len(), 2);
+        assert!(
+            texts[0].0.contains("MPT stage: t = 0 to 100 s"),
+            "{texts:?}"
+        );
+        assert!(
+            texts[0].0.contains("SPT stage plays on to 200 s"),
+            "{texts:?}"
+        );
+        assert!(texts[1].0.contains("msgpack"), "{texts:?}");
+        assert!(texts[1].0.contains("bedload convert LOG --stage mpt"));
+        // in the view, below its top, above the flow depth
+        let top = place.top;
+        for (_, x, z) in &texts {
+            assert!(*x > 0.0 && *x < 0.2 && *z < top && *z > 0.0605, "{x} {z}");
+        }
+        // converted to json, one stage: one line, at the same place
+        let json_alone = renote_bed_scene(&bed, "json", true).unwrap();
+        let renoted = note_texts(&json_alone);
+        assert_eq!(renoted.len(), 1);
+        assert_eq!(renoted[0].0, "MPT stage: t = 0 to 100 s");
+        assert!((renoted[0].1 - texts[0].1).abs() < 1e-6);
+        assert!((renoted[0].2 - texts[0].2).abs() < 1e-6);
+        // the bed itself is unchanged
+        let v: serde_json::Value = serde_json::from_slice(&json_alone).unwrap();
+        let w: serde_json::Value = serde_json::from_slice(&bed).unwrap();
+        assert_eq!(v["entities"][0], w["entities"][0]);
+        // back to msgpack: the recorder's scene for one stage, byte for byte
+        let back = renote_bed_scene(&json_alone, "msgpack", false).unwrap();
+        let alone = StageNote {
+            other: None,
+            ..note.clone()
+        };
+        let want = serde_json::to_vec(&bed_scene(t, 0.004, 50, 0.2, &alone, place)).unwrap();
+        assert!(back == want);
+        // a scene without a note is left alone
+        let plain =
+            serde_json::to_vec(&grains_scene(t, 0.004, false, [(1, 0.1, 0.01)].into_iter()))
+                .unwrap();
+        assert_eq!(renote_bed_scene(&plain, "json", true), None);
+        // a stage that is the longer one: no end mark
+        let spt = StageNote {
+            stage: "spt",
+            duration: 200.0,
+            other: Some(("mpt", 100.0)),
+            encoding: "json",
+        };
+        assert_eq!(spt.lines(), vec!["SPT stage: t = 0 to 200 s".to_string()]);
     }
 
     proptest::proptest! {

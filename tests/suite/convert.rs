@@ -12,7 +12,7 @@ use bedload::config::Config;
 use serde_json::Value;
 use tempfile::TempDir;
 
-use super::common::{record_to_bytes, run_in, short_config};
+use super::common::{bin, record_to_bytes, run_in, short_config};
 use super::pin::physics_digest;
 
 /// `cfg`'s durations and seed with more `--set` overrides.
@@ -375,18 +375,24 @@ fn info_and_repair_read_json_logs() {
     assert!(r.stages.iter().map(|s| s.steps).sum::<u64>() > 500);
 }
 
+/// The `viewer:` lines of `record`: a command that works pasted as printed
+/// (quoted paths, here with a space and a quote in them), again after a
+/// second `record --force`, and writes the MPT stage in json and a layout
+/// for it; then what to open.
 #[test]
 fn record_names_the_command_that_opens_its_log_in_a_viewer() {
     let dir = TempDir::new().unwrap();
-    for (enc, want) in [
-        (
-            "msgpack",
-            "viewer:  bedload convert m.mcap --encoding json -o m.json.mcap",
-        ),
-        ("json", "viewer:  open m.mcap in Foxglove or Lichtblick"),
-    ] {
+    let sub = dir.path().join("my runs' dir");
+    std::fs::create_dir(&sub).unwrap();
+    let bin_dir = bin().parent().unwrap().to_path_buf();
+    let path = format!(
+        "{}:{}",
+        bin_dir.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    for enc in ["msgpack", "json", "msgpack"] {
         let o = run_in(
-            dir.path(),
+            &sub,
             &[
                 "record",
                 "--quiet",
@@ -398,14 +404,66 @@ fn record_names_the_command_that_opens_its_log_in_a_viewer() {
                 "--set",
                 "mpt.duration=1",
                 "-o",
-                "m.mcap",
+                "a run.mcap",
             ],
         );
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let out = String::from_utf8_lossy(&o.stdout);
-        assert!(out.lines().any(|l| l.starts_with(want)), "{enc}: {out}");
-        assert!(out.contains("viewer/bedload-mpt.json"), "{out}");
-        let bytes = std::fs::read(dir.path().join("m.mcap")).unwrap();
+        let mut lines = out.lines().skip_while(|l| !l.starts_with("viewer:  "));
+        let cmd = lines.next().expect("a viewer: line")["viewer:  ".len()..].to_string();
+        let then = lines.next().unwrap_or("").trim().to_string();
+        assert!(
+            cmd.starts_with("bedload convert 'a run.mcap' --stage mpt -o 'a run.mpt.json.mcap' --force && bedload layout mpt --log 'a run.mcap' -o 'a run.mpt.layout.json'"),
+            "{enc}: {cmd}"
+        );
+        assert!(
+            then.starts_with("then open a run.mpt.json.mcap in Foxglove or Lichtblick")
+                && then.contains("import a run.mpt.layout.json"),
+            "{then}"
+        );
+        // pasted into a shell, twice
+        for _ in 0..2 {
+            let sh = std::process::Command::new("sh")
+                .arg("-c")
+                .arg(&cmd)
+                .current_dir(&sub)
+                .env("PATH", &path)
+                .output()
+                .unwrap();
+            assert!(
+                sh.status.success(),
+                "{cmd}: {}",
+                String::from_utf8_lossy(&sh.stderr)
+            );
+        }
+        let conv = std::fs::read(sub.join("a run.mpt.json.mcap")).unwrap();
+        let enc_of = encodings(&conv);
+        assert_eq!(enc_of["/mpt/state"], "json");
+        assert!(enc_of.keys().all(|t| t.starts_with("/mpt/")), "{enc_of:?}");
+        let layout: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(sub.join("a run.mpt.layout.json")).unwrap())
+                .unwrap();
+        assert!(layout["configById"]["Plot!heights"].is_object());
+        let bytes = std::fs::read(sub.join("a run.mcap")).unwrap();
         assert_eq!(encodings(&bytes)["/mpt/state"], enc);
     }
+    // the same line with a quote in the path: the shell reads it back
+    let o = run_in(
+        &sub,
+        &[
+            "record",
+            "--quiet",
+            "--set",
+            "spt.duration=1",
+            "--set",
+            "mpt.duration=1",
+            "-o",
+            "it's.mcap",
+        ],
+    );
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("bedload convert 'it'\\''s.mcap' --stage mpt"),
+        "{out}"
+    );
 }

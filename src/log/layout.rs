@@ -113,7 +113,7 @@ fn plot(title: &str, series: &[Series], window: Option<f64>) -> Value {
         "showXAxisLabels": true,
         "showYAxisLabels": true,
         "showLegend": true,
-        "legendDisplay": "left",
+        "legendDisplay": "top",
         "showPlotValuesInLegend": true,
         "isSynced": true,
         "xAxisVal": "timestamp",

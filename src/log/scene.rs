@@ -406,7 +406,7 @@ impl Framing {
         let width = length.min(Self::MAX_WINDOW_D * d);
         let (left, bottom) = (-2.0 * d, -1.5 * d);
         // room above the content for the notes of the bed scene
-        let z_span = top.max(Self::LAYER_TOP_D * d) + 4.0 * d - bottom;
+        let z_span = top.max(Self::LAYER_TOP_D * d) + 5.0 * d - bottom;
         let height = ((width + 3.0 * d) / Self::ASPECT).max(z_span);
         // the window's left edge at `left`, or the window centred when the
         // height (the flow depth) makes the view wider than it

@@ -154,7 +154,7 @@ fn three_d(spec: &LayoutSpec) -> Value {
     let divisions = (size / f.grid_step).round() as u64;
     let shown = if f.width < spec.length {
         format!(
-            "x = 0 to {} m of L = {} m (pan to see the rest)",
+            "x = 0 to {} m of L = {} m, the rest off to the right",
             round3(f.width),
             round3(spec.length)
         )

@@ -462,8 +462,25 @@ fn record_names_the_command_that_opens_its_log_in_a_viewer() {
         ],
     );
     let out = String::from_utf8_lossy(&o.stdout);
+    let cmd = out
+        .lines()
+        .find_map(|l| l.strip_prefix("viewer:  "))
+        .expect("a viewer: line");
     assert!(
-        out.contains("bedload convert 'it'\\''s.mcap' --stage mpt"),
-        "{out}"
+        cmd.starts_with("bedload convert 'it'\\''s.mcap' --stage mpt"),
+        "{cmd}"
     );
+    let sh = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(cmd)
+        .current_dir(&sub)
+        .env("PATH", &path)
+        .output()
+        .unwrap();
+    assert!(
+        sh.status.success(),
+        "{cmd}: {}",
+        String::from_utf8_lossy(&sh.stderr)
+    );
+    assert!(sub.join("it's.mpt.json.mcap").is_file() && sub.join("it's.mpt.layout.json").is_file());
 }

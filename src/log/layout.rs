@@ -211,7 +211,7 @@ fn three_d(spec: &LayoutSpec) -> Value {
     })
 }
 
-/// Three significant decimals of a length, for titles.
+/// A length to the millimetre, for titles.
 fn round3(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
 }

@@ -8,6 +8,7 @@ pub mod cli;
 pub mod config;
 pub mod formulas;
 pub mod log;
+pub mod output;
 pub mod physics;
 pub mod record;
 pub mod stage;

@@ -1,6 +1,5 @@
 //! `bedload record`: SPT, sizing and MPT into one MCAP log.
 
-use std::fs::OpenOptions;
 use std::io::BufWriter;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -12,11 +11,15 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::config::ConfigSource;
 use super::signals::StopSignal;
 use crate::config::Config;
+use crate::config::CouplingMode;
+use crate::formulas::{self, TransportFormula};
 use crate::log::encoding::Encoding;
+use crate::log::topics::seconds;
 use crate::log::topics::Stage;
 use crate::log::writer::LogWriter;
+use crate::output::Output;
 use crate::physics::system::System;
-use crate::record::{record, RecordHooks, RunSummary, StageCounts};
+use crate::record::{record, ExchangeStats, RecordError, RecordHooks, RunSummary, StageCounts};
 
 /// Arguments of `bedload record`.
 #[derive(Debug, clap::Args)]
@@ -110,25 +113,12 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
             c.input, c.value, c.unit, c.derived_from, c.derived, c.unit
         );
     }
-    let file = OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(true)
-        .create_new(!args.force)
-        .open(&args.output)
-        .map_err(|e| {
-            if e.kind() == std::io::ErrorKind::AlreadyExists {
-                anyhow::anyhow!(
-                    "output {} exists: pass --force to overwrite it, or choose another path with -o",
-                    args.output.display()
-                )
-            } else {
-                anyhow::anyhow!("cannot write output {}: {e}", args.output.display())
-            }
-        })?;
+    // written as OUTPUT.partial, renamed into place once finished
+    let mut out = Output::create(&args.output, args.force)?;
+    out.keep_on_failure();
     let opts = cfg.log.writer_options();
-    let log = LogWriter::new(BufWriter::with_capacity(1 << 20, file), &opts)
-        .with_context(|| format!("cannot start the log {}", args.output.display()))?;
+    let log = LogWriter::new(BufWriter::with_capacity(1 << 20, out.writer()?), &opts)
+        .with_context(|| format!("cannot start the log {}", out.partial().display()))?;
 
     let mut progress = Progress {
         quiet: args.quiet,
@@ -139,17 +129,46 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
         stopped_at: None,
     };
     let wall = Instant::now();
-    let (summary, _) = record(&cfg, &args.source.preset, log, &mut progress)
-        .with_context(|| format!("recording into {} failed", args.output.display()))?;
+    let summary = match record(&cfg, &args.source.preset, log, &mut progress) {
+        Ok((summary, w)) => {
+            drop(w);
+            out.commit()?;
+            summary
+        }
+        Err(e @ RecordError::Log(_)) => {
+            // unfinished: the partial file stays for `bedload repair`
+            let left = if out.partial() == out.target() {
+                String::new() // a device or FIFO, written in place
+            } else {
+                format!(
+                    "; what was written is left in {} (`bedload repair` recovers its complete chunks)",
+                    out.partial().display()
+                )
+            };
+            return Err(anyhow::Error::from(e).context(format!(
+                "recording into {} failed{left}",
+                args.output.display(),
+            )));
+        }
+        Err(e) => {
+            // a physics error: the file is finished, saying why it stopped
+            out.commit()?;
+            return Err(anyhow::Error::from(e).context(format!(
+                "recording into {} failed (the log is finished, its bedload.end says why)",
+                args.output.display()
+            )));
+        }
+    };
     let size = std::fs::metadata(&args.output)
         .map(|m| m.len())
         .unwrap_or(0);
     print_summary(&cfg, &summary, args, size, wall.elapsed());
     if let Some((stage, t)) = progress.stopped_at {
         eprintln!(
-            "interrupted by {}: stopped in the {} stage at t = {t} s; {} is finished and readable up to there",
+            "interrupted by {}: stopped in the {} stage at t = {} s; {} is finished and readable up to there",
             progress.stop.name(),
             stage.name().to_uppercase(),
+            seconds(t),
             args.output.display()
         );
         return Ok(progress.stop.exit_code());
@@ -165,6 +184,9 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
     print_stage_counts(cfg, "SPT", &s.spt);
     if let Some(m) = &s.mpt {
         print_stage_counts(cfg, "MPT", m);
+        if let Some(x) = &m.exchange {
+            print_exchange(cfg, x, m.t_end);
+        }
     }
     for (name, c) in [("SPT", Some(&s.spt)), ("MPT", s.mpt.as_ref())] {
         if let Some(c) = c {
@@ -209,7 +231,7 @@ fn print_stage_counts(cfg: &Config, name: &str, c: &StageCounts) {
     println!(
         "{name}:     {} steps, t = {} s{}; {} bed contacts ({} stops, {} pick-ups), {} particle collisions, {} steps with multiple events, {} event-cap hits, {} segment corrections",
         c.totals.steps,
-        c.t_end,
+        seconds(c.t_end),
         if c.completed { "" } else { " (stopped early)" },
         c.totals.bed_contacts,
         c.stops,
@@ -229,6 +251,39 @@ fn print_stage_counts(cfg: &Config, name: &str, c: &StageCounts) {
         println!(
             "note:    {} of {} steps had a grain in more than one event (the paper chose Δt to avoid this; they are resolved in time order)",
             c.totals.multi_steps, c.totals.steps
+        );
+    }
+}
+
+/// The exchange of MODEL.md §15: what the bed did, the mean `N`, and the
+/// transport rate the model gives against Meyer-Peter–Müller.
+fn print_exchange(cfg: &Config, x: &ExchangeStats, t_end: f64) {
+    let t = &x.totals;
+    let (d, s, g) = (
+        cfg.particle.diameter,
+        cfg.particle.density_ratio,
+        cfg.fluid.gravity,
+    );
+    let theta = formulas::shields_number(cfg.flow.shear_velocity, s, g, d);
+    let q_star = x.mean_q / formulas::transport_scale(s, g, d);
+    let mpm = TransportFormula::MeyerPeterMuller.dimensionless_rate(theta);
+    println!(
+        "exchange: {} entrained, {} deposited, {} candidates blocked, {} capped over {} s; mean N = {:.2}; q* = {:.4} ({:.2}× Meyer-Peter–Müller's {:.4} at θ = {:.4})",
+        t.entrained,
+        t.deposited,
+        t.blocked,
+        t.capped,
+        t_end,
+        x.mean_n,
+        q_star,
+        q_star / mpm,
+        mpm,
+        theta
+    );
+    if cfg.flow.coupling == CouplingMode::TwoWay {
+        println!(
+            "          mean fluid Shields number at the bed θ_f = {:.4} (θ_c = {} of the pick-up rate)",
+            x.mean_theta_f, cfg.exchange.theta_c
         );
     }
 }

@@ -147,21 +147,24 @@ fn python_check(p: &Path) -> (bool, String) {
     (o.status.success(), format!("{a}{b}"))
 }
 
-/// Runs a long recording for `after`, then sends `signal` (`-KILL`,
-/// `-INT`). Returns the child's output, the wall time it ran, and the
-/// instants (since the start) at which the file grew.
+/// Runs a long recording for `after` (and until its file has grown twice:
+/// the header, then a chunk), then sends `signal` (`-KILL`, `-INT`). Returns the child's output, the wall time it ran, and the
+/// instants (since the start) at which the file grew (written as
+/// `NAME.partial` until it is finished).
 fn run_and_signal(
     dir: &Path,
     name: &str,
     after: Duration,
     signal: &str,
 ) -> (Output, f64, Vec<f64>) {
-    let path = dir.join(name);
+    let path = dir.join(format!("{name}.partial"));
     let start = Instant::now();
     let child = super::common::long_run(dir, name, Stdio::null());
     let mut growth = Vec::new();
     let mut size = 0;
-    while start.elapsed() < after {
+    // (on a loaded machine the first chunk may take longer than `after`:
+    // then wait for it, up to 30 s, so that every kill is mid-run)
+    while start.elapsed() < after || (growth.len() < 2 && start.elapsed().as_secs() < 30) {
         std::thread::sleep(Duration::from_millis(10));
         let now = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         if now != size {
@@ -205,17 +208,37 @@ fn killed_recorder_keeps_closed_chunks_and_repairs() {
 
     for (k, ms) in [300u64, 1200, 2500].into_iter().enumerate() {
         let name = format!("kill{k}.mcap");
-        let path = dir.path().join(&name);
+        // a killed recording leaves its partial file, never the target
+        let target = dir.path().join(&name);
+        let path = dir.path().join(format!("{name}.partial"));
         let (o, ran, growth) =
             run_and_signal(dir.path(), &name, Duration::from_millis(ms), "-KILL");
         assert_eq!(o.status.code(), None, "killed by a signal");
+        assert!(!target.exists(), "a killed run's file at the target path");
+        let never = dir.path().join("never.mcap");
+        for cmd in ["info", "repair"] {
+            let mut args = vec![cmd, s(&target)];
+            if cmd == "repair" {
+                args.extend(["-o", s(&never)]);
+            }
+            let o = bedload(&args);
+            let (so, se) = text(&o);
+            assert_eq!(o.status.code(), Some(1), "{so}{se}");
+            assert!(
+                se.contains(&format!("{name} does not exist, but "))
+                    && se.contains(&format!(
+                        "{name}.partial was left by a writer that was killed"
+                    )),
+                "{cmd}: {se}"
+            );
+        }
         let bytes = std::fs::read(&path).unwrap();
         assert!(bytes.len() >= 8, "the header is written at once");
         let r = read_all(&path);
         assert!(r.truncated, "after {ms} ms: not flagged truncated");
         assert_eq!(r.chunks, complete_chunks(&bytes), "every closed chunk read");
         assert!(r.metadata.iter().any(|m| m == "bedload.run"));
-        let t_spt = r.last.get("spt").copied().unwrap_or(0) as f64 * 1e-9;
+        let t_spt = r.last.get("spt").copied().unwrap_or(0) as f64 / 1e9;
         // How much a kill loses is set by the chunk rule (1 MiB or
         // log.chunk_span of simulated time, never the wall clock; tested in
         // the writer's unit tests), not by the machine's speed: the wall-clock
@@ -392,6 +415,73 @@ fn repair_skips_damaged_chunks_and_respects_existing_files() {
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o).1.contains("not an MCAP file"), "{}", text(&o).1);
     assert!(!np.exists());
+}
+
+/// A flipped byte in a data chunk, through the library: the reader yields
+/// exactly the messages of the chunks before it, then an error naming the
+/// chunk's byte offset; `repair` loses exactly that chunk (its byte range
+/// and its messages, counted by its message indexes) and keeps every
+/// message after it. (What the `mcap` crate's readers make of the same
+/// damage: `benches/record.rs`, group `readers`.)
+#[test]
+fn a_flipped_byte_costs_exactly_its_chunk() {
+    use bedload::log::repair::{repair, RepairOptions};
+    let dir = TempDir::new().unwrap();
+    let mut cfg = short_config(2.0, 1.0, 5);
+    cfg.log.chunk_size = 64 << 10;
+    let (_, good) = record_to_bytes(&cfg);
+    let summary = mcap::Summary::read(&good).unwrap().unwrap();
+    let scene = super::common::scene_channel_ids(&summary);
+    let data: Vec<_> = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| c.message_index_offsets.keys().all(|id| !scene.contains(id)))
+        .collect();
+    assert!(data.len() >= 3, "{} data chunks", data.len());
+    let c = data[data.len() / 2];
+    let messages_of = |ci: &mcap::records::ChunkIndex| -> u64 {
+        let m = summary.read_message_indexes(&good, ci).unwrap();
+        m.values().map(|v| v.len() as u64).sum()
+    };
+    let total = summary.stats.as_ref().unwrap().message_count;
+    let before: u64 = summary
+        .chunk_indexes
+        .iter()
+        .filter(|x| x.chunk_start_offset < c.chunk_start_offset)
+        .map(messages_of)
+        .sum();
+    let in_chunk = messages_of(c);
+    assert!(before > 0 && in_chunk > 0 && before + in_chunk < total);
+    let mut bad = good.clone();
+    bad[(c.chunk_start_offset + c.chunk_length - c.compressed_size / 2) as usize] ^= 0x5A;
+    let p = dir.path().join("flipped.mcap");
+    std::fs::write(&p, &bad).unwrap();
+
+    let mut r = LogReader::open(&p).unwrap();
+    let mut n = 0;
+    let err = loop {
+        match r.next_item() {
+            Ok(Some(Item::Message(_))) => n += 1,
+            Ok(Some(Item::Metadata(_))) => {}
+            Ok(None) => panic!("read past the damaged chunk"),
+            Err(e) => break e.to_string(),
+        }
+    };
+    assert_eq!(n, before);
+    assert!(
+        err.starts_with(&format!("chunk at byte {}: ", c.chunk_start_offset)),
+        "{err}"
+    );
+
+    let out = dir.path().join("fixed.mcap");
+    let rep = repair(&p, &out, &RepairOptions::default()).unwrap();
+    assert_eq!(rep.messages, total - in_chunk);
+    assert_eq!(rep.lost.len(), 1, "{:?}", rep.lost);
+    assert_eq!(
+        (rep.lost[0].offset, rep.lost[0].len),
+        (c.chunk_start_offset, c.chunk_length)
+    );
+    check_complete(&out, total - in_chunk, true);
 }
 
 /// Rewrites a real log with `bedload.run` `format` = "2" (everything else

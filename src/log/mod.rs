@@ -5,11 +5,11 @@
 pub mod complete;
 pub mod convert;
 pub mod encoding;
+mod framing;
 pub mod layout;
 pub mod messages;
 pub mod metadata;
 pub mod reader;
-mod records;
 pub mod repair;
 pub mod run;
 pub mod scene;

@@ -6,6 +6,7 @@ pub mod complete;
 pub mod convert;
 pub mod encoding;
 mod framing;
+pub mod layout;
 pub mod messages;
 pub mod metadata;
 pub mod reader;

@@ -3,10 +3,10 @@
 //! Frame `world`: x streamwise, y across the slot, z up. Only the fields the
 //! published schema requires are written, all of them.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// `{sec, nsec}` time stamp or duration.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
 pub struct Time {
     /// Whole seconds.
     pub sec: u64,
@@ -307,6 +307,7 @@ pub fn flow_scene(t: Time, x0: f64, y: &[f64], u: &[f64], every: usize) -> LineS
         })
         .collect();
     let top = y.last().copied().unwrap_or(0.0);
+    let u_top = u.last().copied().unwrap_or(0.0);
     let axis = vec![
         Vector3 {
             x: x0 as f32,
@@ -348,7 +349,9 @@ pub fn flow_scene(t: Time, x0: f64, y: &[f64], u: &[f64], every: usize) -> LineS
             lines: vec![line(pts, 3.0, FLOW_COLOR), line(axis, 1.0, BED_COLOR)],
             triangles: [],
             texts: vec![Text {
-                pose: Pose::at(x0, 0.0, top),
+                // centred over the line's top half, so that it stays in a
+                // view that starts just left of x0
+                pose: Pose::at(x0 + 0.5 * FLOW_SCALE * u_top, 0.0, top),
                 billboard: true,
                 font_size: 14.0,
                 scale_invariant: true,
@@ -360,8 +363,281 @@ pub fn flow_scene(t: Time, x0: f64, y: &[f64], u: &[f64], every: usize) -> LineS
     }
 }
 
-/// The bed: `n_bed` spheres of diameter `d` centred at `(k·d, 0, 0)`.
-pub fn bed_scene(t: Time, d: f64, n_bed: u32, length: f64) -> SceneUpdate {
+/// What the 3-D panel of a stage shows: a window of the domain, from the
+/// side (x to the right, z up), used by the layouts ([`super::layout`]) for
+/// the camera and the grid, and by the bed scene for its notes.
+///
+/// The window is the whole domain up to [`Framing::MAX_WINDOW_D`] grain
+/// diameters (1.2 m at d = 4 mm, where a grain is still about 6 pixels wide
+/// across a 1,900-pixel panel), else the first that much of it; its height
+/// reaches `top` (the flow depth of a coupled run, whose profile is drawn,
+/// or [`Framing::LAYER_TOP_D`] diameters for the saltation layer).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Framing {
+    /// Grain diameter, m.
+    pub d: f64,
+    /// Domain length `L`, m.
+    pub length: f64,
+    /// Streamwise extent shown: `[0, width]`, m.
+    pub width: f64,
+    /// Visible height of the panel, m.
+    pub height: f64,
+    /// Camera target (centre of the view): x, z, m.
+    pub centre: [f64; 2],
+    /// Grid spacing, m.
+    pub grid_step: f64,
+}
+
+impl Framing {
+    /// Widest window, grain diameters.
+    pub const MAX_WINDOW_D: f64 = 300.0;
+    /// Top of the window without a drawn flow profile, grain diameters.
+    pub const LAYER_TOP_D: f64 = 8.0;
+    /// Width over height of the 3-D panel the layouts assume (it spans the
+    /// window's width at the top of a 1920 × 1080 screen: about 1,680 by
+    /// 260 pixels beside Lichtblick's sidebar).
+    pub const ASPECT: f64 = 6.0;
+    /// Vertical field of view, degrees (narrow: nearly orthographic).
+    pub const FOVY_DEG: f64 = 15.0;
+
+    /// The window for grains of diameter `d` in a domain of length `length`
+    /// whose drawn content reaches `top` (m above the bed-sphere centres).
+    pub fn new(d: f64, length: f64, top: f64) -> Framing {
+        let width = length.min(Self::MAX_WINDOW_D * d);
+        let (left, bottom) = (-2.0 * d, -1.5 * d);
+        // room above the content for the notes of the bed scene
+        let z_span = top.max(Self::LAYER_TOP_D * d) + 5.0 * d - bottom;
+        let height = ((width + 3.0 * d) / Self::ASPECT).max(z_span);
+        // the window's left edge at `left`, or the window centred when the
+        // height (the flow depth) makes the view wider than it
+        let centre = [
+            (left + 0.5 * Self::ASPECT * height).min(0.5 * width),
+            bottom + 0.5 * height,
+        ];
+        // the smallest of 1, 2, 5 × 10^k m giving at most 60 lines across
+        let raw = width / 60.0;
+        let decade = 10f64.powf(raw.log10().floor());
+        let grid_step = [1.0, 2.0, 5.0, 10.0]
+            .iter()
+            .map(|m| m * decade)
+            .find(|s| *s >= raw)
+            .unwrap_or(10.0 * decade);
+        Framing {
+            d,
+            length,
+            width,
+            height,
+            centre,
+            grid_step,
+        }
+    }
+
+    /// Camera distance for [`Framing::height`] at [`Framing::FOVY_DEG`].
+    pub fn distance(&self) -> f64 {
+        0.5 * self.height / (0.5 * Self::FOVY_DEG).to_radians().tan()
+    }
+
+    /// Where the notes of the bed scene go: near the top of the view.
+    pub fn note_place(&self) -> NotePlace {
+        NotePlace {
+            x: 0.5 * self.width,
+            top: self.centre[1] + 0.5 * self.height,
+            d: self.d,
+        }
+    }
+}
+
+/// The anchor of the bed scene's notes: centred at `x`, the first line
+/// 1.5 `d` below `top` (m), the next ones 1.3 `d` apart. Kept in the note's
+/// metadata, so that `convert` writes its note at the same place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NotePlace {
+    /// Centre of the lines, m.
+    pub x: f64,
+    /// Top of the view, m.
+    pub top: f64,
+    /// Grain diameter, m (the line spacing).
+    pub d: f64,
+}
+
+impl NotePlace {
+    fn line(&self, k: usize) -> Pose {
+        Pose::at(self.x, 0.0, self.top - (1.5 + 1.3 * k as f64) * self.d)
+    }
+}
+
+/// What the bed scene's notes say: the stage's span on the time axis, and
+/// when the data channels cannot be plotted by Foxglove or Lichtblick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageNote {
+    /// `spt` or `mpt`.
+    pub stage: &'static str,
+    /// Planned duration of the stage, s.
+    pub duration: f64,
+    /// The other stage of the log and its duration, s, when it has one.
+    pub other: Option<(&'static str, f64)>,
+    /// Message encoding of the data channels (`msgpack`, `json`).
+    pub encoding: &'static str,
+}
+
+impl StageNote {
+    /// The lines of the note.
+    pub fn lines(&self) -> Vec<String> {
+        let up = |s: &str| s.to_uppercase();
+        let mut lines = vec![match self.other {
+            Some((other, t)) if t > self.duration => format!(
+                "{} stage: t = 0 to {} s. The {} stage plays on to {t} s on this time axis: after {} s these grains stand still",
+                up(self.stage), self.duration, up(other), self.duration
+            ),
+            _ => format!("{} stage: t = 0 to {} s", up(self.stage), self.duration),
+        }];
+        if self.encoding != super::topics::JSON {
+            lines.push(format!(
+                "The data channels are {}, which Foxglove and Lichtblick do not decode (plots stay empty): bedload convert LOG --stage {} -o {}.json.mcap",
+                self.encoding, self.stage, self.stage
+            ));
+        }
+        lines
+    }
+
+    /// The note as an entity of the bed scene (`note`), its fields in the
+    /// metadata so that `convert` can rewrite it ([`renote_bed_scene`]).
+    fn entity(&self, t: Time, place: NotePlace) -> Entity {
+        let mut metadata = vec![
+            KeyValue {
+                key: "stage",
+                value: self.stage.to_string(),
+            },
+            KeyValue {
+                key: "duration",
+                value: self.duration.to_string(),
+            },
+            KeyValue {
+                key: "encoding",
+                value: self.encoding.to_string(),
+            },
+            KeyValue {
+                key: "x",
+                value: place.x.to_string(),
+            },
+            KeyValue {
+                key: "top",
+                value: place.top.to_string(),
+            },
+            KeyValue {
+                key: "d",
+                value: place.d.to_string(),
+            },
+        ];
+        if let Some((other, t)) = self.other {
+            metadata.push(KeyValue {
+                key: "other_stage",
+                value: other.to_string(),
+            });
+            metadata.push(KeyValue {
+                key: "other_duration",
+                value: t.to_string(),
+            });
+        }
+        let texts = self
+            .lines()
+            .into_iter()
+            .enumerate()
+            .map(|(k, text)| Text {
+                pose: place.line(k),
+                billboard: true,
+                font_size: 14.0,
+                scale_invariant: true,
+                color: NOTE_COLOR,
+                text,
+            })
+            .collect();
+        entity(t, "note".into(), metadata, Vec::new(), texts)
+    }
+}
+
+/// Notes: dark grey.
+const NOTE_COLOR: Color = Color {
+    r: 0.2,
+    g: 0.2,
+    b: 0.2,
+    a: 1.0,
+};
+
+/// The bed scene of `convert`'s output: its note rewritten for the output's
+/// data `encoding`, without the other stage when only one is kept; the
+/// scene is written again from its metadata, so that it is byte for byte
+/// the recorder's in that encoding. `None` when `data` is not a bed scene
+/// with a note (it is then copied as it is).
+pub fn renote_bed_scene(data: &[u8], encoding: &'static str, alone: bool) -> Option<Vec<u8>> {
+    let v: serde_json::Value = serde_json::from_slice(data).ok()?;
+    let entities = v.get("entities")?.as_array()?;
+    let find = |id: &str| {
+        entities
+            .iter()
+            .find(|e| e.get("id").and_then(|i| i.as_str()) == Some(id))
+    };
+    let meta = |e: &serde_json::Value| -> Option<std::collections::BTreeMap<String, String>> {
+        let kvs = e.get("metadata")?.as_array()?.iter();
+        kvs.map(|kv| {
+            Some((
+                kv.get("key")?.as_str()?.to_string(),
+                kv.get("value")?.as_str()?.to_string(),
+            ))
+        })
+        .collect()
+    };
+    let (bed, note) = (find("bed")?, find("note")?);
+    let (bed_meta, note_meta) = (meta(bed)?, meta(note)?);
+    let num =
+        |m: &std::collections::BTreeMap<String, String>, k: &str| m.get(k)?.parse::<f64>().ok();
+    let stage = |k: &str| match note_meta.get(k).map(String::as_str) {
+        Some("spt") => Some("spt"),
+        Some("mpt") => Some("mpt"),
+        _ => None,
+    };
+    let other = match (
+        alone,
+        stage("other_stage"),
+        num(&note_meta, "other_duration"),
+    ) {
+        (false, Some(s), Some(t)) => Some((s, t)),
+        _ => None,
+    };
+    let note_v = StageNote {
+        stage: stage("stage")?,
+        duration: num(&note_meta, "duration")?,
+        other,
+        encoding,
+    };
+    let place = NotePlace {
+        x: num(&note_meta, "x")?,
+        top: num(&note_meta, "top")?,
+        d: num(&note_meta, "d")?,
+    };
+    let n_bed: u32 = bed_meta.get("n_bed")?.parse().ok()?;
+    let length = num(&bed_meta, "length_m")?;
+    let t: Time = serde_json::from_value(bed.get("timestamp")?.clone()).ok()?;
+    let d = bed
+        .get("spheres")?
+        .get(0)
+        .map_or(Some(place.d), |s| s.get("size")?.get("x")?.as_f64())?;
+    if (d as f32) != (place.d as f32) {
+        return None;
+    }
+    serde_json::to_vec(&bed_scene(t, place.d, n_bed, length, &note_v, place)).ok()
+}
+
+/// The bed: `n_bed` spheres of diameter `d` centred at `(k·d, 0, 0)`, and
+/// the stage's note ([`StageNote`]) at `place` ([`Framing::note_place`]).
+pub fn bed_scene(
+    t: Time,
+    d: f64,
+    n_bed: u32,
+    length: f64,
+    note: &StageNote,
+    place: NotePlace,
+) -> SceneUpdate {
     let spheres = (0..n_bed)
         .map(|k| Sphere {
             pose: Pose::at(f64::from(k) * d, 0.0, 0.0),
@@ -385,7 +661,10 @@ pub fn bed_scene(t: Time, d: f64, n_bed: u32, length: f64) -> SceneUpdate {
     ];
     SceneUpdate {
         deletions: [],
-        entities: vec![entity(t, "bed".into(), metadata, spheres, Vec::new())],
+        entities: vec![
+            entity(t, "bed".into(), metadata, spheres, Vec::new()),
+            note.entity(t, place),
+        ],
     }
 }
 
@@ -669,6 +948,93 @@ mod tests {
             plain.write(&mut out, t, grains.iter().copied());
             assert_eq!(String::from_utf8(out).unwrap(), serde);
         }
+    }
+
+    fn note_texts(data: &[u8]) -> Vec<(String, f64, f64)> {
+        let v: serde_json::Value = serde_json::from_slice(data).unwrap();
+        let note = v["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["id"] == "note")
+            .expect("a note entity")
+            .clone();
+        note["texts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| {
+                let p = &t["pose"]["position"];
+                (
+                    t["text"].as_str().unwrap().to_string(),
+                    p["x"].as_f64().unwrap(),
+                    p["z"].as_f64().unwrap(),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_bed_note_marks_the_stage_end_and_msgpack_and_convert_rewrites_it() {
+        let framing = Framing::new(0.004, 0.2, 0.0605);
+        let note = StageNote {
+            stage: "mpt",
+            duration: 100.0,
+            other: Some(("spt", 200.0)),
+            encoding: "msgpack",
+        };
+        let t = Time { sec: 0, nsec: 0 };
+        let place = framing.note_place();
+        let bed = serde_json::to_vec(&bed_scene(t, 0.004, 50, 0.2, &note, place)).unwrap();
+        let texts = note_texts(&bed);
+        assert_eq!(texts.len(), 2);
+        assert!(
+            texts[0].0.contains("MPT stage: t = 0 to 100 s"),
+            "{texts:?}"
+        );
+        assert!(
+            texts[0].0.contains("SPT stage plays on to 200 s"),
+            "{texts:?}"
+        );
+        assert!(texts[1].0.contains("msgpack"), "{texts:?}");
+        assert!(texts[1].0.contains("bedload convert LOG --stage mpt"));
+        // in the view, below its top, above the flow depth
+        let top = place.top;
+        for (_, x, z) in &texts {
+            assert!(*x > 0.0 && *x < 0.2 && *z < top && *z > 0.0605, "{x} {z}");
+        }
+        // converted to json, one stage: one line, at the same place
+        let json_alone = renote_bed_scene(&bed, "json", true).unwrap();
+        let renoted = note_texts(&json_alone);
+        assert_eq!(renoted.len(), 1);
+        assert_eq!(renoted[0].0, "MPT stage: t = 0 to 100 s");
+        assert!((renoted[0].1 - texts[0].1).abs() < 1e-6);
+        assert!((renoted[0].2 - texts[0].2).abs() < 1e-6);
+        // the bed itself is unchanged
+        let v: serde_json::Value = serde_json::from_slice(&json_alone).unwrap();
+        let w: serde_json::Value = serde_json::from_slice(&bed).unwrap();
+        assert_eq!(v["entities"][0], w["entities"][0]);
+        // back to msgpack: the recorder's scene for one stage, byte for byte
+        let back = renote_bed_scene(&json_alone, "msgpack", false).unwrap();
+        let alone = StageNote {
+            other: None,
+            ..note.clone()
+        };
+        let want = serde_json::to_vec(&bed_scene(t, 0.004, 50, 0.2, &alone, place)).unwrap();
+        assert!(back == want);
+        // a scene without a note is left alone
+        let plain =
+            serde_json::to_vec(&grains_scene(t, 0.004, false, [(1, 0.1, 0.01)].into_iter()))
+                .unwrap();
+        assert_eq!(renote_bed_scene(&plain, "json", true), None);
+        // a stage that is the longer one: no end mark
+        let spt = StageNote {
+            stage: "spt",
+            duration: 200.0,
+            other: Some(("mpt", 100.0)),
+            encoding: "json",
+        };
+        assert_eq!(spt.lines(), vec!["SPT stage: t = 0 to 200 s".to_string()]);
     }
 
     proptest::proptest! {

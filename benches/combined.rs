@@ -1,14 +1,18 @@
 //! The cost of the combined model (MODEL.md §12–§13).
 //!
-//! First, paired rounds of the whole paper run, physics alone (no log), in
-//! the four variants `paper`, `coupled`, `turbulent`, `combined`: each
-//! variant's least time against the paper's least time, and the median
-//! ratio within a round (`BEDLOAD_BENCH_ROUNDS`, 15;
-//! `BEDLOAD_BENCH_ONLY=coupled` runs that variant alone, for a profiler, and
-//! its ratios are then meaningless; `BEDLOAD_BENCH_SET="flow.fluid_every=25"`
-//! sets config keys of the three model variants). Then criterion: one
-//! column update (the tridiagonal solve of §12) at 302, 3,020 and 30,200
-//! cells (20, 200 and 2,000 cells per d), to show it is O(cells).
+//! First, paired rounds of the whole run, physics alone (no log), in the
+//! four variants `paper`, `coupled`, `turbulent`, `combined`, at two sizes:
+//! the paper's sized N = 7, and N = 1,000 (`--particles 1000`, so the
+//! sizing gives the length at the paper's density; MPT 10 s instead of
+//! 100 s to keep a round short). Each variant's least time against the
+//! paper's least time at the same size, and the median ratio within a
+//! round (`BEDLOAD_BENCH_ROUNDS`: 15 at N = 7, 5 at N = 1,000;
+//! `BEDLOAD_BENCH_SIZES="7"` runs one size; `BEDLOAD_BENCH_ONLY=coupled`
+//! runs that variant alone, for a profiler, and its ratios are then
+//! meaningless; `BEDLOAD_BENCH_SET="flow.fluid_every=25"` sets config keys
+//! of the three model variants). Then criterion: one column update (the
+//! tridiagonal solve of §12) at 302, 3,020 and 30,200 cells (20, 200 and
+//! 2,000 cells per d), to show it is O(cells).
 //!
 //! `cargo bench --bench combined`
 
@@ -20,11 +24,12 @@ use bedload::config::Config;
 use bedload::physics::column::Column;
 use bedload::record::simulate_only;
 
-fn paired() {
+fn paired(particles: u32) {
+    let default_rounds = if particles == 7 { 15 } else { 5 };
     let rounds: usize = std::env::var("BEDLOAD_BENCH_ROUNDS")
         .ok()
         .and_then(|r| r.parse().ok())
-        .unwrap_or(15);
+        .unwrap_or(default_rounds);
     let names = ["paper", "coupled", "turbulent", "combined"];
     // BEDLOAD_BENCH_ONLY=coupled runs that variant alone (for a profiler)
     let only = std::env::var("BEDLOAD_BENCH_ONLY").ok();
@@ -37,11 +42,23 @@ fn paired() {
     if !set.is_empty() {
         eprintln!("model variants with {}", set.join(" "));
     }
+    // the paper's own sizing gives N = 7; other sizes as `--particles N`
+    let size: Vec<String> = if particles == 7 {
+        Vec::new()
+    } else {
+        vec![
+            format!("sizing.n_particles={particles}"),
+            "mpt.duration=10".to_string(),
+        ]
+    };
     let cfgs: Vec<Config> = names
         .iter()
         .map(|n| {
-            let extra: &[String] = if *n == "paper" { &[] } else { &set };
-            Config::build(n, None, extra).unwrap()
+            let mut extra = size.clone();
+            if *n != "paper" {
+                extra.extend(set.iter().cloned());
+            }
+            Config::build(n, None, &extra).unwrap()
         })
         .collect();
     let mut least = [f64::MAX; 4];
@@ -67,7 +84,7 @@ fn paired() {
     for k in 0..4 {
         ratios[k].sort_by(f64::total_cmp);
         eprintln!(
-            "physics alone, {:9}: least {:.1} ms = {:.2}x the paper's least; per round median {:.2}x",
+            "physics alone, N = {particles}, {:9}: least {:.1} ms = {:.2}x the paper's least; per round median {:.2}x ({rounds} rounds)",
             names[k],
             least[k] * 1e3,
             least[k] / least[0],
@@ -105,7 +122,13 @@ fn main() {
     if !std::env::args().any(|a| a == "--list")
         && std::env::var_os("BEDLOAD_BENCH_NO_PAIRED").is_none()
     {
-        paired();
+        let sizes = std::env::var("BEDLOAD_BENCH_SIZES").unwrap_or_else(|_| "7 1000".into());
+        for n in sizes.split_whitespace() {
+            paired(
+                n.parse()
+                    .expect("BEDLOAD_BENCH_SIZES: whole numbers of grains"),
+            );
+        }
     }
     benches();
     Criterion::default().configure_from_args().final_summary();

@@ -21,8 +21,8 @@ use crate::physics::coupling::{Coupling, FlowUpdate};
 use crate::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use crate::physics::params::Params;
 use crate::physics::stages::{
-    place_grains, run_spt, run_stage, size_control_volume, spt_system, steps_in, Fluid,
-    PlacementError, Sizing, SizingError, SptResult, StageControl, StageTotals,
+    place_grains, place_grains_until, run_spt, run_stage, size_control_volume, spt_system,
+    steps_in, Fluid, PlacementError, Sizing, SizingError, SptResult, StageControl, StageTotals,
 };
 use crate::physics::step::StepError;
 use crate::physics::system::System;
@@ -145,7 +145,9 @@ impl RunSummary {
 pub trait RecordHooks {
     /// A stage starts with this many steps.
     fn stage_started(&mut self, stage: Stage, steps: u64);
-    /// After each step; `false` stops the run there (the file is finished).
+    /// After each step, and every few milliseconds of the MPT placement
+    /// (with the empty MPT system at step 0); `false` stops the run there
+    /// (the file is finished).
     fn keep_going(&mut self, stage: Stage, sys: &System) -> bool;
     /// A stage ended.
     fn stage_finished(&mut self, stage: Stage, counts: &StageCounts);
@@ -300,8 +302,8 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
             t: f.t,
             step: f.step,
             y: f.y.to_vec(),
-            u: f.u.to_vec(),
-            f: f.f.to_vec(),
+            u: f.u(),
+            f: f.f(),
             tau_wall: f.tau_wall,
             drag: f.drag,
         };
@@ -310,7 +312,7 @@ impl<W: Write + Seek + Send + 'static> Observer for StageRecorder<'_, W> {
             // the mean flow profile drawn at x = 0 (scale: scene::FLOW_SCALE)
             let stamp = Time::from_nanos(time_to_nanos(f.t));
             self.log
-                .write_json(sc, f.t, &flow_scene(stamp, 0.0, f.y, f.u, 4))?;
+                .write_json(sc, f.t, &flow_scene(stamp, 0.0, f.y, &msg.u, 4))?;
         }
         Ok(())
     }
@@ -506,6 +508,7 @@ pub fn stage_fluid(cfg: &Config, stage: Stage, turbulence: Option<Langevin>) -> 
             cfg.flow(),
             u64::from(cfg.flow.fluid_every),
             cfg.fluid.density,
+            cfg.particle.diameter,
         ));
     }
     fluid.turbulence = turbulence;
@@ -742,7 +745,27 @@ fn record_mpt<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
     pool: &[[f64; 3]],
     turbulence: Option<Langevin>,
 ) -> Result<(), RecordError> {
-    let grains = place_grains(sizing.n_particles, sizing.length, p.diameter, pool, rng)?;
+    // the placement is asked to stop as the steps are (with the empty MPT
+    // system at step 0): a crowded volume takes up to 10,000·N draws
+    let placing = System {
+        step: 0,
+        dt: cfg.time.dt,
+        length: sizing.length,
+        grains: Vec::new(),
+    };
+    let Some(grains) = place_grains_until(
+        sizing.n_particles,
+        sizing.length,
+        p.diameter,
+        pool,
+        rng,
+        || hooks.keep_going(Stage::Mpt, &placing),
+    )?
+    else {
+        // stopped before the first step: an MPT stage of no steps
+        summary.mpt = Some(StageCounts::default());
+        return Ok(());
+    };
     let mut sys = System {
         step: 0,
         dt: cfg.time.dt,

@@ -117,6 +117,160 @@ impl ColumnGrid {
     }
 }
 
+/// The grains' sources of an update gathered as moments per height interval
+/// and spread over the cells once (MODEL.md §12's volume spreading, summed
+/// before it is spread).
+///
+/// The §12 spread of one grain is a difference of its cumulative volume
+/// fraction at the cell faces, `(2 + 3s − s³)/4` with `s = (z_face − z_c)/r`
+/// clipped to `[−1, 1]`. Between the points `z_face ± r` that quantity is,
+/// face by face, either a constant (±1 after the clip) or one cubic in the
+/// centre height `z_c`. So the heights are cut at every face and every
+/// `face ± r` (up to three intervals per cell); within one interval the sum
+/// over its grains of `weight·(3s − s³)` at any face is a cubic in the face's
+/// height whose coefficients are the first four moments of the grains'
+/// heights (taken about the interval's lower end, in units of `r`, so that
+/// the cubic stays well conditioned). [`SourceMoments::add`] costs a few
+/// operations per grain; [`SourceMoments::spread_into`] spreads each
+/// interval that received grains as a single sphere would be spread. The
+/// result equals the grain-by-grain [`ColumnGrid::spread_sphere`] up to
+/// round-off, which a test checks on real coupled runs.
+#[derive(Debug, Clone)]
+pub struct SourceMoments {
+    grid: ColumnGrid,
+    /// Cell heights per radius, `Δy/r`.
+    dy_over_r: f64,
+    /// `r/Δy`.
+    r_over_dy: f64,
+    /// Lower ends of the intervals within a cell, in cells: 0, and the
+    /// fractional parts of `±r/Δy` in increasing order; then 1.
+    offsets: [f64; 4],
+    /// Index of the lowest cell of the lattice (below the wall: negative).
+    first_cell: i64,
+    /// Lattice cells covered: a grain outside them touches no interior face.
+    cells: i64,
+    /// `Σ w·[1, τ, τ², τ³]` per interval, `τ` the height above its lower end
+    /// over `r`.
+    moments: Vec<[f64; 4]>,
+    used: Vec<bool>,
+    touched: Vec<u32>,
+    /// Weights of grains wholly below (above) every interior face: they go
+    /// to the first (last) cell.
+    below: f64,
+    above: f64,
+}
+
+impl SourceMoments {
+    /// Moments for spheres of radius `r` on `grid`, none gathered yet.
+    pub fn new(grid: ColumnGrid, r: f64) -> SourceMoments {
+        let r_over_dy = r / grid.dy;
+        let frac = r_over_dy - r_over_dy.floor();
+        let (o1, o2) = if frac <= 1.0 - frac {
+            (frac, 1.0 - frac)
+        } else {
+            (1.0 - frac, frac)
+        };
+        let n = grid.n as f64;
+        // the lowest interior face is 1, the highest n − 1: a grain whose
+        // centre lies more than r below face 1 or above face n − 1 (with a
+        // whole cell of margin) reaches none of them
+        let first_cell = (1.0 - r_over_dy).floor() as i64 - 1;
+        let last_cell = ((n - 1.0) + r_over_dy).ceil() as i64 + 1;
+        let cells = last_cell - first_cell + 1;
+        SourceMoments {
+            grid,
+            dy_over_r: grid.dy / r,
+            r_over_dy,
+            offsets: [0.0, o1, o2, 1.0],
+            first_cell,
+            cells,
+            moments: vec![[0.0; 4]; 3 * cells as usize],
+            used: vec![false; 3 * cells as usize],
+            touched: Vec::new(),
+            below: 0.0,
+            above: 0.0,
+        }
+    }
+
+    /// Gather one sphere centred at height `zc` with `weight`.
+    #[inline]
+    pub fn add(&mut self, zc: f64, weight: f64) {
+        let u = (zc - self.grid.z0) / self.grid.dy; // height in cells
+        let cell = u.floor();
+        let k = cell as i64 - self.first_cell;
+        if k < 0 {
+            self.below += weight;
+            return;
+        }
+        if k >= self.cells {
+            self.above += weight;
+            return;
+        }
+        let phi = u - cell;
+        let sub = usize::from(phi >= self.offsets[1]) + usize::from(phi >= self.offsets[2]);
+        let bin = 3 * k as usize + sub;
+        let tau = (u - (cell + self.offsets[sub])) * self.dy_over_r;
+        let (t2, w) = (tau * tau, weight);
+        let m = &mut self.moments[bin];
+        m[0] += w;
+        m[1] += w * tau;
+        m[2] += w * t2;
+        m[3] += w * t2 * tau;
+        if !self.used[bin] {
+            self.used[bin] = true;
+            self.touched.push(bin as u32);
+        }
+    }
+
+    /// Add the spread of everything gathered into `out` (one value per
+    /// cell, as [`ColumnGrid::spread_sphere`] adds) and start afresh.
+    pub fn spread_into(&mut self, out: &mut [f64]) {
+        let n = self.grid.n;
+        let last = n as i64 - 1;
+        for &bin in &self.touched {
+            let bin = bin as usize;
+            let [m0, m1, m2, m3] = self.moments[bin];
+            self.moments[bin] = [0.0; 4];
+            self.used[bin] = false;
+            let cell = (bin / 3) as i64 + self.first_cell;
+            let sub = bin % 3;
+            let lower = cell as f64 + self.offsets[sub]; // in cells above z0
+            let mid = 0.5 * (lower + cell as f64 + self.offsets[sub + 1]);
+            // faces j with |z_j − z| < r for every z of the interval
+            let j1 = (mid - self.r_over_dy).floor() as i64 + 1;
+            let j2 = (mid + self.r_over_dy).ceil() as i64 - 1;
+            // Σ w·(3s − s³), s = D − τ, D = (z_j − lower)/r, as a cubic in D
+            let (c3, c2, c1, c0) = (-m0, 3.0 * m1, 3.0 * (m0 - m2), m3 - 3.0 * m1);
+            let face = |j: i64| -> f64 {
+                if j <= 0 {
+                    -2.0 * m0 // the wall face: everything below goes to cell 0
+                } else if j > last {
+                    2.0 * m0 // the surface face: everything above to cell n − 1
+                } else if j < j1 {
+                    -2.0 * m0 // the face lies r or more below the interval
+                } else if j > j2 {
+                    2.0 * m0 // … or r or more above it
+                } else {
+                    let d = (j as f64 - lower) * self.dy_over_r;
+                    ((c3 * d + c2) * d + c1) * d + c0
+                }
+            };
+            let lo = (j1 - 1).clamp(0, last);
+            let hi = j2.clamp(0, last);
+            let mut at_lower = face(lo);
+            for c in lo..=hi {
+                let at_upper = face(c + 1);
+                out[c as usize] += 0.25 * (at_upper - at_lower);
+                at_lower = at_upper;
+            }
+        }
+        self.touched.clear();
+        out[0] += self.below;
+        out[n - 1] += self.above;
+        (self.below, self.above) = (0.0, 0.0);
+    }
+}
+
 /// Both sides of the discrete sum rule of one update (MODEL §12), m²/s²:
 /// `Σ (U_j − U°_j)·Δy/Δt_f` and `G·H − c_w·U_0 − Σ F_j·Δy`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -145,8 +299,6 @@ pub struct Column {
     scaled_for: f64,
     /// `(κ/ln(z_c0/z0))²`, the wall-function factor of `c_w`.
     wall_factor: f64,
-    /// Largest `|U_j − U°_j|` of the last update, m/s.
-    last_change: f64,
     /// The solve's scratch: `1/d'_j` times the eliminated right-hand side,
     /// and the coupling `α_{j+½}/d'_j` to the cell above.
     reduced_rhs: Vec<f64>,
@@ -157,6 +309,43 @@ pub struct Column {
 /// so that their ratios stay exact.
 const MINOR_LIMIT: f64 = f64::from_bits((1023 + 600) << 52);
 const MINOR_RESCALE: f64 = f64::from_bits((1023 - 600) << 52);
+
+/// One sweep of the elimination in [`Column::update`]: the last two leading
+/// minors, the last inverse pivot and the last eliminated right-hand side.
+struct Elimination {
+    minor: f64,
+    minor_before: f64,
+    inverse_pivot: f64,
+    eliminated: f64,
+}
+
+impl Elimination {
+    fn new() -> Elimination {
+        Elimination {
+            minor: 1.0,
+            minor_before: 0.0,
+            inverse_pivot: 0.0,
+            eliminated: 0.0,
+        }
+    }
+
+    /// Eliminate the next row, `diag·x − done·x_done − next·x_next = rhs`,
+    /// whose neighbour `x_done` was the previous row: returns `(R, r)` with
+    /// `x = R + r·x_next`.
+    #[inline(always)]
+    fn row(&mut self, diag: f64, done: f64, next: f64, rhs: f64) -> (f64, f64) {
+        let next_minor = diag * self.minor - done * done * self.minor_before;
+        let inverse_pivot = self.minor / next_minor;
+        let eliminated = rhs + done * self.inverse_pivot * self.eliminated;
+        (self.minor_before, self.minor) = (self.minor, next_minor);
+        if self.minor > MINOR_LIMIT {
+            self.minor *= MINOR_RESCALE;
+            self.minor_before *= MINOR_RESCALE;
+        }
+        (self.inverse_pivot, self.eliminated) = (inverse_pivot, eliminated);
+        (inverse_pivot * eliminated, next * inverse_pivot)
+    }
+}
 
 impl Column {
     /// A column on `grid` starting at the log law at the cell centres.
@@ -175,7 +364,6 @@ impl Column {
             lm2,
             scaled_for: f64::NAN,
             wall_factor: grid.wall_factor(),
-            last_change: 0.0,
             reduced_rhs: vec![0.0; n],
             reduced_upper: vec![0.0; n],
         }
@@ -191,9 +379,13 @@ impl Column {
     /// both sides of the sum rule.
     ///
     /// The matrix is symmetric tridiagonal, `−α_{j−½}, 1 + α_{j−½} + α_{j+½},
-    /// −α_{j+½}`. The elimination (Thomas) is done with the pivots as ratios
-    /// of leading minors, `d'_j = p_j/p_{j−1}`, `p_j = diag_j·p_{j−1} −
-    /// α_{j−½}²·p_{j−2}`: no division in the chain from row to row.
+    /// −α_{j+½}`. It is eliminated from both ends at once towards the middle
+    /// row `m = n/2` (a twisted factorisation: two independent recurrences,
+    /// which the processor overlaps, each half as long as one Thomas sweep),
+    /// and the back substitution runs from the middle outwards. Each
+    /// elimination keeps its pivots as ratios of leading minors, `d'_j =
+    /// p_j/p_{j−1}`, `p_j = diag_j·p_{j−1} − α²·p_{j−2}`: no division in the
+    /// chain from row to row.
     pub fn update(&mut self, source: &[f64], dt_f: f64) -> SumRule {
         let g = self.grid;
         let n = g.n;
@@ -209,72 +401,108 @@ impl Column {
         let c_w = self.wall_factor * self.u[0].abs();
         let u = &mut self.u[..n];
         let reduced_rhs = &mut self.reduced_rhs[..n];
-        let reduced_upper = &mut self.reduced_upper[..n];
+        let reduced_other = &mut self.reduced_upper[..n];
         let lm2_scaled = &self.lm2_scaled[..n - 1];
+        let source = &source[..n];
         // row j, with the coefficients from U° (MODEL §12):
         // (U_j − U°_j)/Δt_f = (φ_{j+½} − φ_{j−½})/Δy + G − F_j, i.e.
         // −α_{j−½}·U_{j−1} + (1 + α_{j−½} + α_{j+½})·U_j − α_{j+½}·U_{j+1}
         //   = U°_j + Δt_f·(G − F_j),
         // α_{j+½} = ν_{j+½}·Δt_f/Δy², ν_{j+½} = l_m²·|U°_{j+1} − U°_j|/Δy,
         // α_{n−½} = 0 (surface), α_{−½} = c_w·Δt_f/Δy (wall, diagonal only)
-        let mut below = c_w * dt_f / g.dy;
-        let mut coupling_below = 0.0; // α_{j−½} between cells j−1 and j
-        let (mut minor, mut minor_before) = (1.0, 0.0); // p_{j−1}, p_{j−2}
-        let (mut inverse_pivot_below, mut eliminated_below) = (0.0, 0.0);
-        let mut drag_sum = 0.0;
-        for j in 0..n {
-            let above = if j + 1 < n {
-                lm2_scaled[j] * (u[j + 1] - u[j]).abs()
-            } else {
-                0.0
-            };
-            let diag = 1.0 + below + above;
-            let rhs = u[j] + dt_f * (g.driving - source[j]);
-            drag_sum += source[j];
-            let next_minor = diag * minor - coupling_below * coupling_below * minor_before;
-            let inverse_pivot = minor / next_minor;
-            let eliminated = rhs + coupling_below * inverse_pivot_below * eliminated_below;
-            reduced_rhs[j] = inverse_pivot * eliminated;
-            reduced_upper[j] = above * inverse_pivot;
-            (minor_before, minor) = (minor, next_minor);
-            if minor > MINOR_LIMIT {
-                minor *= MINOR_RESCALE;
-                minor_before *= MINOR_RESCALE;
+        let alpha = |j: usize| lm2_scaled[j] * (u[j + 1] - u[j]).abs();
+        let rhs = |j: usize| u[j] + dt_f * (g.driving - source[j]);
+        let m = n / 2;
+        // rows 0 … m−1 from the wall up (x_j = R_j + r_j·x_{j+1}) and rows
+        // n−1 … m+1 from the surface down (x_j = R_j + r_j·x_{j−1})
+        let (mut up, mut down) = (Elimination::new(), Elimination::new());
+        let mut below = c_w * dt_f / g.dy; // α_{j−½} of the upward sweep (wall)
+        let mut up_coupling = 0.0; // the same, as the coupling to row j−1
+        let mut above = 0.0; // α_{j+½} of the downward sweep (surface)
+        let (mut drag_up, mut drag_down) = (0.0, 0.0);
+        let rows_down = n - 1 - m;
+        for k in 0..m {
+            let j = k;
+            let a_up = alpha(j);
+            let (r, c) = up.row(1.0 + below + a_up, up_coupling, a_up, rhs(j));
+            (reduced_rhs[j], reduced_other[j]) = (r, c);
+            drag_up += source[j];
+            (below, up_coupling) = (a_up, a_up);
+            if k < rows_down {
+                let i = n - 1 - k;
+                let a_down = alpha(i - 1);
+                let (r, c) = down.row(1.0 + a_down + above, above, a_down, rhs(i));
+                (reduced_rhs[i], reduced_other[i]) = (r, c);
+                drag_down += source[i];
+                above = a_down;
             }
-            (inverse_pivot_below, eliminated_below) = (inverse_pivot, eliminated);
-            (below, coupling_below) = (above, above);
         }
-        let (mut x_above, mut change, mut largest) = (0.0, 0.0, 0.0_f64);
-        for j in (0..n).rev() {
-            let x = reduced_rhs[j] + reduced_upper[j] * x_above;
-            let du = x - u[j];
-            change += du;
-            largest = largest.max(du.abs());
+        // the middle row m, both neighbours eliminated (rows_down ≤ m; for
+        // m = 0, `below` is the wall term and there is no row below)
+        let (r_below, c_below) = if m > 0 {
+            (reduced_rhs[m - 1], reduced_other[m - 1])
+        } else {
+            (0.0, 0.0)
+        };
+        let (a_above, r_above, c_above) = if m + 1 < n {
+            (alpha(m), reduced_rhs[m + 1], reduced_other[m + 1])
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+        let x_m = (rhs(m) + up_coupling * r_below + a_above * r_above)
+            / (1.0 + below + a_above - up_coupling * c_below - a_above * c_above);
+        drag_up += source[m];
+        let (mut change_up, mut change_down) = (x_m - u[m], 0.0);
+        u[m] = x_m;
+        let (mut x_up, mut x_down) = (x_m, x_m);
+        for k in 0..m {
+            let j = m - 1 - k;
+            let x = reduced_rhs[j] + reduced_other[j] * x_up;
+            change_up += x - u[j];
             u[j] = x;
-            x_above = x;
+            x_up = x;
+            if k < rows_down {
+                let i = m + 1 + k;
+                let x = reduced_rhs[i] + reduced_other[i] * x_down;
+                change_down += x - u[i];
+                u[i] = x;
+                x_down = x;
+            }
         }
-        self.last_change = largest;
-        let drag = drag_sum * g.dy;
+        let drag = (drag_up + drag_down) * g.dy;
         let wall_stress = c_w * self.u[0];
         SumRule {
-            momentum_change: change * g.dy / dt_f,
+            momentum_change: (change_up + change_down) * g.dy / dt_f,
             forcing: g.driving * g.height - wall_stress - drag,
             wall_stress,
             drag,
         }
     }
 
-    /// March without source (`Δt_f = 0.05 s`) until the largest change is
-    /// below `1e-13` m/s (MODEL §12: the grain-free steady state `U_h,clear`).
-    /// Returns the number of updates.
-    pub fn march_to_clear_water(&mut self, zeros: &[f64]) -> usize {
-        for k in 1..=1_000_000 {
-            self.update(zeros, 0.05);
-            if self.last_change < 1e-13 {
-                return k;
-            }
+    /// Set the profile to the column's grain-free steady state `U_h,clear`
+    /// (MODEL.md §12), solved directly rather than marched: at a steady
+    /// state without source, every row of the update says that the stress
+    /// at a face balances the driving of the cells above it,
+    /// `φ_{j+½} = G·(n − 1 − j)·Δy` (`φ_{n−½} = 0` at the surface) and, at
+    /// the wall, `c_w·U_0 = G·H = u*²`. With the coefficients of the steady
+    /// profile itself (`ν_{j+½} ∝ |U_{j+1} − U_j|`, `c_w ∝ |U_0|`), each is
+    /// one quadratic in one unknown: `U_0 = u*·ln(z_c0/z0)/κ` and
+    /// `U_{j+1} − U_j = sqrt(G·(n − 1 − j)·Δy³)/l_m(z_{j+½})`. This is the
+    /// fixed point the march of §12 (`Δt_f = 0.05 s` until the largest
+    /// change is below 1e-13 m/s) converges to, found in O(cells) without
+    /// iterating; `update` from it without source changes `U` by round-off.
+    pub fn set_clear_water(&mut self) {
+        let g = self.grid;
+        let n = g.n;
+        // wall: (κ/ln(z_c0/z0))²·U_0² = G·H
+        let mut u = (g.driving * g.height / self.wall_factor).sqrt();
+        self.u[0] = u;
+        for j in 0..n - 1 {
+            // interior face j+½: l_m²·(ΔU)²/Δy² = G·(n − 1 − j)·Δy
+            let stress = g.driving * (n - 1 - j) as f64 * g.dy;
+            u += g.dy * stress.sqrt() / g.mixing_length(g.z0 + (j + 1) as f64 * g.dy);
+            self.u[j + 1] = u;
         }
-        1_000_000
     }
 }
 
@@ -325,7 +553,7 @@ mod tests {
     fn update_is_the_thomas_solve_of_the_assembled_rows_also_on_fine_grids() {
         // 2,000 cells per d: the leading minors of the elimination pass
         // 2^600 many times (rescaled); the solve must not notice
-        for cells_per_d in [20.0, 2000.0] {
+        for cells_per_d in [20.0, 2000.0, 0.05, 0.1, 0.2, 0.35] {
             let g = ColumnGrid::new(0.116, 0.0605, 0.4, 8.5, 0.004, 0.004, cells_per_d);
             let mut c = Column::new(g);
             let n = g.n;
@@ -380,6 +608,100 @@ mod tests {
                 (rule.momentum_change - rule.forcing).abs() < 1e-9,
                 "{rule:?}"
             );
+        }
+    }
+
+    #[test]
+    fn the_direct_clear_water_state_is_where_the_march_of_section_12_ends() {
+        // MODEL §12's procedure: march the update without source from the
+        // log law with Δt_f = 0.05 s until the largest change is below 1e-13
+        let g = ColumnGrid::new(0.116, 0.0605, 0.4, 8.5, 0.004, 0.004, 20.0);
+        let mut marched = Column::new(g);
+        let zeros = vec![0.0; g.n];
+        let mut updates = 0;
+        loop {
+            let before = marched.u.clone();
+            marched.update(&zeros, 0.05);
+            updates += 1;
+            let largest = (0..g.n)
+                .map(|j| (marched.u[j] - before[j]).abs())
+                .fold(0.0, f64::max);
+            if largest < 1e-13 {
+                break;
+            }
+            assert!(updates < 100_000, "the march does not converge");
+        }
+        let mut direct = Column::new(g);
+        direct.set_clear_water();
+        let worst = (0..g.n)
+            .map(|j| (direct.u[j] / marched.u[j] - 1.0).abs())
+            .fold(0.0, f64::max);
+        eprintln!("{updates} updates of the march end {worst:e} (relative) from the direct state");
+        for j in 0..g.n {
+            let (a, b) = (direct.u[j], marched.u[j]);
+            assert!(
+                (a - b).abs() <= 1e-11 * b,
+                "U[{j}]: {a} vs {b} after {updates} updates"
+            );
+        }
+        // a fixed point of the update: one more without source moves it by round-off
+        let before = direct.u.clone();
+        direct.update(&zeros, 0.05);
+        for (j, (&now, &was)) in direct.u.iter().zip(&before).enumerate() {
+            // each row holds to ≈ ε·(1 + 2α)·U, α up to ≈ 900 at mid-depth
+            let change = (now - was).abs();
+            assert!(change <= 1e-12 * was, "U[{j}] changes by {change}");
+        }
+        // and the wall carries the whole driving, τ_w/ρ = G·H = u*²
+        let wall = direct.wall_stress();
+        assert!((wall - 0.116 * 0.116).abs() < 1e-15, "{wall}");
+    }
+
+    #[test]
+    fn moments_spread_as_every_sphere_spread_alone() {
+        use rand::{RngExt, SeedableRng};
+        let paper = ColumnGrid::new(0.116, 0.0605, 0.4, 8.5, 0.004, 0.004, 20.0);
+        // r/Δy a whole number (the ±r points fall on faces) and a half
+        let whole = ColumnGrid {
+            dy: 0.0002,
+            n: 300,
+            ..paper
+        };
+        let half = ColumnGrid {
+            dy: 0.002 / 7.5,
+            n: 226,
+            ..paper
+        };
+        let coarse = ColumnGrid::new(0.116, 0.0605, 0.4, 8.5, 0.004, 0.004, 2.0);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        for g in [paper, whole, half, coarse] {
+            let r = 0.002;
+            let mut moments = SourceMoments::new(g, r);
+            for round in 0..3 {
+                let mut direct = vec![0.0; g.n];
+                for k in 0..2_000 {
+                    // some below the wall and above the surface, most near the bed
+                    let zc = match k % 10 {
+                        0 => rng.random::<f64>() * (g.depth + 4.0 * r) - 2.0 * r,
+                        _ => g.z0 + 0.5 * r + rng.random::<f64>() * 6.0 * r,
+                    };
+                    let w = rng.random::<f64>() - 0.3;
+                    g.spread_sphere(zc, r, w, &mut direct);
+                    moments.add(zc, w);
+                }
+                let mut gathered = vec![0.0; g.n];
+                moments.spread_into(&mut gathered);
+                let scale = direct.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+                for j in 0..g.n {
+                    assert!(
+                        (gathered[j] - direct[j]).abs() <= 1e-13 * scale,
+                        "{} cells, round {round}, cell {j}: {} vs {}",
+                        g.n,
+                        gathered[j],
+                        direct[j]
+                    );
+                }
+            }
         }
     }
 

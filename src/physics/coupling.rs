@@ -2,7 +2,7 @@
 //! of the fluid column, and the profile the grains see,
 //! `U_seen(y) = U_log(y) + ΔU(y)`, `ΔU = U_h − U_h,clear`.
 
-use super::column::{Column, ColumnGrid, SumRule};
+use super::column::{Column, ColumnGrid, SourceMoments, SumRule};
 use super::flow::{Flow, FluidSeen, LogLaw};
 use super::free_flight::drag_coefficient_times_speed;
 use super::params::Params;
@@ -19,25 +19,32 @@ pub struct CoupledProfile {
     /// First centre `z_c0`, m above `y0`.
     first_centre: f64,
     inv_dy: f64,
-    /// `ΔU_j` at the centres, m/s.
-    deviation: Vec<f64>,
+    /// `ΔU_j` at the centres and `ΔU_{j+1} − ΔU_j` (0 after the last), m/s.
+    deviation: Vec<[f64; 2]>,
 }
 
 impl CoupledProfile {
-    /// `ΔU` at `z = y − y0`.
+    /// `ΔU` at `z = y − y0`: linear between centres, constant below the
+    /// first and above the last (the clamp puts `s` on an end centre, where
+    /// the weight of the slope is 0).
     #[inline]
     fn deviation_at(&self, z: f64) -> f64 {
-        let last = self.deviation.len() - 1;
-        let s = (z - self.first_centre) * self.inv_dy;
-        if s <= 0.0 {
-            return self.deviation[0];
-        }
-        if s >= last as f64 {
-            return self.deviation[last];
-        }
+        let last = (self.deviation.len() - 1) as f64;
+        let s = ((z - self.first_centre) * self.inv_dy).clamp(0.0, last);
         let j = s as usize;
-        let w = s - j as f64;
-        self.deviation[j] + w * (self.deviation[j + 1] - self.deviation[j])
+        let [at, slope] = self.deviation[j];
+        at + (s - j as f64) * slope
+    }
+
+    /// Set `ΔU_j = U_j − U_j,clear`.
+    fn set_deviation(&mut self, u: &[f64], clear: &[f64]) {
+        let n = u.len();
+        for j in 0..n {
+            self.deviation[j][0] = u[j] - clear[j];
+        }
+        for j in 0..n - 1 {
+            self.deviation[j][1] = self.deviation[j + 1][0] - self.deviation[j][0];
+        }
     }
 }
 
@@ -59,6 +66,8 @@ impl FluidSeen for CoupledProfile {
 }
 
 /// What one column update reports (MODEL.md §12), for the log and tests.
+/// The profiles are computed when asked for ([`FlowUpdate::u`],
+/// [`FlowUpdate::f`]): most updates are not logged.
 #[derive(Debug, Clone, Copy)]
 pub struct FlowUpdate<'a> {
     /// Step after which it was made (0: the clear-water column).
@@ -67,16 +76,31 @@ pub struct FlowUpdate<'a> {
     pub t: f64,
     /// Cell-centre heights above the bed-sphere centres, m.
     pub y: &'a [f64],
-    /// `U_seen` at the centres, m/s.
-    pub u: &'a [f64],
-    /// The grains' drag per unit volume of the update, `ρ·F_j`, N/m³.
-    pub f: &'a [f64],
     /// Fluid stress on the bed `τ_w`, Pa.
     pub tau_wall: f64,
     /// Grain-borne stress `ρ·Σ F_j·Δy`, Pa.
     pub drag: f64,
     /// Both sides of the sum rule, per density.
     pub sum_rule: SumRule,
+    coupling: &'a Coupling,
+}
+
+impl FlowUpdate<'_> {
+    /// `U_seen` at the centres, `U_log(y_j) + ΔU_j`, m/s.
+    pub fn u(&self) -> Vec<f64> {
+        let c = self.coupling;
+        c.log_at_centres
+            .iter()
+            .zip(&c.profile.deviation)
+            .map(|(law, [dev, _])| law + dev)
+            .collect()
+    }
+
+    /// The grains' drag per unit volume of the update, `ρ·F_j`, N/m³.
+    pub fn f(&self) -> Vec<f64> {
+        let c = self.coupling;
+        c.source.iter().map(|s| c.density * s).collect()
+    }
 }
 
 /// The coupled column of an MPT stage and the source it collects.
@@ -95,8 +119,8 @@ pub struct Coupling {
     /// Multiplies the source: 1 in every run; tests set 0 to check that a
     /// coupled run without drag is the clear-water run bit for bit.
     pub source_factor: f64,
-    /// Sum over the steps of the current window of the per-step `F_j`.
-    window_source: Vec<f64>,
+    /// The window's per-step sources, gathered as moments by height.
+    moments: SourceMoments,
     steps_in_window: u64,
     /// Mean `F_j` of the last update, m/s².
     source: Vec<f64>,
@@ -105,21 +129,26 @@ pub struct Coupling {
     centres_y: Vec<f64>,
     /// `U_log` at the centres (constant), m/s.
     log_at_centres: Vec<f64>,
-    seen_at_centres: Vec<f64>,
-    force_cells: Vec<f64>,
     last: SumRule,
     /// Updates whose source was zero everywhere at the clear state, skipped.
     pub skipped_updates: u64,
 }
 
 impl Coupling {
-    /// The column of `grid` for the flow `log_law`, marched to its
-    /// grain-free steady state, which the stage starts from.
-    pub fn new(grid: ColumnGrid, log_law: LogLaw, fluid_every: u64, density: f64) -> Coupling {
+    /// The column of `grid` for the flow `log_law`, at its grain-free
+    /// steady state (solved directly: [`Column::set_clear_water`]), which
+    /// the stage starts from; the source of grains of diameter `d`.
+    pub fn new(
+        grid: ColumnGrid,
+        log_law: LogLaw,
+        fluid_every: u64,
+        density: f64,
+        d: f64,
+    ) -> Coupling {
         let n = grid.n;
         let mut column = Column::new(grid);
         let zeros = vec![0.0; n];
-        column.march_to_clear_water(&zeros);
+        column.set_clear_water();
         let centres_y: Vec<f64> = (0..n)
             .map(|j| log_law.zero_level + grid.centre(j))
             .collect();
@@ -135,19 +164,17 @@ impl Coupling {
                 log_law,
                 first_centre: grid.centre(0),
                 inv_dy: 1.0 / grid.dy,
-                deviation: zeros.clone(),
+                deviation: vec![[0.0; 2]; n],
             },
             fluid_every,
             density,
             source_factor: 1.0,
-            window_source: zeros.clone(),
+            moments: SourceMoments::new(grid, 0.5 * d),
             steps_in_window: 0,
-            source: zeros.clone(),
+            source: zeros,
             at_clear: true,
             centres_y,
-            seen_at_centres: log_at_centres.clone(),
             log_at_centres,
-            force_cells: zeros,
             last,
             skipped_updates: 0,
         }
@@ -160,7 +187,6 @@ impl Coupling {
     pub fn add_step_source(&mut self, sys: &System, p: &Params, fluct: Option<&[[f64; 2]]>) {
         let g = self.column.grid;
         let d = p.diameter;
-        let r = 0.5 * d;
         let per_cell = self.source_factor / (sys.length * d * g.dy);
         // the grain's mass over ρ times K: s·A3·d³·K
         let mass_k = p.density_ratio * A3 * d * d * d * p.motion.drag_factor;
@@ -173,8 +199,7 @@ impl Coupling {
             let speed = (wu * wu + wv * wv).sqrt();
             // f/ρ = s·A3·d³·K·C_D·|w|·(U_f − u)  (the drag term of Eq. 1 times the grain's mass)
             let f = mass_k * drag_coefficient_times_speed(p, speed) * wu;
-            let zc = k.y - zero_level;
-            g.spread_sphere(zc, r, f * per_cell, &mut self.window_source);
+            self.moments.add(k.y - zero_level, f * per_cell);
         }
         self.steps_in_window += 1;
     }
@@ -187,10 +212,11 @@ impl Coupling {
             return None;
         }
         let steps = self.steps_in_window.max(1) as f64;
-        for (s, w) in self.source.iter_mut().zip(self.window_source.iter_mut()) {
+        self.source.iter_mut().for_each(|s| *s = 0.0);
+        self.moments.spread_into(&mut self.source);
+        for s in &mut self.source {
             // the F of an update is the plain mean of the per-step F
-            *s = *w / steps;
-            *w = 0.0;
+            *s /= steps;
         }
         self.steps_in_window = 0;
         if self.at_clear && self.source.iter().all(|&f| f == 0.0) {
@@ -205,31 +231,29 @@ impl Coupling {
             self.last = self
                 .column
                 .update(&self.source, dt * self.fluid_every as f64);
-            for j in 0..self.clear.len() {
-                self.profile.deviation[j] = self.column.u[j] - self.clear[j];
-            }
+            self.profile.set_deviation(&self.column.u, &self.clear);
         }
         Some(self.report(step, step as f64 * dt))
     }
 
     /// The column as it stands (after the last update; at step 0 the
     /// clear-water column).
-    pub fn report(&mut self, step: u64, t: f64) -> FlowUpdate<'_> {
-        for j in 0..self.centres_y.len() {
-            // U_seen at the centre: U_log(y_j) + ΔU_j
-            self.seen_at_centres[j] = self.log_at_centres[j] + self.profile.deviation[j];
-            self.force_cells[j] = self.density * self.source[j];
-        }
+    pub fn report(&self, step: u64, t: f64) -> FlowUpdate<'_> {
         FlowUpdate {
             step,
             t,
             y: &self.centres_y,
-            u: &self.seen_at_centres,
-            f: &self.force_cells,
             tau_wall: self.density * self.last.wall_stress,
             drag: self.density * self.last.drag,
             sum_rule: self.last,
+            coupling: self,
         }
+    }
+
+    /// `F_j` of the last update, m/s² (the mean per-step source of MODEL
+    /// §12; zero before the first).
+    pub fn source(&self) -> &[f64] {
+        &self.source
     }
 
     /// `U_h,clear` at the centres, m/s.

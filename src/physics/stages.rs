@@ -422,6 +422,10 @@ pub enum PlacementError {
     },
 }
 
+/// Draws of [`place_grains_until`] between two questions to its `keep_going`
+/// (a draw costs well under a microsecond, so this is at most a few ms).
+pub const PLACEMENT_DRAWS_PER_CHECK: u64 = 4096;
+
 /// MPT initial placement (MODEL.md §8.3): `x` uniform in `[0, L)`, `(y, u, v)`
 /// drawn from the SPT pool; a draw that overlaps a placed grain (minimum
 /// image) or a bed sphere (`y < y_c(x)`) is drawn again.
@@ -432,6 +436,21 @@ pub fn place_grains<R: Rng + ?Sized>(
     pool: &[[f64; 3]],
     rng: &mut R,
 ) -> Result<Vec<Grain>, PlacementError> {
+    place_grains_until(n, length, d, pool, rng, || true).map(|g| g.expect("never stopped"))
+}
+
+/// [`place_grains`], asking `keep_going` every
+/// [`PLACEMENT_DRAWS_PER_CHECK`] draws (a crowded control volume may take
+/// up to `10,000·N` draws before it is found too crowded); `Ok(None)` when
+/// it said stop.
+pub fn place_grains_until<R: Rng + ?Sized>(
+    n: u32,
+    length: f64,
+    d: f64,
+    pool: &[[f64; 3]],
+    rng: &mut R,
+    mut keep_going: impl FnMut() -> bool,
+) -> Result<Option<Vec<Grain>>, PlacementError> {
     if pool.is_empty() {
         return Err(PlacementError::EmptyPool);
     }
@@ -451,6 +470,9 @@ pub fn place_grains<R: Rng + ?Sized>(
                 length,
                 attempts,
             });
+        }
+        if attempts % PLACEMENT_DRAWS_PER_CHECK == 0 && attempts > 0 && !keep_going() {
+            return Ok(None);
         }
         attempts += 1;
         let x = rng.random::<f64>() * length;
@@ -480,7 +502,7 @@ pub fn place_grains<R: Rng + ?Sized>(
             xu: x,
         });
     }
-    Ok(grains)
+    Ok(Some(grains))
 }
 
 #[cfg(test)]

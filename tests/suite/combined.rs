@@ -59,7 +59,7 @@ fn paper_grid() -> (Config, ColumnGrid) {
 fn clear_column() -> Column {
     let (_, g) = paper_grid();
     let mut c = Column::new(g);
-    c.march_to_clear_water(&vec![0.0; g.n]);
+    c.set_clear_water();
     c
 }
 
@@ -222,7 +222,7 @@ impl Observer for Collect {
     }
     fn flow_update(&mut self, u: &FlowUpdate) -> Result<(), Self::Error> {
         self.rules.push((u.step, u.sum_rule));
-        self.profiles.push(u.u.to_vec());
+        self.profiles.push(u.u());
         Ok(())
     }
 }
@@ -256,7 +256,7 @@ fn mpt_system(cfg: &Config) -> (System, Pcg64) {
 
 fn coupled_fluid(cfg: &Config, source_factor: f64) -> Fluid {
     let mut fluid = Fluid::clear(cfg.flow());
-    let mut c = Coupling::new(cfg.column_grid(), cfg.flow(), 5, 1000.0);
+    let mut c = Coupling::new(cfg.column_grid(), cfg.flow(), 5, 1000.0, 0.004);
     c.source_factor = source_factor;
     fluid.coupling = Some(c);
     fluid
@@ -293,10 +293,115 @@ fn coupling_without_drag_is_clear_water_bit_for_bit() {
     assert!(clear.states != with_drag.states);
 }
 
+/// The largest `|a_j − b_j|` over the largest `|b_j|`.
+fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let diff = a
+        .iter()
+        .zip(b)
+        .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
+    diff / scale
+}
+
+/// Trace `sys` step by step in `fluid` and, after every step, spread each
+/// grain's drag over the cells directly as MODEL §12 writes it (its
+/// end-of-step state, the profile in force during the step, its
+/// fluctuation; `ColumnGrid::spread_sphere`); at every update, compare the
+/// mean of those with the update's `F`. Returns the updates compared and
+/// the largest relative difference.
+fn direct_spreading_against_the_updates(
+    cfg: &Config,
+    sys: &mut System,
+    rng: &mut Pcg64,
+    fluid: &mut Fluid,
+    steps: u64,
+) -> (usize, f64) {
+    let p = cfg.params();
+    let grid = cfg.column_grid();
+    let (d, r) = (p.diameter, 0.5 * p.diameter);
+    let every = u64::from(cfg.flow.fluid_every);
+    let mut direct = vec![0.0; grid.n];
+    let (mut updates, mut worst) = (0, 0.0_f64);
+    for _ in 0..steps {
+        let before = fluid.coupling.as_ref().unwrap().profile.clone();
+        run_stage(sys, &p, fluid, rng, &mut (), 1, &mut ()).unwrap();
+        let fluct = fluid.turbulence.as_ref().map(|t| t.seen().to_vec());
+        let per_cell = 1.0 / (sys.length * d * grid.dy);
+        for (i, g) in sys.grains.iter().enumerate() {
+            let k = g.kin;
+            let [du, dv] = fluct.as_ref().map_or([0.0, 0.0], |f| f[i]);
+            // MODEL §12: (U_f, V_f) = (U_seen(y) + u', v'), w = (U_f − u, V_f − v)
+            let (wu, wv) = (before.velocity(k.y) + du - k.u, dv - k.v);
+            let speed = (wu * wu + wv * wv).sqrt();
+            // f/ρ = s·A3·d³·K·C_D·|w|·(U_f − u), C_D = C_D∞ + 24/Re
+            let cd_speed = p.drag_coefficient_inf * speed + 24.0 * p.kinematic_viscosity / d;
+            let f = p.density_ratio * std::f64::consts::PI / 6.0
+                * d
+                * d
+                * d
+                * p.motion.drag_factor
+                * cd_speed
+                * wu;
+            let zc = k.y - cfg.flow().zero_level;
+            grid.spread_sphere(zc, r, f * per_cell, &mut direct);
+        }
+        if sys.step % every == 0 {
+            let mean: Vec<f64> = direct.iter().map(|v| v / every as f64).collect();
+            let got = fluid.coupling.as_ref().unwrap().source();
+            worst = worst.max(relative_difference(got, &mean));
+            updates += 1;
+            direct.iter_mut().for_each(|v| *v = 0.0);
+        }
+    }
+    (updates, worst)
+}
+
+#[test]
+fn every_update_spreads_the_source_as_section_12_does_grain_by_grain() {
+    // the paper's 7 grains, coupled and combined (the fluctuations enter
+    // the drag), 10 s: 1,000 updates each
+    for preset in ["coupled", "combined"] {
+        let cfg = Config::preset(preset).unwrap();
+        let (mut sys, mut rng) = mpt_system(&cfg);
+        let mut fluid = coupled_fluid(&cfg, 1.0);
+        if preset == "combined" {
+            let mut t = Langevin::new(cfg.turbulence_model(), 3);
+            t.start_grains(sys.grains.iter().map(|g| g.kin.y));
+            fluid.turbulence = Some(t);
+        }
+        let (updates, worst) =
+            direct_spreading_against_the_updates(&cfg, &mut sys, &mut rng, &mut fluid, 5_000);
+        eprintln!("{preset}: {updates} updates, largest relative difference {worst:e}");
+        assert_eq!(updates, 1_000);
+        assert!(worst <= 1e-12, "{preset}: relative difference {worst}");
+    }
+    // 400 grains over 400 d, 1 s: grains share the height intervals
+    let cfg = Config::preset("coupled").unwrap();
+    let p = cfg.params();
+    let (_, mut rng) = mpt_system(&cfg);
+    let pool: Vec<[f64; 3]> = (0..200)
+        .map(|k| [0.004 * (1.0 + 0.02 * f64::from(k)), 0.8, 0.1])
+        .collect();
+    let length = 400.0 * p.diameter;
+    let grains = place_grains(400, length, p.diameter, &pool, &mut rng).unwrap();
+    let mut sys = System {
+        step: 0,
+        dt: cfg.time.dt,
+        length,
+        grains,
+    };
+    let mut fluid = coupled_fluid(&cfg, 1.0);
+    let (updates, worst) =
+        direct_spreading_against_the_updates(&cfg, &mut sys, &mut rng, &mut fluid, 500);
+    eprintln!("400 grains: {updates} updates, largest relative difference {worst:e}");
+    assert_eq!(updates, 100);
+    assert!(worst <= 1e-12, "400 grains: relative difference {worst}");
+}
+
 #[test]
 fn coupled_profile_is_the_log_law_at_the_clear_state() {
     let cfg = Config::paper();
-    let c = Coupling::new(cfg.column_grid(), cfg.flow(), 5, 1000.0);
+    let c = Coupling::new(cfg.column_grid(), cfg.flow(), 5, 1000.0, 0.004);
     let law = cfg.flow();
     for y in [0.0021, 0.004, 0.01, 0.03, 0.06, 0.1] {
         assert_eq!(c.profile.velocity(y), law.velocity(y), "y = {y}");

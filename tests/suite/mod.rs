@@ -11,6 +11,7 @@ mod record_log;
 mod robustness;
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 mod slurm;
+mod startup;
 mod sweep;
 mod vectors;
 mod viewer;

@@ -239,7 +239,6 @@ fn mpt_system(cfg: &Config) -> (System, Pcg64) {
         &mut rng,
         &mut (),
         steps_in(20.0, cfg.time.dt),
-        &mut (),
     )
     .unwrap()
     .pool;
@@ -273,7 +272,6 @@ fn run_mpt(cfg: &Config, fluid: &mut Fluid, seconds: f64) -> Collect {
         &mut rng,
         &mut obs,
         steps_in(seconds, cfg.time.dt),
-        &mut (),
     )
     .unwrap();
     obs
@@ -324,7 +322,7 @@ fn direct_spreading_against_the_updates(
     let (mut updates, mut worst) = (0, 0.0_f64);
     for _ in 0..steps {
         let before = fluid.coupling.as_ref().unwrap().profile.clone();
-        run_stage(sys, &p, fluid, rng, &mut (), 1, &mut ()).unwrap();
+        run_stage(sys, &p, fluid, rng, &mut (), 1).unwrap();
         let fluct = fluid.turbulence.as_ref().map(|t| t.seen().to_vec());
         let per_cell = 1.0 / (sys.length * d * grid.dy);
         for (i, g) in sys.grains.iter().enumerate() {

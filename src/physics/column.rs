@@ -222,10 +222,12 @@ impl SourceMoments {
         }
     }
 
-    /// Add the spread of everything gathered into `out` (one value per
-    /// cell, as [`ColumnGrid::spread_sphere`] adds) and start afresh.
-    pub fn spread_into(&mut self, out: &mut [f64]) {
+    /// Add the spread of everything gathered, times `scale`, into `out`
+    /// (one value per cell, as [`ColumnGrid::spread_sphere`] adds) and start
+    /// afresh.
+    pub fn spread_into(&mut self, out: &mut [f64], scale: f64) {
         let n = self.grid.n;
+        let quarter = 0.25 * scale;
         let last = n as i64 - 1;
         for &bin in &self.touched {
             let bin = bin as usize;
@@ -260,13 +262,13 @@ impl SourceMoments {
             let mut at_lower = face(lo);
             for c in lo..=hi {
                 let at_upper = face(c + 1);
-                out[c as usize] += 0.25 * (at_upper - at_lower);
+                out[c as usize] += quarter * (at_upper - at_lower);
                 at_lower = at_upper;
             }
         }
         self.touched.clear();
-        out[0] += self.below;
-        out[n - 1] += self.above;
+        out[0] += scale * self.below;
+        out[n - 1] += scale * self.above;
         (self.below, self.above) = (0.0, 0.0);
     }
 }
@@ -690,7 +692,7 @@ mod tests {
                     moments.add(zc, w);
                 }
                 let mut gathered = vec![0.0; g.n];
-                moments.spread_into(&mut gathered);
+                moments.spread_into(&mut gathered, 1.0);
                 let scale = direct.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
                 for j in 0..g.n {
                     assert!(

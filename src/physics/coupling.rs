@@ -39,13 +39,13 @@ impl CoupledProfile {
 
     /// Set `ΔU_j = U_j − U_j,clear`.
     fn set_deviation(&mut self, u: &[f64], clear: &[f64]) {
-        let n = u.len();
-        for j in 0..n {
-            self.deviation[j][0] = u[j] - clear[j];
+        let mut below = u[0] - clear[0];
+        for j in 1..u.len() {
+            let here = u[j] - clear[j];
+            self.deviation[j - 1] = [below, here - below];
+            below = here;
         }
-        for j in 0..n - 1 {
-            self.deviation[j][1] = self.deviation[j + 1][0] - self.deviation[j][0];
-        }
+        self.deviation[u.len() - 1] = [below, 0.0];
     }
 }
 
@@ -212,13 +212,10 @@ impl Coupling {
         if step % self.fluid_every != 0 {
             return None;
         }
+        // the F of an update is the plain mean of the per-step F
         let steps = self.steps_in_window.max(1) as f64;
         self.source.iter_mut().for_each(|s| *s = 0.0);
-        self.moments.spread_into(&mut self.source);
-        for s in &mut self.source {
-            // the F of an update is the plain mean of the per-step F
-            *s /= steps;
-        }
+        self.moments.spread_into(&mut self.source, 1.0 / steps);
         self.steps_in_window = 0;
         if self.at_clear && self.source.iter().all(|&f| f == 0.0) {
             // a column exactly at U_h,clear with zero source is not updated

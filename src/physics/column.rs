@@ -196,8 +196,9 @@ impl SourceMoments {
     #[inline]
     pub fn add(&mut self, zc: f64, weight: f64) {
         let u = (zc - self.grid.z0) / self.grid.dy; // height in cells
-        let cell = u.floor();
-        let k = cell as i64 - self.first_cell;
+        let whole = floor_to_int(u);
+        let cell = whole as f64;
+        let k = whole - self.first_cell;
         if k < 0 {
             self.below += weight;
             return;
@@ -239,38 +240,46 @@ impl SourceMoments {
             let lower = cell as f64 + self.offsets[sub]; // in cells above z0
             let mid = 0.5 * (lower + cell as f64 + self.offsets[sub + 1]);
             // faces j with |z_j − z| < r for every z of the interval
-            let j1 = (mid - self.r_over_dy).floor() as i64 + 1;
-            let j2 = (mid + self.r_over_dy).ceil() as i64 - 1;
+            let j1 = floor_to_int(mid - self.r_over_dy) + 1;
+            let j2 = -floor_to_int(-(mid + self.r_over_dy)) - 1;
+            // faces 1 … n − 1 within r of all of it: ja … jb; the face below
+            // ja is −2·m0 (it is the wall, or r or more below the interval),
+            // the face above jb is +2·m0 (the surface, or r or more above)
+            let (ja, jb) = (j1.max(1), j2.min(last));
+            if ja > jb {
+                // no such face: the interval's spheres lie in one cell, the
+                // one below j1 (clipped to the column)
+                out[(j1 - 1).clamp(0, last) as usize] += quarter * 4.0 * m0;
+                continue;
+            }
+            let (ja, jb) = (ja as usize, jb as usize);
             // Σ w·(3s − s³), s = D − τ, D = (z_j − lower)/r, as a cubic in D
             let (c3, c2, c1, c0) = (-m0, 3.0 * m1, 3.0 * (m0 - m2), m3 - 3.0 * m1);
-            let face = |j: i64| -> f64 {
-                if j <= 0 {
-                    -2.0 * m0 // the wall face: everything below goes to cell 0
-                } else if j > last {
-                    2.0 * m0 // the surface face: everything above to cell n − 1
-                } else if j < j1 {
-                    -2.0 * m0 // the face lies r or more below the interval
-                } else if j > j2 {
-                    2.0 * m0 // … or r or more above it
-                } else {
-                    let d = (j as f64 - lower) * self.dy_over_r;
-                    ((c3 * d + c2) * d + c1) * d + c0
-                }
-            };
-            let lo = (j1 - 1).clamp(0, last);
-            let hi = j2.clamp(0, last);
-            let mut at_lower = face(lo);
-            for c in lo..=hi {
-                let at_upper = face(c + 1);
-                out[c as usize] += quarter * (at_upper - at_lower);
+            let (top, cells) = out[ja - 1..=jb]
+                .split_last_mut()
+                .expect("at least two cells");
+            let mut at_lower = -2.0 * m0;
+            for (k, slot) in cells.iter_mut().enumerate() {
+                let d = ((ja + k) as f64 - lower) * self.dy_over_r;
+                let at_upper = ((c3 * d + c2) * d + c1) * d + c0;
+                *slot += quarter * (at_upper - at_lower);
                 at_lower = at_upper;
             }
+            *top += quarter * (2.0 * m0 - at_lower);
         }
         self.touched.clear();
         out[0] += scale * self.below;
         out[n - 1] += scale * self.above;
         (self.below, self.above) = (0.0, 0.0);
     }
+}
+
+/// `⌊x⌋` as an integer (saturating; 0 for NaN), without a call to `floor`
+/// (the baseline x86-64 target has no rounding instruction).
+#[inline(always)]
+fn floor_to_int(x: f64) -> i64 {
+    let t = x as i64;
+    t - i64::from(t as f64 > x)
 }
 
 /// Both sides of the discrete sum rule of one update (MODEL §12), m²/s²:

@@ -6,8 +6,9 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
-use crate::formulas::{LogLaw, TransportFormula, TurbulenceModel};
+use crate::formulas::{LogLaw, PickupRate, TransportFormula, TurbulenceModel};
 use crate::physics::column::ColumnGrid;
+use crate::physics::exchange::ExchangePlan;
 use crate::physics::params::{BroadPhase, MotionCoefficients, Params, ReboundModel};
 use crate::physics::sequence::{CouplingPlan, RunPlan};
 use crate::physics::stages::SizingRule;
@@ -42,6 +43,11 @@ pub struct Config {
     pub mpt: MptConfig,
     /// The recorded log.
     pub log: LogConfig,
+    /// Entrainment and deposition (MODEL.md §15, with `bed.exchange =
+    /// "rate"`); logs of earlier versions have no such table and read as
+    /// the preset's values.
+    #[serde(default = "ExchangeConfig::nakagawa_tsujimoto")]
+    pub exchange: ExchangeConfig,
 }
 
 /// The grains (§3, §9).
@@ -75,7 +81,7 @@ pub struct FluidConfig {
 /// Interphase momentum transfer (MODEL.md §12).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Coupling {
+pub enum CouplingMode {
     /// Clear water: the grains do not act on the flow (the paper).
     None,
     /// The grains' drag is the momentum sink of a 1-D fluid column (MPT).
@@ -85,7 +91,7 @@ pub enum Coupling {
 /// Turbulent fluctuations seen by the grains (MODEL.md §13).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Turbulence {
+pub enum TurbulenceMode {
     /// No fluctuations (the paper).
     None,
     /// A Langevin process per grain with Nezu & Nakagawa's intensities.
@@ -95,7 +101,7 @@ pub enum Turbulence {
 /// Flow profile (§2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum FlowProfile {
+pub enum ProfileShape {
     /// Clear-water log law.
     Log,
 }
@@ -105,7 +111,7 @@ pub enum FlowProfile {
 #[serde(deny_unknown_fields)]
 pub struct FlowConfig {
     /// Profile: only "log" now.
-    pub profile: FlowProfile,
+    pub profile: ProfileShape,
     /// Shear velocity `u*`, m/s.
     pub shear_velocity: f64,
     /// Flow depth `h`, m.
@@ -123,13 +129,13 @@ pub struct FlowConfig {
     /// Bulk mean velocity `U_m`, m/s, for the consistency checks.
     pub bulk_velocity: f64,
     /// "none" (paper) or "two-way" (§12).
-    pub coupling: Coupling,
+    pub coupling: CouplingMode,
     /// Column cells per grain diameter `c` (§12).
     pub cells_per_d: f64,
     /// Steps between column updates (§12).
     pub fluid_every: u32,
     /// "none" (paper) or "langevin" (§13).
-    pub turbulence: Turbulence,
+    pub turbulence: TurbulenceMode,
 }
 
 /// The bed (§4).
@@ -144,6 +150,53 @@ pub struct BedConfig {
     pub restitution_normal: f64,
     /// Protrusion height `Δ_b/d` of Eq. 6.
     pub protrusion: f64,
+    /// How the MPT stage's grains leave and join the flow: "immediate"
+    /// (§7, the paper; absent in logs of earlier versions) or "rate" (§15).
+    #[serde(default)]
+    pub exchange: ExchangeMode,
+}
+
+/// How grains leave and join the flow in the MPT stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExchangeMode {
+    /// §7: a stopped grain is picked up at once; `N` stays the sizing's.
+    #[default]
+    Immediate,
+    /// §15: a stopped grain is deposited; grains are entrained from the bed
+    /// at the pick-up rate.
+    Rate,
+}
+
+/// Entrainment from the bed (MODEL.md §15): Nakagawa & Tsujimoto's pick-up
+/// rate and the cap on `N`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExchangeConfig {
+    /// `F0` of the pick-up rate.
+    pub f0: f64,
+    /// `k_p` of the pick-up rate.
+    pub k_p: f64,
+    /// Critical Shields number `θ_c` of the pick-up rate.
+    pub theta_c: f64,
+    /// Exponent `m` of the pick-up rate.
+    pub m: f64,
+    /// Most grains in motion (unset: `4·n_b`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_particles: Option<u32>,
+}
+
+impl ExchangeConfig {
+    /// Nakagawa & Tsujimoto (1980), the presets' values (MODEL.md §15).
+    pub fn nakagawa_tsujimoto() -> ExchangeConfig {
+        ExchangeConfig {
+            f0: 0.03,
+            k_p: 0.7,
+            theta_c: 0.05,
+            m: 3.0,
+            max_particles: None,
+        }
+    }
 }
 
 /// Particle collisions (§5).
@@ -239,7 +292,7 @@ impl LogConfig {
     /// The log writer's options.
     pub fn writer_options(&self) -> crate::log::writer::WriterOptions {
         crate::log::writer::WriterOptions {
-            library: crate::record::software(),
+            library: crate::software(),
             chunk_size: self.chunk_size,
             chunk_span: crate::log::topics::time_to_nanos(self.chunk_span),
             compression_level: self.compression_level,
@@ -278,6 +331,12 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("bed.restitution_tangential", "Tangential restitution e of Eq. 4, in [0, 1]."),
     ("bed.restitution_normal", "Normal restitution f of Eq. 4, in [0, 1]."),
     ("bed.protrusion", "Protrusion height Δ_b/d of Eq. 6 (dimensionless)."),
+    ("bed.exchange", "How grains leave and join the flow in the MPT stage: \"immediate\" (a stopped grain is picked up at once, N stays the sizing's: the paper, MODEL §7) or \"rate\" (a stopped grain is deposited and grains are entrained from the bed at Nakagawa & Tsujimoto's pick-up rate: the bed sets N and the transport rate is a result, MODEL §15). SPT and the sizing are unchanged."),
+    ("exchange.f0", "F0 of the pick-up rate p_s = F0·θ_f·(1 − k_p·θ_c/θ_f)^m·sqrt((s−1)g/d), dimensionless, > 0 (Nakagawa & Tsujimoto 1980). MODEL §15; used with bed.exchange = \"rate\"."),
+    ("exchange.k_p", "k_p of the pick-up rate, dimensionless, > 0: no pick-up at θ_f ≤ k_p·θ_c. MODEL §15."),
+    ("exchange.theta_c", "Critical Shields number θ_c of the pick-up rate, dimensionless, > 0. MODEL §15."),
+    ("exchange.m", "Exponent m of the pick-up rate, dimensionless, > 0. MODEL §15."),
+    ("exchange.max_particles", "Most grains in motion in the MPT stage (a bound of the option, not physics): an entrainment beyond it is not made and is counted as a cap hit. Unset: 4·n_b. At least the stage's initial N. MODEL §15."),
     ("collision.restitution_tangential", "Tangential restitution e_p of Eq. 12, in [0, 1]."),
     ("collision.restitution_normal", "Normal restitution f_p of Eq. 12, in [0, 1]."),
     ("collision.max_events_per_grain", "Cap on the events (bed, collision, segment correction) one grain takes part in within one step, against runaway loops (MODEL §5); a grain that reaches it has its further events in the step dropped, and the step is reported."),
@@ -324,6 +383,14 @@ pub const PRESETS: &[(&str, &str)] = &[
         "combined",
         "The paper's case with both: coupled column and turbulence (MODEL §12–§13).",
     ),
+    (
+        "exchange",
+        "The paper's case with entrainment and deposition: the bed sets N in MPT (MODEL §15).",
+    ),
+    (
+        "exchange-coupled",
+        "The exchange preset with the two-way coupled column: θ_f from the column's τ_w (MODEL §12, §15).",
+    ),
 ];
 
 /// Keys of earlier versions, with what replaced them: named in the error so an
@@ -352,7 +419,7 @@ impl Config {
                 density: 1000.0,
             },
             flow: FlowConfig {
-                profile: FlowProfile::Log,
+                profile: ProfileShape::Log,
                 shear_velocity: 0.116,
                 depth: 0.0605,
                 kappa: 0.4,
@@ -361,16 +428,17 @@ impl Config {
                 zero_level: 0.25,
                 energy_slope: 0.02,
                 bulk_velocity: 1.364,
-                coupling: Coupling::None,
+                coupling: CouplingMode::None,
                 cells_per_d: 20.0,
                 fluid_every: 5,
-                turbulence: Turbulence::None,
+                turbulence: TurbulenceMode::None,
             },
             bed: BedConfig {
                 rebound: ReboundModel::Stochastic,
                 restitution_tangential: 0.75,
                 restitution_normal: 0.75,
                 protrusion: 0.1,
+                exchange: ExchangeMode::Immediate,
             },
             collision: CollisionConfig {
                 restitution_tangential: 0.8,
@@ -399,6 +467,7 @@ impl Config {
                 compression_level: -3,
                 flow_every: 50,
             },
+            exchange: ExchangeConfig::nakagawa_tsujimoto(),
         }
     }
 
@@ -412,13 +481,21 @@ impl Config {
                 c.mpt.duration = 10.0;
                 Ok(c)
             }
+            "exchange" | "exchange-coupled" => {
+                let mut c = Config::paper();
+                c.bed.exchange = ExchangeMode::Rate;
+                if name == "exchange-coupled" {
+                    c.flow.coupling = CouplingMode::TwoWay;
+                }
+                Ok(c)
+            }
             "coupled" | "turbulent" | "combined" => {
                 let mut c = Config::paper();
                 if name != "turbulent" {
-                    c.flow.coupling = Coupling::TwoWay;
+                    c.flow.coupling = CouplingMode::TwoWay;
                 }
                 if name != "coupled" {
-                    c.flow.turbulence = Turbulence::Langevin;
+                    c.flow.turbulence = TurbulenceMode::Langevin;
                 }
                 Ok(c)
             }
@@ -460,7 +537,7 @@ impl Config {
     /// The flow of this config.
     pub fn flow(&self) -> LogLaw {
         match self.flow.profile {
-            FlowProfile::Log => LogLaw::new(
+            ProfileShape::Log => LogLaw::new(
                 self.flow.shear_velocity,
                 self.flow.kappa,
                 self.flow.log_law_constant,
@@ -513,13 +590,25 @@ impl Config {
                 length: sz.length,
             },
             log_law: self.flow(),
-            coupling: (self.flow.coupling == Coupling::TwoWay).then(|| CouplingPlan {
+            coupling: (self.flow.coupling == CouplingMode::TwoWay).then(|| CouplingPlan {
                 grid: self.column_grid(),
                 fluid_every: u64::from(self.flow.fluid_every),
                 density: self.fluid.density,
             }),
-            turbulence: (self.flow.turbulence == Turbulence::Langevin)
+            turbulence: (self.flow.turbulence == TurbulenceMode::Langevin)
                 .then(|| self.turbulence_model()),
+            exchange: (self.bed.exchange == ExchangeMode::Rate).then(|| {
+                let x = &self.exchange;
+                ExchangePlan {
+                    rate: PickupRate {
+                        f0: x.f0,
+                        k_p: x.k_p,
+                        theta_c: x.theta_c,
+                        m: x.m,
+                    },
+                    max_particles: x.max_particles,
+                }
+            }),
         }
     }
 
@@ -571,7 +660,37 @@ impl Config {
         self.validate_flow()?;
         self.validate_contacts()?;
         self.validate_stages()?;
+        self.validate_exchange()?;
         self.validate_log()
+    }
+
+    /// `exchange.*` (MODEL.md §15).
+    fn validate_exchange(&self) -> Result<(), ConfigError> {
+        let x = &self.exchange;
+        for (field, v) in [
+            ("exchange.f0", x.f0),
+            ("exchange.k_p", x.k_p),
+            ("exchange.theta_c", x.theta_c),
+            ("exchange.m", x.m),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(out_of_range(field, v, "a finite number > 0"));
+            }
+        }
+        if let Some(cap) = x.max_particles {
+            // the sized N is checked when the MPT stage starts
+            let n = self.sizing.n_particles.unwrap_or(1);
+            if cap < n {
+                return Err(ConfigError::OutOfRange {
+                    field: "exchange.max_particles".into(),
+                    value: cap.to_string(),
+                    allowed: format!(
+                        "at least the MPT stage's initial N ({n}, sizing.n_particles)"
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// `particle.*`, `fluid.*`.
@@ -729,7 +848,7 @@ impl Config {
                 ),
             ));
         }
-        if self.flow.coupling == Coupling::TwoWay {
+        if self.flow.coupling == CouplingMode::TwoWay {
             let d = self.particle.diameter;
             let grid = self.column_grid();
             if grid.height <= 0.0 {
@@ -875,7 +994,7 @@ pub struct ConsistencyCheck {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// Unknown preset.
-    #[error("unknown preset `{0}`: expected one of paper, short, coupled, turbulent, combined")]
+    #[error("unknown preset `{0}`: expected one of paper, short, coupled, turbulent, combined, exchange, exchange-coupled")]
     UnknownPreset(String),
     /// Not TOML.
     #[error("config file {path} is not valid TOML: {message}")]
@@ -1095,6 +1214,7 @@ mod tests {
         // the optional keys, so that they serialise too
         c.sizing.n_particles = Some(7);
         c.sizing.length = Some(0.188);
+        c.exchange.max_particles = Some(188);
         let mut have = Vec::new();
         keys(&toml::Table::try_from(&c).unwrap(), "", &mut have);
         have.sort();

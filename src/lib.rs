@@ -8,7 +8,13 @@ pub mod cli;
 pub mod config;
 pub mod formulas;
 pub mod log;
+pub mod output;
 pub mod physics;
 pub mod record;
 pub mod stage;
 pub mod sweep;
+
+/// The software name and version written into the header and metadata.
+pub fn software() -> String {
+    format!("bedload {}", env!("CARGO_PKG_VERSION"))
+}

@@ -2,12 +2,13 @@
 //! scene messages and the MCAP writer. Nothing here knows the physics beyond
 //! the message types.
 
+pub mod complete;
 pub mod convert;
 pub mod encoding;
+mod framing;
 pub mod messages;
 pub mod metadata;
 pub mod reader;
-mod records;
 pub mod repair;
 pub mod run;
 pub mod scene;

@@ -272,6 +272,7 @@ fn run_mpt(cfg: &Config, fluid: &mut Fluid, seconds: f64) -> Collect {
         &mut rng,
         &mut obs,
         steps_in(seconds, cfg.time.dt),
+        None,
     )
     .unwrap();
     obs
@@ -322,7 +323,7 @@ fn direct_spreading_against_the_updates(
     let (mut updates, mut worst) = (0, 0.0_f64);
     for _ in 0..steps {
         let before = fluid.coupling.as_ref().unwrap().profile.clone();
-        run_stage(sys, &p, fluid, rng, &mut (), 1).unwrap();
+        run_stage(sys, &p, fluid, rng, &mut (), 1, None).unwrap();
         let fluct = fluid.turbulence.as_ref().map(|t| t.seen().to_vec());
         let per_cell = 1.0 / (sys.length * d * grid.dy);
         for (i, g) in sys.grains.iter().enumerate() {

@@ -164,7 +164,9 @@ impl RunSummary {
 pub trait RecordHooks {
     /// A stage starts with this many steps.
     fn stage_started(&mut self, stage: Stage, steps: u64);
-    /// After each step; `false` stops the run there (the file is finished).
+    /// After each step, and every few milliseconds of the MPT placement
+    /// (with the empty MPT system at step 0); `false` stops the run there
+    /// (the file is finished).
     fn keep_going(&mut self, stage: Stage, sys: &System) -> bool;
     /// A stage ended.
     fn stage_finished(&mut self, stage: Stage, counts: &StageCounts);
@@ -346,8 +348,8 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
             t: f.t,
             step: f.step,
             y: f.y.to_vec(),
-            u: f.u.to_vec(),
-            f: f.f.to_vec(),
+            u: f.u(),
+            f: f.f(),
             tau_wall: f.tau_wall,
             drag: f.drag,
         };
@@ -356,7 +358,7 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
             // the mean flow profile drawn at x = 0 (scale: scene::FLOW_SCALE)
             let stamp = Time::from_nanos(time_to_nanos(f.t));
             self.log
-                .write_json(sc, f.t, &flow_scene(stamp, 0.0, f.y, f.u, 4))?;
+                .write_json(sc, f.t, &flow_scene(stamp, 0.0, f.y, &msg.u, 4))?;
         }
         Ok(())
     }
@@ -560,6 +562,22 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
             .write_metadata(META_SIZING, sizing_record(sizing).to_map())?;
         self.summary.sizing = Some(*sizing);
         Ok(())
+    }
+
+    /// The hooks asked with the stage's empty system at step 0; a stop
+    /// there is an MPT stage of no steps.
+    fn keep_going_before(&mut self, stage: Stage) -> bool {
+        let waiting = System {
+            step: 0,
+            dt: self.cfg.time.dt,
+            length: self.summary.sizing.map_or(0.0, |z| z.length),
+            grains: Vec::new(),
+        };
+        let go = self.hooks.keep_going(stage, &waiting);
+        if !go && stage == Stage::Mpt {
+            self.summary.mpt = Some(StageCounts::default());
+        }
+        go
     }
 }
 

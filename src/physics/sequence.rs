@@ -15,8 +15,8 @@ use super::exchange::{CapError, Exchange, ExchangePlan};
 use super::observer::Observer;
 use super::params::Params;
 use super::stages::{
-    place_grains, run_spt, run_stage, size_control_volume, spt_system, steps_in, Fluid,
-    PlacementError, Sizing, SizingError, SizingRule, StageOutcome,
+    place_grains_until, run_spt, run_stage, size_control_volume, spt_system, steps_in, Fluid,
+    PlacementError, Sizing, SizingError, SizingRule, StageOutcome, StageTotals,
 };
 use super::step::{InvariantViolation, StepError};
 use super::system::System;
@@ -82,9 +82,15 @@ impl RunPlan {
     fn fluid(&self, stage: Stage, turbulence: Option<Langevin>) -> Fluid {
         let mut fluid = Fluid::clear(self.log_law);
         if stage == Stage::Mpt {
-            fluid.coupling = self
-                .coupling
-                .map(|c| Coupling::new(c.grid, self.log_law, c.fluid_every, c.density));
+            fluid.coupling = self.coupling.map(|c| {
+                Coupling::new(
+                    c.grid,
+                    self.log_law,
+                    c.fluid_every,
+                    c.density,
+                    self.params.diameter,
+                )
+            });
         }
         fluid.turbulence = turbulence;
         fluid
@@ -117,6 +123,13 @@ pub trait RunSink {
     ) -> Result<Self::Stage<'_>, Self::Error>;
     /// The control volume was sized (§8.2), between the stages.
     fn sized(&mut self, sizing: &Sizing) -> Result<(), Self::Error>;
+    /// Asked every few milliseconds of a long phase before `stage` opens
+    /// (the MPT placement, §8.3, every
+    /// [`PLACEMENT_DRAWS_PER_CHECK`](super::stages::PLACEMENT_DRAWS_PER_CHECK)
+    /// draws); `false` stops the run there, the stage with no steps.
+    fn keep_going_before(&mut self, _stage: Stage) -> bool {
+        true
+    }
 }
 
 /// The observer of one stage, told how the stage ended.
@@ -241,13 +254,22 @@ pub fn run_sequence<S: RunSink>(
 
     // §8.3: the grains placed from the SPT pool; the turbulence carried on
     // to each of them, in id order (§13)
-    let grains = place_grains(
+    let Some(grains) = place_grains_until(
         sizing.n_particles,
         sizing.length,
         p.diameter,
         &spt.pool,
         &mut rng,
-    )?;
+        || sink.keep_going_before(Stage::Mpt),
+    )?
+    else {
+        outcome.mpt = Some(StageOutcome {
+            totals: StageTotals::default(),
+            completed: false,
+            exchange: None,
+        });
+        return Ok(outcome);
+    };
     let mut sys = System {
         step: 0,
         dt: plan.dt,

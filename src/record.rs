@@ -210,6 +210,9 @@ struct StageRecorder<'a, W: Write + Seek + Send + 'static, H: ?Sized> {
     ch: StageChannels,
     scene_every: u64,
     frames: GrainFrames,
+    /// Ids in the last scene frame, and those gone since (MODEL.md §15).
+    framed: Vec<u32>,
+    gone: Vec<u32>,
     state: State,
     stops: u64,
     pickups: u64,
@@ -402,10 +405,22 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
         if let Some(ch) = self.ch.scene_particles {
             if sys.step % self.scene_every == 0 {
                 let stamp = Time::from_nanos(time_to_nanos(t));
+                // MODEL §15: the grains of the last frame that have left
+                // (ids ascending in both, and never reused)
+                self.gone.clear();
+                let mut now = sys.grains.iter().map(|g| g.id).peekable();
+                for &id in &self.framed {
+                    while now.next_if(|&n| n < id).is_some() {}
+                    if now.peek() != Some(&id) {
+                        self.gone.push(id);
+                    }
+                }
+                self.framed.clear();
+                self.framed.extend(sys.grains.iter().map(|g| g.id));
                 let grains = sys.grains.iter().map(|g| (g.id, g.kin.x, g.kin.y));
-                let frames = &self.frames;
+                let (frames, gone) = (&self.frames, &self.gone);
                 self.log
-                    .write_encoded(ch, t, |out| frames.write(out, stamp, grains))?;
+                    .write_encoded(ch, t, |out| frames.write(out, stamp, gone, grains))?;
             }
         }
         Ok(())
@@ -543,6 +558,8 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
             ch,
             scene_every: u64::from(cfg.log.scene_every),
             frames: GrainFrames::new(cfg.particle.diameter, cfg.log.scene_labels),
+            framed: Vec::new(),
+            gone: Vec::new(),
             state: State::default(),
             stops: 0,
             pickups: 0,

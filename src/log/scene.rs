@@ -3,6 +3,8 @@
 //! Frame `world`: x streamwise, y across the slot, z up. Only the fields the
 //! published schema requires are written, all of them.
 
+use std::fmt::Write as _;
+
 use serde::{Deserialize, Serialize};
 
 /// `{sec, nsec}` time stamp or duration.
@@ -826,13 +828,49 @@ impl GrainFrames {
         }
     }
 
-    /// Append the JSON of `grains_scene(t, d, grains)` to `out`.
-    pub fn write(&self, out: &mut Vec<u8>, t: Time, grains: impl Iterator<Item = (u32, f64, f64)>) {
+    /// Append the JSON of `grains_scene(t, d, grains)` to `out`, with a
+    /// deletion of the entity of each grain in `gone` (grains deposited
+    /// since the last frame, MODEL.md §15; empty otherwise).
+    pub fn write(
+        &self,
+        out: &mut Vec<u8>,
+        t: Time,
+        gone: &[u32],
+        grains: impl Iterator<Item = (u32, f64, f64)>,
+    ) {
         let d = self.diameter;
+        let start = out.len();
         if self.pieces.is_empty() {
             let _ = serde_json::to_writer(&mut *out, &grains_scene(t, d, self.labels, grains));
-            return;
+        } else {
+            self.write_entities(out, t, grains);
         }
+        if !gone.is_empty() {
+            // `{"deletions":[` + one MATCHING_ID deletion per grain + the rest
+            const EMPTY: &[u8] = b"{\"deletions\":[]";
+            if out[start..].starts_with(EMPTY) {
+                let rest = out.split_off(start + EMPTY.len() - 1);
+                for (k, id) in gone.iter().enumerate() {
+                    let sep = if k > 0 { "," } else { "" };
+                    let _ = write!(
+                        ByteWriter(out),
+                        "{sep}{{\"timestamp\":{{\"sec\":{},\"nsec\":{}}},\"type\":0,\"id\":\"grain/{id}\"}}",
+                        t.sec, t.nsec
+                    );
+                }
+                out.extend_from_slice(&rest);
+            }
+        }
+    }
+
+    /// The frame's entities by the template.
+    fn write_entities(
+        &self,
+        out: &mut Vec<u8>,
+        t: Time,
+        grains: impl Iterator<Item = (u32, f64, f64)>,
+    ) {
+        let d = self.diameter;
         out.extend_from_slice(self.head.as_bytes());
         // integers as serde_json writes them (itoa), each formatted once
         let (mut sec, mut nsec, mut idb) = (
@@ -877,15 +915,50 @@ impl GrainFrames {
     }
 }
 
+/// `fmt::Write` into a byte buffer.
+struct ByteWriter<'a>(&'a mut Vec<u8>);
+
+impl std::fmt::Write for ByteWriter<'_> {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        self.0.extend_from_slice(s.as_bytes());
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_frame_deletes_the_entities_of_grains_gone() {
+        let f = GrainFrames::new(0.004, false);
+        let t = Time { sec: 3, nsec: 5 };
+        let mut out = Vec::new();
+        f.write(&mut out, t, &[2, 9], [(4u32, 0.1, 0.006)].into_iter());
+        let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+        let del = v["deletions"].as_array().unwrap();
+        assert_eq!(del.len(), 2);
+        assert_eq!(del[1]["id"], "grain/9");
+        assert_eq!(
+            (
+                del[0]["type"].as_u64(),
+                del[0]["timestamp"]["nsec"].as_u64()
+            ),
+            (Some(0), Some(5))
+        );
+        assert_eq!(v["entities"][0]["id"], "grain/4");
+        // without grains gone, the frame is the plain one
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        f.write(&mut a, t, &[], [(4u32, 0.1, 0.006)].into_iter());
+        f.write_entities(&mut b, t, [(4u32, 0.1, 0.006)].into_iter());
+        assert_eq!(a, b);
+    }
 
     fn both(d: f64, labels: bool, t: Time, grains: &[(u32, f64, f64)]) -> (String, String) {
         let scene = grains_scene(t, d, labels, grains.iter().copied());
         let serde = serde_json::to_string(&scene).unwrap();
         let mut fast = Vec::new();
-        GrainFrames::new(d, labels).write(&mut fast, t, grains.iter().copied());
+        GrainFrames::new(d, labels).write(&mut fast, t, &[], grains.iter().copied());
         (serde, String::from_utf8(fast).unwrap())
     }
 
@@ -945,7 +1018,7 @@ mod tests {
                 ..frames
             };
             let mut out = Vec::new();
-            plain.write(&mut out, t, grains.iter().copied());
+            plain.write(&mut out, t, &[], grains.iter().copied());
             assert_eq!(String::from_utf8(out).unwrap(), serde);
         }
     }

@@ -27,6 +27,7 @@ use std::collections::HashMap;
 use serde::Serialize;
 
 use crate::analysis::decode::StateBuf;
+use crate::config::{Config, ExchangeMode};
 use crate::formulas::{self, PickupRate, TransportFormula, A2, A3};
 use crate::log::messages::{BedCollision, FlowProfile, Pickup, PickupCause};
 
@@ -52,32 +53,24 @@ pub struct ExchangeParams {
 }
 
 impl ExchangeParams {
-    /// From the logged config (JSON); `None` if a value the statistics need
-    /// is missing or not a positive finite number.
-    pub fn from_json(c: &serde_json::Value) -> Option<ExchangeParams> {
-        let num = |a: &str, b: &str| c.get(a)?.get(b)?.as_f64().filter(|v| v.is_finite());
-        let pos = |a: &str, b: &str| num(a, b).filter(|v| *v > 0.0);
-        let rate_mode = c
-            .get("bed")
-            .and_then(|b| b.get("exchange"))
-            .and_then(|e| e.as_str())
-            == Some("rate");
-        let pickup = (|| {
-            Some(PickupRate {
-                f0: pos("exchange", "f0")?,
-                k_p: num("exchange", "k_p")?,
-                theta_c: num("exchange", "theta_c")?,
-                m: num("exchange", "m")?,
-            })
-        })();
+    /// From the logged config (read as `Config`); `None` if a value the
+    /// statistics need is not a positive finite number.
+    pub fn from_config(c: &Config) -> Option<ExchangeParams> {
+        let pos = |v: f64| (v > 0.0 && v.is_finite()).then_some(v);
+        let x = &c.exchange;
         Some(ExchangeParams {
-            rate_mode,
-            d: pos("particle", "diameter")?,
-            density_ratio: num("particle", "density_ratio").filter(|s| *s > 1.0)?,
-            gravity: pos("fluid", "gravity")?,
-            density: pos("fluid", "density")?,
-            u_star: pos("flow", "shear_velocity")?,
-            pickup,
+            rate_mode: c.bed.exchange == ExchangeMode::Rate,
+            d: pos(c.particle.diameter)?,
+            density_ratio: pos(c.particle.density_ratio - 1.0).map(|_| c.particle.density_ratio)?,
+            gravity: pos(c.fluid.gravity)?,
+            density: pos(c.fluid.density)?,
+            u_star: pos(c.flow.shear_velocity)?,
+            pickup: Some(PickupRate {
+                f0: x.f0,
+                k_p: x.k_p,
+                theta_c: x.theta_c,
+                m: x.m,
+            }),
         })
     }
 
@@ -759,14 +752,7 @@ mod tests {
     use super::*;
 
     fn params() -> ExchangeParams {
-        let c = serde_json::json!({
-            "bed": {"exchange": "rate"},
-            "particle": {"diameter": 0.004, "density_ratio": 2.6},
-            "fluid": {"gravity": 9.81, "density": 1000.0},
-            "flow": {"shear_velocity": 0.116},
-            "exchange": {"f0": 0.03, "k_p": 0.7, "theta_c": 0.05, "m": 3},
-        });
-        ExchangeParams::from_json(&c).unwrap()
+        ExchangeParams::from_config(&Config::preset("exchange").unwrap()).unwrap()
     }
 
     fn state(k: u64, ids: &[u32]) -> StateBuf {
@@ -799,15 +785,13 @@ mod tests {
         assert!((ps - 0.2359).abs() < 1e-4, "{ps}");
         // τ_w = ρu*² gives the clear-water θ
         assert!((p.theta_of_tau(1000.0 * 0.116f64.powi(2)) - p.theta_clear()).abs() < 1e-12);
-        let mut c = serde_json::json!({"bed": {"exchange": "immediate"},
-            "particle": {"diameter": 0.004, "density_ratio": 2.6},
-            "fluid": {"gravity": 9.81, "density": 1000.0},
-            "flow": {"shear_velocity": 0.116}});
-        let q = ExchangeParams::from_json(&c).unwrap();
+        let mut c = Config::paper();
+        let q = ExchangeParams::from_config(&c).unwrap();
         assert!(!q.rate_mode);
-        assert!(q.pickup.is_none());
-        c["particle"]["diameter"] = serde_json::json!(0.0);
-        assert!(ExchangeParams::from_json(&c).is_none());
+        // the [exchange] table is in every config (the preset's values)
+        assert_eq!(q.pickup.map(|r| r.f0), Some(0.03));
+        c.particle.diameter = 0.0;
+        assert!(ExchangeParams::from_config(&c).is_none());
     }
 
     #[test]

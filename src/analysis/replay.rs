@@ -546,7 +546,7 @@ impl<'o> Replay<'o> {
             let cfg: crate::config::Config = r.typed_config()?;
             self.params = Some(RunParams::from_config(&cfg)?);
             self.flow_params = Some(FlowParams::from_config(&cfg));
-            self.ex_params = ExchangeParams::from_json(&r.config);
+            self.ex_params = ExchangeParams::from_config(&cfg);
             self.run = Some(r);
         } else if m.name == topics::META_SIZING {
             self.sizing = Some(SizingRecord::from_map(&m.map)?);

@@ -720,6 +720,7 @@ impl Config {
                 self.particle.added_mass_coefficient,
                 self.fluid.gravity,
                 self.particle.slope,
+                self.fluid.kinematic_viscosity,
             ),
             rebound: self.bed.rebound,
             bed_tangential: self.bed.restitution_tangential,

@@ -308,6 +308,20 @@ impl SourceMoments {
     }
 }
 
+/// `Σ x`, in four interleaved partial sums (four independent additions per
+/// round instead of one chain of them).
+fn sum(x: &[f64]) -> f64 {
+    let mut parts = [0.0; 4];
+    let mut quads = x.chunks_exact(4);
+    for q in quads.by_ref() {
+        for (p, v) in parts.iter_mut().zip(q) {
+            *p += v;
+        }
+    }
+    let rest: f64 = quads.remainder().iter().sum();
+    (parts[0] + parts[1]) + (parts[2] + parts[3]) + rest
+}
+
 /// `⌊x⌋` as an integer (saturating; 0 for NaN), without a call to `floor`
 /// (the baseline x86-64 target has no rounding instruction).
 #[inline(always)]
@@ -514,7 +528,7 @@ impl Column {
             change_up += x_up - *u_j;
             *u_j = x_up;
         }
-        let drag = source.iter().sum::<f64>() * g.dy;
+        let drag = sum(source) * g.dy;
         let wall_stress = c_w * self.u[0];
         SumRule {
             momentum_change: (change_up + change_down) * g.dy / dt_f,

@@ -24,9 +24,13 @@ pub struct CoupledProfile {
     inv_dy: f64,
     /// Index of the last centre, `n − 1`, as a float.
     last_centre: f64,
-    /// `ΔU_j` at the centres, m/s, and once more the last (so that the
-    /// slope above the last centre is 0).
-    deviation: Vec<f64>,
+    /// Per centre `j`, `[ΔU_j, ΔU_{j+1} − ΔU_j]` (m/s; the slope 0 at the
+    /// last centre, above which `ΔU` is constant).
+    deviation: Vec<[f64; 2]>,
+    /// Per grain, `[y, U_seen(y)]` at its end-of-step height, kept by the
+    /// source ([`Coupling::add_step_source`]) until the profile changes:
+    /// the next step's first RK4 stage asks for the same value.
+    known: Vec<[f64; 2]>,
 }
 
 impl CoupledProfile {
@@ -36,23 +40,28 @@ impl CoupledProfile {
     #[inline]
     fn deviation_at(&self, z: f64) -> f64 {
         // max then min, not clamp (which checks its bounds at every call);
-        // NaN goes to 0. s is then in [0, n − 1], where the signed
-        // conversion is plain truncation
+        // NaN goes to 0. s is then in [0, n − 1]
         let s = ((z - self.first_centre) * self.inv_dy)
             .max(0.0)
             .min(self.last_centre);
-        let j = s as i64;
-        let (at, next) = (self.deviation[j as usize], self.deviation[j as usize + 1]);
-        at + (s - j as f64) * (next - at)
+        // SAFETY: s is finite and in [0, n − 1] (above), where the
+        // conversion is plain truncation
+        let j = unsafe { s.to_int_unchecked::<u32>() } as usize;
+        let [at, slope] = self.deviation[j];
+        at + (s - j as f64) * slope
     }
 
-    /// Set `ΔU_j = U_j − U_j,clear`.
+    /// Set `ΔU_j = U_j − U_j,clear` (and forget the known values).
     fn set_deviation(&mut self, u: &[f64], clear: &[f64]) {
+        self.known.clear();
         let n = u.len();
-        for ((dev, u_j), clear_j) in self.deviation[..n].iter_mut().zip(u).zip(clear) {
-            *dev = u_j - clear_j;
+        let mut next = u[n - 1] - clear[n - 1];
+        self.deviation[n - 1] = [next, 0.0];
+        for j in (0..n - 1).rev() {
+            let at = u[j] - clear[j];
+            self.deviation[j] = [at, next - at];
+            next = at;
         }
-        self.deviation[n] = self.deviation[n - 1];
     }
 }
 
@@ -65,11 +74,39 @@ impl Flow for CoupledProfile {
     }
 }
 
+/// What grain `i` sees of the coupled profile in a step: `U_seen`, whose
+/// value at the grain's start-of-step height is known from the last step's
+/// source while no update fell between (the same function of `y`, so the
+/// same value: a stored number instead of a logarithm).
+#[derive(Debug, Clone, Copy)]
+pub struct SeenByGrain<'a> {
+    profile: &'a CoupledProfile,
+    /// `y` (as bits) and `U_seen(y)` known; NaN bits when none.
+    known_y: u64,
+    known_u: f64,
+}
+
+impl Flow for SeenByGrain<'_> {
+    #[inline(always)]
+    fn velocity(&self, y: f64) -> f64 {
+        if y.to_bits() == self.known_y {
+            self.known_u
+        } else {
+            self.profile.velocity(y)
+        }
+    }
+}
+
 impl FluidSeen for CoupledProfile {
-    type Seen<'a> = &'a CoupledProfile;
+    type Seen<'a> = SeenByGrain<'a>;
     #[inline]
-    fn seen_by(&self, _: usize) -> &CoupledProfile {
-        self
+    fn seen_by(&self, i: usize) -> SeenByGrain<'_> {
+        let [y, u] = self.known.get(i).copied().unwrap_or([f64::NAN; 2]);
+        SeenByGrain {
+            profile: self,
+            known_y: y.to_bits(),
+            known_u: u,
+        }
     }
 }
 
@@ -100,7 +137,7 @@ impl FlowUpdate<'_> {
         c.log_at_centres
             .iter()
             .zip(&c.profile.deviation)
-            .map(|(law, dev)| law + dev)
+            .map(|(law, [dev, _])| law + dev)
             .collect()
     }
 
@@ -130,6 +167,8 @@ pub struct Coupling {
     /// The window's per-step sources, gathered as moments by height.
     moments: SourceMoments,
     steps_in_window: u64,
+    /// The first step at or after which the next update may fall.
+    next_update: u64,
     /// Mean `F_j` of the last update, m/s² (zero outside `written`).
     source: Vec<f64>,
     written: Range<usize>,
@@ -174,13 +213,15 @@ impl Coupling {
                 first_centre: grid.centre(0),
                 inv_dy: 1.0 / grid.dy,
                 last_centre: (n - 1) as f64,
-                deviation: vec![0.0; n + 1],
+                deviation: vec![[0.0; 2]; n],
+                known: Vec::new(),
             },
             fluid_every,
             density,
             source_factor: 1.0,
             moments: SourceMoments::new(grid, 0.5 * d),
             steps_in_window: 0,
+            next_update: 0,
             source: zeros,
             written: 0..0,
             at_clear: true,
@@ -202,16 +243,26 @@ impl Coupling {
         // the grain's mass over ρ times K: s·A3·d³·K
         let mass_k = p.density_ratio * A3 * d * d * d * p.motion.drag_factor;
         let zero_level = self.profile.log_law.zero_level;
-        for (i, grain) in sys.grains.iter().enumerate() {
+        // first every grain's U_seen at its end-of-step height (independent
+        // evaluations the processor overlaps), kept for the next step
+        let mut known = std::mem::take(&mut self.profile.known);
+        known.clear();
+        known.extend(
+            sys.grains
+                .iter()
+                .map(|g| [g.kin.y, self.profile.velocity(g.kin.y)]),
+        );
+        for (i, (grain, &[_, u_seen])) in sys.grains.iter().zip(&known).enumerate() {
             let k = grain.kin;
             let [du, dv] = fluct.map_or([0.0, 0.0], |f| f[i]);
-            let wu = self.profile.velocity(k.y) + du - k.u;
+            let wu = u_seen + du - k.u;
             let wv = dv - k.v;
             let speed = (wu * wu + wv * wv).sqrt();
             // f/ρ = s·A3·d³·K·C_D·|w|·(U_f − u)  (the drag term of Eq. 1 times the grain's mass)
             let f = mass_k * drag_coefficient_times_speed(p, speed) * wu;
             self.moments.add(k.y - zero_level, f * per_cell);
         }
+        self.profile.known = known;
         self.steps_in_window += 1;
     }
 
@@ -219,9 +270,16 @@ impl Coupling {
     /// column with the window's mean source (MODEL §12) and return what the
     /// update did.
     pub fn after_step(&mut self, step: u64, dt: f64) -> Option<FlowUpdate<'_>> {
-        if step % self.fluid_every != 0 {
+        // steps only go forward: below the next multiple, a comparison
+        // answers (no division every step)
+        if step < self.next_update {
             return None;
         }
+        if step % self.fluid_every != 0 {
+            self.next_update = (step / self.fluid_every + 1) * self.fluid_every;
+            return None;
+        }
+        self.next_update = step + self.fluid_every;
         // the F of an update is the plain mean of the per-step F
         let steps = self.steps_in_window.max(1) as f64;
         self.source[self.written.clone()].fill(0.0);

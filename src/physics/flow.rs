@@ -52,7 +52,8 @@ impl FluidSeen for LogLaw {
 }
 
 /// A mean profile plus each grain's fluctuation `(u', v')` of this step
-/// (MODEL.md §13): grain `i` sees `(U(y) + u'_i, v'_i)`.
+/// (MODEL.md §13): grain `i` sees `(U(y) + u'_i, v'_i)`, `U` what the mean
+/// profile gives grain `i`.
 #[derive(Debug, Clone, Copy)]
 pub struct WithFluctuations<'a, P> {
     /// The mean profile.
@@ -63,35 +64,35 @@ pub struct WithFluctuations<'a, P> {
 
 /// What one grain sees: the mean profile shifted by its fluctuation.
 #[derive(Debug, Clone, Copy)]
-pub struct Fluctuated<'a, P> {
-    profile: &'a P,
+pub struct Fluctuated<S> {
+    profile: S,
     du: f64,
     dv: f64,
 }
 
-impl<P: Flow> Flow for Fluctuated<'_, P> {
-    #[inline]
+impl<S: Flow> Flow for Fluctuated<S> {
+    #[inline(always)]
     fn velocity(&self, y: f64) -> f64 {
         // MODEL §13: U_f = U_seen(y) + u'
         self.profile.velocity(y) + self.du
     }
-    #[inline]
+    #[inline(always)]
     fn vertical_velocity(&self, _y: f64) -> f64 {
         // MODEL §13: V_f = v'
         self.dv
     }
 }
 
-impl<P: Flow> FluidSeen for WithFluctuations<'_, P> {
+impl<P: FluidSeen> FluidSeen for WithFluctuations<'_, P> {
     type Seen<'b>
-        = Fluctuated<'b, P>
+        = Fluctuated<P::Seen<'b>>
     where
         Self: 'b;
     #[inline]
-    fn seen_by(&self, i: usize) -> Fluctuated<'_, P> {
+    fn seen_by(&self, i: usize) -> Self::Seen<'_> {
         let [du, dv] = self.fluctuations[i];
         Fluctuated {
-            profile: self.profile,
+            profile: self.profile.seen_by(i),
             du,
             dv,
         }

@@ -47,16 +47,20 @@ impl Kinematics {
 
 /// Drag coefficient times relative speed, `C_D·|w|` with
 /// `C_D = C_D∞ + 24/Re`, `Re = d·|w|/ν` (Eq. 3). Written as
-/// `C_D∞·|w| + 24·ν/d` so that it stays finite at `|w| = 0`.
-#[inline]
+/// `C_D∞·|w| + 24·ν/d` so that it stays finite at `|w| = 0` (`24·ν/d`
+/// precomputed, [`MotionCoefficients::viscous_drag`]).
+///
+/// [`MotionCoefficients::viscous_drag`]: super::params::MotionCoefficients::viscous_drag
+#[inline(always)]
 pub fn drag_coefficient_times_speed(p: &Params, speed: f64) -> f64 {
     // Eq. 3
-    p.drag_coefficient_inf * speed + 24.0 * p.kinematic_viscosity / p.diameter
+    p.drag_coefficient_inf * speed + p.motion.viscous_drag
 }
 
 /// Accelerations `(du/dt, dv/dt)` of a grain (Eqs. 1–2 divided by the
 /// virtual mass): `K·C_D·|w|·(U − u) + G_x` and `K·C_D·|w|·(V − v) − G_y`.
-#[inline]
+/// Inlined into each RK4 stage, so that one step is one function.
+#[inline(always)]
 pub fn acceleration<F: Flow>(p: &Params, flow: &F, k: &Kinematics) -> (f64, f64) {
     let wu = flow.velocity(k.y) - k.u;
     let wv = flow.vertical_velocity(k.y) - k.v; // V = 0 in the mean flow (§2)
@@ -66,7 +70,7 @@ pub fn acceleration<F: Flow>(p: &Params, flow: &F, k: &Kinematics) -> (f64, f64)
     (c * wu + p.motion.gravity_x, c * wv - p.motion.gravity_y)
 }
 
-#[inline]
+#[inline(always)]
 fn derivative<F: Flow>(p: &Params, flow: &F, k: &Kinematics) -> Kinematics {
     let (du, dv) = acceleration(p, flow, k);
     Kinematics {

@@ -3,9 +3,8 @@
 //! intensities of Nezu & Nakagawa (1993) and the Reynolds-stress
 //! correlation, drawn from a generator of its own.
 
-use std::f64::consts::PI;
-
 use rand::{Rng, RngExt, SeedableRng};
+use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
 
 use crate::formulas::TurbulenceModel;
@@ -48,9 +47,10 @@ impl Langevin {
         }
     }
 
-    /// Two independent standard normals `(g1, g2)` (Box–Muller).
+    /// Two independent standard normals, `g1` then `g2`.
+    #[inline]
     fn normals(&mut self) -> (f64, f64) {
-        normal_pair(&mut self.rng)
+        standard_normals(&mut self.rng)
     }
 
     /// Replace the grains by new ones at heights `ys` (id order), each with
@@ -122,12 +122,39 @@ impl Langevin {
     }
 }
 
-/// Two independent standard normal deviates from two uniforms (Box–Muller):
-/// `g1 = ρ·cos 2πu₂`, `g2 = ρ·sin 2πu₂`, `ρ = sqrt(−2 ln u₁)`, `u₁ ∈ (0, 1]`.
-pub fn normal_pair<R: Rng + ?Sized>(rng: &mut R) -> (f64, f64) {
-    let u1 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random();
-    let rho = (-2.0 * u1.ln()).sqrt();
-    let (s, c) = (2.0 * PI * u2).sin_cos();
-    (rho * c, rho * s)
+/// Two independent standard normal deviates, `g1` then `g2`, each by the
+/// ziggurat method of `rand_distr::StandardNormal` (one 64-bit draw for
+/// almost every deviate; no logarithm or sine in the common case).
+#[inline]
+pub fn standard_normals<R: Rng + ?Sized>(rng: &mut R) -> (f64, f64) {
+    let g1: f64 = rng.sample(StandardNormal);
+    let g2: f64 = rng.sample(StandardNormal);
+    (g1, g2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_normals_are_standard_and_independent() {
+        // 200,000 pairs: the standard error of a mean is 0.0022, of a
+        // variance 0.0032, of a correlation 0.0022
+        let mut rng = Pcg64::seed_from_u64(5);
+        let n = 200_000;
+        let (mut s1, mut s2, mut q1, mut q2, mut c, mut tail) = (0.0, 0.0, 0.0, 0.0, 0.0, 0);
+        for _ in 0..n {
+            let (g1, g2) = standard_normals(&mut rng);
+            (s1, s2, q1, q2, c) = (s1 + g1, s2 + g2, q1 + g1 * g1, q2 + g2 * g2, c + g1 * g2);
+            tail += usize::from(g1.abs() > 3.0) + usize::from(g2.abs() > 3.0);
+        }
+        let n = n as f64;
+        for (mean, var) in [(s1 / n, q1 / n), (s2 / n, q2 / n)] {
+            assert!(mean.abs() < 0.01, "mean {mean}");
+            assert!((var - 1.0).abs() < 0.015, "variance {var}");
+        }
+        assert!((c / n).abs() < 0.01, "correlation {}", c / n);
+        // P(|g| > 3) = 0.0027: 1,080 of 400,000 expected (sd 33)
+        assert!((950..1210).contains(&tail), "{tail} beyond 3 sd");
+    }
 }

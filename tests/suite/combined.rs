@@ -451,7 +451,8 @@ fn langevin_at_a_fixed_height_has_its_targets_and_memory() {
     let mut t = Langevin::new(m, 11);
     t.start_grains([y]);
     let n = 400_000usize;
-    let (mut su, mut sv, mut suu, mut svv, mut suv, mut lag) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut su, mut sv, mut suu, mut svv, mut suv) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut lag, mut s_rv, mut s_rv2) = (0.0, 0.0, 0.0);
     let mut prev_rv = t.normalised()[0][1];
     for _ in 0..n {
         t.advance(0.002, [y]);
@@ -463,6 +464,8 @@ fn langevin_at_a_fixed_height_has_its_targets_and_memory() {
         svv += dv * dv;
         suv += du * dv;
         lag += rv * prev_rv;
+        s_rv += rv;
+        s_rv2 += rv * rv;
         prev_rv = rv;
     }
     let nf = n as f64;
@@ -481,8 +484,12 @@ fn langevin_at_a_fixed_height_has_its_targets_and_memory() {
         "R = {r}, expected {}",
         s.correlation
     );
-    // lag-one autocorrelation of r_v (unit variance) is a
-    let rho1 = lag / nf;
+    // lag-one autocorrelation of r_v is a: the sample autocovariance over
+    // the sample variance (Bartlett's standard error sqrt((1 − a²)/n);
+    // the autocovariance alone, as if the variance were exactly 1, carries
+    // the variance's own sampling error too, ≈ 5× larger here)
+    let mean_rv = s_rv / nf;
+    let rho1 = (lag / nf - mean_rv * mean_rv) / (s_rv2 / nf - mean_rv * mean_rv);
     let tol_a = 4.0 * ((1.0 - a * a) / nf).sqrt() * 2.0;
     assert!((rho1 - a).abs() < tol_a, "lag-one {rho1}, a = {a}");
 }

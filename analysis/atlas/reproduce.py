@@ -392,8 +392,7 @@ def transport_stage(theta: float, theta_c: float) -> float:
 # ---------------------------------------------------------------------------
 # SVG figures (standard library only)
 
-def svg_loglog(path: Path, title: str, xlabel: str, ylabel: str, series: list[dict], lines: list[dict],
-               logy: bool = True) -> None:
+def svg_loglog(path: Path, title: str, xlabel: str, ylabel: str, series: list[dict], lines: list[dict]) -> None:
     W, H, L, R, T, B = 720, 440, 70, 220, 36, 52
     # the axes follow the data (with their error bars); lines are clipped to them
     pts = [p for s in series for p in s["points"]]
@@ -405,70 +404,57 @@ def svg_loglog(path: Path, title: str, xlabel: str, ylabel: str, series: list[di
         if len(p) > 2 and p[2] == p[2]:
             ys += [p[1] - p[2], p[1] + p[2]]
     xs = [x for x in xs if x > 0 and math.isfinite(x)]
-    ys = [y for y in ys if math.isfinite(y) and (y > 0 or not logy)]
+    ys = [y for y in ys if math.isfinite(y) and y > 0]
     if not xs or not ys:
         return
-    if logy:
-        # a decade at least, so that the relation's ×1.5 band shows
-        lo, hi = min(ys), max(ys)
-        mid = math.sqrt(lo * hi)
-        if hi / lo < 10:
-            lo, hi = min(lo, mid / 3.2), max(hi, mid * 3.2)
-        ys = [lo, hi]
+    # a decade at least, so that the relation's ×1.5 band shows
+    lo, hi = min(ys), max(ys)
+    mid = math.sqrt(lo * hi)
+    if hi / lo < 10:
+        lo, hi = min(lo, mid / 3.2), max(hi, mid * 3.2)
+    ys = [lo, hi]
     xlo, xhi = min(xs), max(xs)
     if xhi / xlo < 4:
         mid = math.sqrt(xlo * xhi)
         xlo, xhi = mid / 2, mid * 2
     xs = [xlo / 1.15, xhi * 1.15]
-    fx = math.log10
-    fy = math.log10 if logy else (lambda v: v)
-    x0, x1 = math.floor(fx(min(xs)) * 5) / 5, math.ceil(fx(max(xs)) * 5) / 5
-    y0, y1 = (math.floor(fy(min(ys)) * 5) / 5, math.ceil(fy(max(ys)) * 5) / 5) if logy else \
-        (min(0.0, min(ys)), max(ys) * 1.08)
+    f = math.log10
+    x0, x1 = math.floor(f(min(xs)) * 5) / 5, math.ceil(f(max(xs)) * 5) / 5
+    y0, y1 = math.floor(f(min(ys)) * 5) / 5, math.ceil(f(max(ys)) * 5) / 5
     if x1 <= x0:
         x1 = x0 + 0.2
     if y1 <= y0:
         y1 = y0 + 0.2
 
     def px(x):
-        return L + (fx(x) - x0) / (x1 - x0) * (W - L - R)
+        return L + (f(x) - x0) / (x1 - x0) * (W - L - R)
 
     def py(y):
-        return H - B - (fy(y) - y0) / (y1 - y0) * (H - T - B)
+        return H - B - (f(y) - y0) / (y1 - y0) * (H - T - B)
+
+    def ticks(lo, hi):
+        """1, 2 and 5 times the powers of ten whose logarithm is in [lo, hi]."""
+        return [m * 10 ** dec for dec in range(math.floor(lo), math.ceil(hi) + 1) for m in (1, 2, 5)
+                if lo <= f(m * 10 ** dec) <= hi]
 
     o = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="DejaVu Sans, sans-serif" font-size="11">',
          f'<rect width="{W}" height="{H}" fill="white"/>',
          f'<text x="{L}" y="20" font-size="13">{esc(title)}</text>',
          f'<rect x="{L}" y="{T}" width="{W - L - R}" height="{H - T - B}" fill="none" stroke="#444"/>']
-    for dec in range(math.floor(x0), math.ceil(x1) + 1):
-        for m in (1, 2, 5):
-            v = m * 10 ** dec
-            if x0 <= fx(v) <= x1:
-                X = px(v)
-                o.append(f'<line x1="{X:.1f}" y1="{T}" x2="{X:.1f}" y2="{H - B}" stroke="#ddd"/>')
-                o.append(f'<text x="{X:.1f}" y="{H - B + 14}" text-anchor="middle">{v:g}</text>')
-    if logy:
-        for dec in range(math.floor(y0), math.ceil(y1) + 1):
-            for m in (1, 2, 5):
-                v = m * 10 ** dec
-                if y0 <= fy(v) <= y1:
-                    Y = py(v)
-                    o.append(f'<line x1="{L}" y1="{Y:.1f}" x2="{W - R}" y2="{Y:.1f}" stroke="#ddd"/>')
-                    o.append(f'<text x="{L - 4}" y="{Y + 4:.1f}" text-anchor="end">{v:g}</text>')
-    else:
-        step = nice_step((y1 - y0) / 6)
-        v = math.ceil(y0 / step) * step
-        while v <= y1 + 1e-12:
-            Y = py(v)
-            o.append(f'<line x1="{L}" y1="{Y:.1f}" x2="{W - R}" y2="{Y:.1f}" stroke="#ddd"/>')
-            o.append(f'<text x="{L - 4}" y="{Y + 4:.1f}" text-anchor="end">{v:g}</text>')
-            v += step
+    for v in ticks(x0, x1):
+        X = px(v)
+        o.append(f'<line x1="{X:.1f}" y1="{T}" x2="{X:.1f}" y2="{H - B}" stroke="#ddd"/>')
+        o.append(f'<text x="{X:.1f}" y="{H - B + 14}" text-anchor="middle">{v:g}</text>')
+    for v in ticks(y0, y1):
+        Y = py(v)
+        o.append(f'<line x1="{L}" y1="{Y:.1f}" x2="{W - R}" y2="{Y:.1f}" stroke="#ddd"/>')
+        o.append(f'<text x="{L - 4}" y="{Y + 4:.1f}" text-anchor="end">{v:g}</text>')
     o.append(f'<text x="{(L + W - R) / 2}" y="{H - 12}" text-anchor="middle">{esc(xlabel)}</text>')
     o.append(f'<text transform="translate(16,{(T + H - B) / 2}) rotate(-90)" text-anchor="middle">{esc(ylabel)}</text>')
     legend_y = T + 8
     for ln in lines:
-        pts = [(px(x), py(y)) for x, y in ln["points"] if x > 0 and (y > 0 or not logy)
-               and x0 <= fx(x) <= x1 and y0 <= fy(y) <= y1]
+        pts = [(px(x), py(y)) for x, y in ln["points"] if x > 0 and y > 0
+               and x0 <= f(x) <= x1 and y0 <= f(y) <= y1]
         if len(pts) >= 2:
             d = " ".join(f"{a:.1f},{b:.1f}" for a, b in pts)
             o.append(f'<polyline points="{d}" fill="none" stroke="{ln["color"]}" stroke-width="1.6" stroke-dasharray="{ln.get("dash", "")}"/>')
@@ -479,35 +465,23 @@ def svg_loglog(path: Path, title: str, xlabel: str, ylabel: str, series: list[di
     for s in series:
         for p in s["points"]:
             x, y = p[0], p[1]
-            if not (x > 0 and math.isfinite(y) and (y > 0 or not logy)):
+            if not (x > 0 and math.isfinite(y) and y > 0):
                 continue
             X, Y = px(x), py(y)
             if len(p) > 2 and p[2] == p[2] and p[2] > 0:
                 lo, hi = y - p[2], y + p[2]
-                ylo = py(lo) if (lo > 0 or not logy) else H - B
+                ylo = py(lo) if lo > 0 else H - B
                 o.append(f'<line x1="{X:.1f}" y1="{ylo:.1f}" x2="{X:.1f}" y2="{py(hi):.1f}" stroke="{s["color"]}"/>')
-            o.append(marker(s.get("marker", "circle"), X, Y, s["color"]))
-        o.append(marker(s.get("marker", "circle"), W - R + 19, legend_y, s["color"]))
+            o.append(dot(X, Y, s["color"]))
+        o.append(dot(W - R + 19, legend_y, s["color"]))
         o.append(f'<text x="{W - R + 32}" y="{legend_y + 4}" font-size="10">{esc(s["label"])}</text>')
         legend_y += 15
     o.append("</svg>")
     path.write_text("\n".join(o) + "\n")
 
 
-def marker(kind: str, x: float, y: float, color: str) -> str:
-    if kind == "square":
-        return f'<rect x="{x - 3.5:.1f}" y="{y - 3.5:.1f}" width="7" height="7" fill="none" stroke="{color}" stroke-width="1.4"/>'
-    if kind == "triangle":
-        return f'<polygon points="{x:.1f},{y - 4.5:.1f} {x - 4:.1f},{y + 3.5:.1f} {x + 4:.1f},{y + 3.5:.1f}" fill="{color}"/>'
+def dot(x: float, y: float, color: str) -> str:
     return f'<circle cx="{x:.1f}" cy="{y:.1f}" r="3.5" fill="{color}"/>'
-
-
-def nice_step(x: float) -> float:
-    e = 10 ** math.floor(math.log10(x))
-    for m in (1, 2, 5, 10):
-        if m * e >= x:
-            return m * e
-    return 10 * e
 
 
 def esc(s: str) -> str:
@@ -674,8 +648,7 @@ def build_report(records: list[dict], out: Path, t_sweep: float, t_total: float,
                 lns.append({"label": f"fit {fit['a']:.3g}·T^{fit['b']:.2f}", "color": "#17becf", "dash": "2,2",
                             "points": [(T, fit["a"] * T ** fit["b"]) for T in Ts]})
             fig = out / f"{variant}-{q}.svg"
-            svg_loglog(fig, f"{variant}: {qlabel}", f"transport stage T = θ/θ_c − 1 ({tc_txt})", qlabel, series, lns,
-                       logy=True)
+            svg_loglog(fig, f"{variant}: {qlabel}", f"transport stage T = θ/θ_c − 1 ({tc_txt})", qlabel, series, lns)
             lines.append(f"  ![{q}]({rel(fig)})")
         lut = [m["LUT"] for m in vm if m["LUT"] == m["LUT"]]
         if lut:

@@ -32,6 +32,30 @@ fn look() -> PathBuf {
     repo_file("../shared/viewer/look")
 }
 
+/// Run `look LOG --layout LAYOUT --at 5 --strict --out OUT_DIR`: whether it
+/// succeeded, and what it printed (stdout, then stderr).
+fn run_look(
+    look: &std::path::Path,
+    log: &std::path::Path,
+    layout: &std::path::Path,
+    out_dir: &std::path::Path,
+) -> (bool, String) {
+    let out = Command::new(look)
+        .arg(log)
+        .arg("--layout")
+        .arg(layout)
+        .args(["--at", "5", "--strict", "--out"])
+        .arg(out_dir)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", look.display()));
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out.status.success(), text)
+}
+
 /// The value the viewer's Plot legend shows for the series labelled
 /// `label` (its path when it has no label): the line after it.
 fn legend_value(panel: &str, label: &str) -> Option<f64> {
@@ -84,21 +108,9 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
     std::fs::write(&log, &bytes).unwrap();
     let out_dir = dir.path().join("look");
     let layout = repo_file("viewer/bedload-mpt-combined.json");
-    let out = Command::new(&look)
-        .arg(&log)
-        .arg("--layout")
-        .arg(&layout)
-        .args(["--at", "5", "--strict", "--out"])
-        .arg(&out_dir)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {}: {e}", look.display()));
-    let text = format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (ok, text) = run_look(&look, &log, &layout, &out_dir);
     assert!(
-        out.status.success(),
+        ok,
         "look --strict failed (a chromium or puppeteer-core install that failed says so here; \
          problems listed by the viewer also fail it):\n{text}"
     );
@@ -225,20 +237,9 @@ fn exchange_log_in_the_viewer(look: &std::path::Path, dir: &std::path::Path) {
     let log = dir.join("exchange.mcap");
     std::fs::write(&log, &bytes).unwrap();
     let out_dir = dir.join("look-exchange");
-    let out = Command::new(look)
-        .arg(&log)
-        .arg("--layout")
-        .arg(repo_file("viewer/bedload-mpt-exchange.json"))
-        .args(["--at", "5", "--strict", "--out"])
-        .arg(&out_dir)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {}: {e}", look.display()));
-    let text = format!(
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(out.status.success(), "look --strict failed:\n{text}");
+    let layout = repo_file("viewer/bedload-mpt-exchange.json");
+    let (ok, text) = run_look(look, &log, &layout, &out_dir);
+    assert!(ok, "look --strict failed:\n{text}");
     let report: Value =
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
             .unwrap();

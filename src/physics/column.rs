@@ -358,11 +358,9 @@ pub struct Column {
     scaled_for: f64,
     /// `(κ/ln(z_c0/z0))²`, the wall-function factor of `c_w`.
     wall_factor: f64,
-    /// The solve's scratch: `α_{j+½}` of the update, its right-hand sides,
-    /// and per row `[R_j, r_j]`, `1/d'_j` times the eliminated right-hand
-    /// side and the coupling to the next row, `x_j = R_j + r_j·x_next`.
-    alpha: Vec<f64>,
-    rhs: Vec<f64>,
+    /// The solve's scratch: per row `[R_j, r_j]`, `1/d'_j` times the
+    /// eliminated right-hand side and the coupling to the next row,
+    /// `x_j = R_j + r_j·x_next`.
     reduced: Vec<[f64; 2]>,
 }
 
@@ -412,8 +410,6 @@ impl Column {
             lm2,
             scaled_for: f64::NAN,
             wall_factor: grid.wall_factor(),
-            alpha: vec![0.0; n.saturating_sub(1)],
-            rhs: vec![0.0; n],
             reduced: vec![[0.0; 2]; n],
         }
     }
@@ -453,19 +449,11 @@ impl Column {
         //   = U°_j + Δt_f·(G − F_j),
         // α_{j+½} = ν_{j+½}·Δt_f/Δy², ν_{j+½} = l_m²·|U°_{j+1} − U°_j|/Δy,
         // α_{n−½} = 0 (surface), α_{−½} = c_w·Δt_f/Δy (wall, diagonal only)
-        let alpha = &mut self.alpha[..n - 1];
-        for ((a, lm2_scaled), (below, above)) in alpha
-            .iter_mut()
-            .zip(&self.lm2_scaled)
-            .zip(u.iter().zip(&u[1..]))
-        {
-            *a = lm2_scaled * (above - below).abs();
-        }
-        let rhs = &mut self.rhs[..n];
-        for ((b, &u_j), &f_j) in rhs.iter_mut().zip(u.iter()).zip(source) {
-            *b = u_j + dt_f * (g.driving - f_j);
-        }
-        let (alpha, rhs) = (&*alpha, &*rhs);
+        let lm2_scaled = &self.lm2_scaled[..n - 1];
+        // α_{j+½} and the right-hand side of row j, computed where the sweeps
+        // reach them (in the shadow of the elimination's dependent divisions)
+        let alpha = |below: f64, above: f64, lm2_scaled: f64| lm2_scaled * (above - below).abs();
+        let rhs = |u_j: f64, f_j: f64| u_j + dt_f * (g.driving - f_j);
         let m = n / 2;
         // rows 0 … m−1 from the wall up (x_j = R_j + r_j·x_{j+1}) and rows
         // n−1 … m+1 from the surface down (x_j = R_j + r_j·x_{j−1}), as
@@ -475,34 +463,53 @@ impl Column {
         let (mut up, mut down) = (Elimination::new(), Elimination::new());
         let mut below = c_w * dt_f / g.dy; // α_{j−½} of the upward sweep (wall)
         let mut up_coupling = 0.0; // the same, as the coupling to row j−1
-        let mut above = 0.0; // α_{j+½} of the downward sweep (surface)
-        let mut ups = reduced_low.iter_mut().zip(&alpha[..m]).zip(&rhs[..m]);
+                                   // α_{j+½} of the downward sweep (surface)
+        let mut above = 0.0;
+        // row j of the up sweep: U°_j, U°_{j+1}, l_m²… of face j+½, F_j
+        let mut ups = reduced_low
+            .iter_mut()
+            .zip(u[..m].iter().zip(&u[1..=m]))
+            .zip(lm2_scaled[..m].iter().zip(&source[..m]));
+        // row j of the down sweep: U°_j, U°_{j−1}, l_m²… of face j−½, F_j
         let downs = reduced_high
             .iter_mut()
             .rev()
-            .zip(alpha[m..].iter().rev())
-            .zip(rhs[m + 1..].iter().rev());
+            .zip(u[m + 1..].iter().rev().zip(u[m..n - 1].iter().rev()))
+            .zip(
+                lm2_scaled[m..]
+                    .iter()
+                    .rev()
+                    .zip(source[m + 1..].iter().rev()),
+            );
         // the two sweeps side by side (`downs` first: its n − 1 − m ≤ m rows
         // end first, and then `ups` is not advanced), then the up sweep's
         // last row if any
-        for (((down_row, &a_down), &b_down), ((up_row, &a_up), &b_up)) in downs.zip(ups.by_ref()) {
-            *up_row = up.row(1.0 + below + a_up, up_coupling, a_up, b_up);
+        for (
+            ((down_row, (&u_down, &u_next)), (&l_down, &f_down)),
+            ((up_row, (&u_up, &u_above)), (&l_up, &f_up)),
+        ) in downs.zip(ups.by_ref())
+        {
+            let a_up = alpha(u_up, u_above, l_up);
+            *up_row = up.row(1.0 + below + a_up, up_coupling, a_up, rhs(u_up, f_up));
             (below, up_coupling) = (a_up, a_up);
-            *down_row = down.row(1.0 + a_down + above, above, a_down, b_down);
+            let a_down = alpha(u_next, u_down, l_down);
+            *down_row = down.row(1.0 + a_down + above, above, a_down, rhs(u_down, f_down));
             above = a_down;
         }
-        for ((up_row, &a_up), &b_up) in ups {
-            *up_row = up.row(1.0 + below + a_up, up_coupling, a_up, b_up);
+        for ((up_row, (&u_up, &u_above)), (&l_up, &f_up)) in ups {
+            let a_up = alpha(u_up, u_above, l_up);
+            *up_row = up.row(1.0 + below + a_up, up_coupling, a_up, rhs(u_up, f_up));
             (below, up_coupling) = (a_up, a_up);
         }
         // the middle row m, both neighbours eliminated (rows_down ≤ m; for
         // m = 0, `below` is the wall term and there is no row below)
         let [r_below, c_below] = reduced_low.last().copied().unwrap_or([0.0, 0.0]);
+        // α_{m+½} (the down sweep's last, if it ran)
         let (a_above, [r_above, c_above]) = match reduced_high.first() {
-            Some(&reduced) => (alpha[m], reduced),
+            Some(&reduced) => (above, reduced),
             None => (0.0, [0.0, 0.0]),
         };
-        let x_m = (rhs[m] + up_coupling * r_below + a_above * r_above)
+        let x_m = (rhs(u[m], source[m]) + up_coupling * r_below + a_above * r_above)
             / (1.0 + below + a_above - up_coupling * c_below - a_above * c_above);
         let (u_low, u_rest) = u.split_at_mut(m);
         let (u_m, u_high) = u_rest.split_first_mut().expect("m < n");

@@ -142,6 +142,78 @@ impl TurbulenceModel {
     pub fn at_y(&self, y: f64) -> Intensities {
         self.at_z(y - self.zero_level)
     }
+
+    /// The per-step form of these statistics, `1/h` computed once
+    /// ([`TurbulenceSteps::at_y`]).
+    pub fn steps(&self) -> TurbulenceSteps {
+        TurbulenceSteps {
+            model: *self,
+            inv_depth: 1.0 / self.depth,
+        }
+    }
+}
+
+/// What one step of the process needs at a height (MODEL.md §13), with as
+/// few divisions as the formulas allow: they, and the square roots, share
+/// one unit of the processor that works on one at a time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TurbulenceSteps {
+    model: TurbulenceModel,
+    /// `1/h`, 1/m.
+    inv_depth: f64,
+}
+
+impl TurbulenceSteps {
+    /// `σ_u`, `σ_v`, `R` and the memory `a = exp(−Δt/T_L)` of one step of
+    /// length `dt` at a centre height `y`: the quantities of
+    /// [`TurbulenceModel::at_y`] and [`memory`](crate::physics::turbulence::memory),
+    /// with `z/h = z·(1/h)` and `Δt/T_L = Δt·σ_v²/ν_t =
+    /// Δt·(1.27·u*)²/(ν_t·e^{2z/h})` as one division (`a = 0` where
+    /// `ν_t = 0`), so rounded differently in the last bits.
+    #[inline]
+    pub fn at_y(&self, y: f64, dt: f64) -> StepIntensities {
+        let m = &self.model;
+        let h = m.depth;
+        let u_star = m.shear_velocity;
+        let z = (y - m.zero_level).clamp(0.0, h);
+        let depth_fraction = z * self.inv_depth;
+        let growth = depth_fraction.exp();
+        let growth2 = growth * growth;
+        let decay = 1.0 / growth;
+        // σ_u = 2.30·u*·e^{−z/h}, σ_v = 1.27·u*·e^{−z/h}
+        let sigma_u = 2.30 * u_star * decay;
+        let sigma_v = 1.27 * u_star * decay;
+        // R = −(1 − z/h)·e^{2z/h}/(2.30·1.27)
+        let correlation = -(1.0 - depth_fraction) * growth2 * (1.0 / (2.30 * 1.27));
+        // ν_t = κ·u*·z·(1 − z/h); a = exp(−Δt/T_L), T_L = ν_t/σ_v²
+        let nu_t = m.kappa * u_star * z * (1.0 - depth_fraction);
+        let memory = if nu_t > 0.0 {
+            let v2 = 1.27 * u_star;
+            (-(dt * (v2 * v2)) / (nu_t * growth2)).exp()
+        } else {
+            0.0
+        };
+        StepIntensities {
+            sigma_u,
+            sigma_v,
+            correlation,
+            memory,
+        }
+    }
+}
+
+/// The statistics of the fluctuations at one height for one step
+/// ([`TurbulenceSteps::at_y`], MODEL.md §13).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepIntensities {
+    /// `σ_u`, m/s.
+    pub sigma_u: f64,
+    /// `σ_v`, m/s.
+    pub sigma_v: f64,
+    /// Correlation `R` of `u'` and `v'`.
+    pub correlation: f64,
+    /// `a = exp(−Δt/T_L)`, 0 where `T_L = 0`.
+    pub memory: f64,
 }
 
 /// Fluid Shields number `θ = u*²/((s − 1)·g·d)` (MODEL.md §15).
@@ -266,6 +338,52 @@ mod tests {
 
     fn paper() -> LogLaw {
         LogLaw::new(0.116, 0.4, 8.5, 0.004, 0.004, 0.25, 0.0605)
+    }
+
+    #[test]
+    fn one_steps_intensities_are_at_y_and_the_memory() {
+        // the paper's flow: u* = 0.116 m/s, h = 0.0605 m above y0 = 0.001 m
+        let m = TurbulenceModel {
+            shear_velocity: 0.116,
+            depth: 0.0605,
+            zero_level: 0.001,
+            kappa: 0.4,
+        };
+        let (dt, steps) = (0.002, m.steps());
+        let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1e-300);
+        // below y0, at it, through the layer, at and above the surface
+        for k in 0..=700 {
+            let y = -0.002 + k as f64 * 1e-4;
+            let (s, t) = (m.at_y(y), steps.at_y(y, dt));
+            assert!(rel(t.sigma_u, s.sigma_u) < 1e-15, "σ_u at y = {y}");
+            assert!(rel(t.sigma_v, s.sigma_v) < 1e-15, "σ_v at y = {y}");
+            // |R| ≤ 1; (1 − z/h) loses relative precision near the surface
+            assert!((t.correlation - s.correlation).abs() < 1e-15, "R at y = {y}");
+            // ν_t ∝ (1 − z/h) too: the rounding of z/h, relative 1e-16, is
+            // (z/h)/(1 − z/h) times larger in T_L (≈ 300 at the top cell)
+            let a = crate::physics::turbulence::memory(dt, s.time_scale);
+            assert!(
+                rel(t.memory, a) < 1e-12 || t.memory == a,
+                "a at y = {y}: {} {a}",
+                t.memory
+            );
+            let z = y - 0.001;
+            assert_eq!(
+                t.memory == 0.0,
+                z <= 0.0 || z >= 0.0605,
+                "a = 0 only where T_L = 0 (y = {y})"
+            );
+        }
+        // hand-worked at z = h/2: T_L = κ·u*·z·(1/2)/(1.27·u*·e^{−1/2})²
+        // = 0.0878991 s, a = exp(−0.002/T_L) = 0.9775035438781362,
+        // R = −(1/2)·e/(2.30·1.27) = −0.46529986793205164
+        let t = steps.at_y(0.001 + 0.03025, dt);
+        assert!(
+            (t.memory - 0.977_503_543_878_136_2).abs() < 1e-15,
+            "{}",
+            t.memory
+        );
+        assert!((t.correlation + 0.465_299_867_932_051_64).abs() < 1e-15);
     }
 
     #[test]

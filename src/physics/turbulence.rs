@@ -7,7 +7,7 @@ use rand::{Rng, RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
 
-use crate::formulas::TurbulenceModel;
+use crate::formulas::{TurbulenceModel, TurbulenceSteps};
 
 /// Memory `a = exp(−Δt/T_L)` of one step, `0` where `T_L = 0` (MODEL §13).
 #[inline]
@@ -24,7 +24,9 @@ pub fn memory(dt: f64, time_scale: f64) -> f64 {
 #[derive(Debug, Clone)]
 pub struct Langevin {
     /// The constants.
-    pub model: TurbulenceModel,
+    model: TurbulenceModel,
+    /// The same, for the per-step update.
+    steps: TurbulenceSteps,
     rng: Pcg64,
     /// `(r_u, r_v)` per grain, id order.
     normalised: Vec<[f64; 2]>,
@@ -41,6 +43,7 @@ impl Langevin {
     pub fn new(model: TurbulenceModel, run_seed: u64) -> Langevin {
         Langevin {
             model,
+            steps: model.steps(),
             rng: Pcg64::seed_from_u64(run_seed ^ SEED_SALT),
             normalised: Vec::new(),
             seen: Vec::new(),
@@ -96,8 +99,8 @@ impl Langevin {
     /// start-of-step height `ys[i]` (MODEL §13), grains in id order.
     pub fn advance(&mut self, dt: f64, ys: impl IntoIterator<Item = f64>) {
         for (i, y) in ys.into_iter().enumerate() {
-            let s = self.model.at_y(y);
-            let a = memory(dt, s.time_scale);
+            let s = self.steps.at_y(y, dt);
+            let a = s.memory;
             let b = (1.0 - a * a).sqrt();
             let (g1, g2) = self.normals();
             let [r_u, r_v] = &mut self.normalised[i];

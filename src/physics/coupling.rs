@@ -24,9 +24,9 @@ pub struct CoupledProfile {
     inv_dy: f64,
     /// Index of the last centre, `n − 1`, as a float.
     last_centre: f64,
-    /// `ΔU_j` per centre `j` (m/s), and once more the last, so that the
-    /// slope `ΔU_{j+1} − ΔU_j` above the last centre is 0 (`ΔU` constant).
-    deviation: Vec<f64>,
+    /// Per centre `j`, `[ΔU_j, ΔU_{j+1} − ΔU_j]` (m/s; the slope 0 at the
+    /// last centre, above which `ΔU` is constant).
+    deviation: Vec<[f64; 2]>,
     /// Per grain, `[y, U_seen(y)]` at its end-of-step height, kept by the
     /// source ([`Coupling::add_step_source`]) until the profile changes:
     /// the next step's first RK4 stage asks for the same value.
@@ -47,19 +47,21 @@ impl CoupledProfile {
         // SAFETY: s is finite and in [0, n − 1] (above), where the
         // conversion is plain truncation
         let j = unsafe { s.to_int_unchecked::<u32>() } as usize;
-        let [at, next] = [self.deviation[j], self.deviation[j + 1]];
-        at + (s - j as f64) * (next - at)
+        let [at, slope] = self.deviation[j];
+        at + (s - j as f64) * slope
     }
 
     /// Set `ΔU_j = U_j − U_j,clear` (and forget the known values).
     fn set_deviation(&mut self, u: &[f64], clear: &[f64]) {
         self.known.clear();
         let n = u.len();
-        let (cells, above) = self.deviation.split_at_mut(n);
-        for ((dev, u_j), clear_j) in cells.iter_mut().zip(u).zip(clear) {
-            *dev = u_j - clear_j;
+        let mut next = u[n - 1] - clear[n - 1];
+        self.deviation[n - 1] = [next, 0.0];
+        for j in (0..n - 1).rev() {
+            let at = u[j] - clear[j];
+            self.deviation[j] = [at, next - at];
+            next = at;
         }
-        above[0] = cells[n - 1];
     }
 }
 
@@ -135,7 +137,7 @@ impl FlowUpdate<'_> {
         c.log_at_centres
             .iter()
             .zip(&c.profile.deviation)
-            .map(|(law, dev)| law + dev)
+            .map(|(law, [dev, _])| law + dev)
             .collect()
     }
 
@@ -211,7 +213,7 @@ impl Coupling {
                 first_centre: grid.centre(0),
                 inv_dy: 1.0 / grid.dy,
                 last_centre: (n - 1) as f64,
-                deviation: vec![0.0; n + 1],
+                deviation: vec![[0.0; 2]; n],
                 known: Vec::new(),
             },
             fluid_every,

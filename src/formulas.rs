@@ -358,7 +358,10 @@ mod tests {
             assert!(rel(t.sigma_u, s.sigma_u) < 1e-15, "σ_u at y = {y}");
             assert!(rel(t.sigma_v, s.sigma_v) < 1e-15, "σ_v at y = {y}");
             // |R| ≤ 1; (1 − z/h) loses relative precision near the surface
-            assert!((t.correlation - s.correlation).abs() < 1e-15, "R at y = {y}");
+            assert!(
+                (t.correlation - s.correlation).abs() < 1e-15,
+                "R at y = {y}"
+            );
             // ν_t ∝ (1 − z/h) too: the rounding of z/h, relative 1e-16, is
             // (z/h)/(1 − z/h) times larger in T_L (≈ 300 at the top cell)
             let a = crate::physics::turbulence::memory(dt, s.time_scale);

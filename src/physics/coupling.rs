@@ -57,9 +57,15 @@ impl CoupledProfile {
         let n = u.len();
         let mut next = u[n - 1] - clear[n - 1];
         self.deviation[n - 1] = [next, 0.0];
-        for j in (0..n - 1).rev() {
-            let at = u[j] - clear[j];
-            self.deviation[j] = [at, next - at];
+        // from the top down, as iterators (no index checks)
+        for ((pair, u_j), clear_j) in self.deviation[..n - 1]
+            .iter_mut()
+            .rev()
+            .zip(u[..n - 1].iter().rev())
+            .zip(clear[..n - 1].iter().rev())
+        {
+            let at = u_j - clear_j;
+            *pair = [at, next - at];
             next = at;
         }
     }

@@ -461,9 +461,11 @@ impl Column {
         let (reduced_low, reduced_high) = self.reduced[..n].split_at_mut(m);
         let reduced_high = &mut reduced_high[1..];
         let (mut up, mut down) = (Elimination::new(), Elimination::new());
-        let mut below = c_w * dt_f / g.dy; // α_{j−½} of the upward sweep (wall)
-        let mut up_coupling = 0.0; // the same, as the coupling to row j−1
-                                   // α_{j+½} of the downward sweep (surface)
+        // α_{j−½} of the upward sweep on the diagonal (at row 0 the wall's)
+        // and as the coupling to row j−1 (none at the wall)
+        let mut below = c_w * dt_f / g.dy;
+        let mut up_coupling = 0.0;
+        // α_{j+½} of the downward sweep (surface)
         let mut above = 0.0;
         // row j of the up sweep: U°_j, U°_{j+1}, l_m²… of face j+½, F_j
         let mut ups = reduced_low

@@ -164,6 +164,11 @@ pub struct TurbulenceSteps {
 }
 
 impl TurbulenceSteps {
+    /// The constants these steps were made from.
+    pub fn model(&self) -> &TurbulenceModel {
+        &self.model
+    }
+
     /// `σ_u`, `σ_v`, `R` and the memory `a = exp(−Δt/T_L)` of one step of
     /// length `dt` at a centre height `y`: the quantities of
     /// [`TurbulenceModel::at_y`] and [`memory`](crate::physics::turbulence::memory),

@@ -23,9 +23,7 @@ pub fn memory(dt: f64, time_scale: f64) -> f64 {
 /// the current step, with the process's own generator.
 #[derive(Debug, Clone)]
 pub struct Langevin {
-    /// The constants.
-    model: TurbulenceModel,
-    /// The same, for the per-step update.
+    /// The constants, in their per-step form.
     steps: TurbulenceSteps,
     rng: Pcg64,
     /// `(r_u, r_v)` per grain, id order.
@@ -42,7 +40,6 @@ impl Langevin {
     /// A process with no grains, its generator seeded from the run's seed.
     pub fn new(model: TurbulenceModel, run_seed: u64) -> Langevin {
         Langevin {
-            model,
             steps: model.steps(),
             rng: Pcg64::seed_from_u64(run_seed ^ SEED_SALT),
             normalised: Vec::new(),
@@ -71,7 +68,7 @@ impl Langevin {
 
     /// One stationary draw at height `y`: `(r_u, r_v)` and `(u', v')`.
     fn stationary_draw(&mut self, y: f64) -> ([f64; 2], [f64; 2]) {
-        let s = self.model.at_y(y);
+        let s = self.steps.model().at_y(y);
         let (g1, g2) = self.normals();
         let r_v = s.correlation * g1 + (1.0 - s.correlation * s.correlation).sqrt() * g2;
         ([g1, r_v], [s.sigma_u * g1, s.sigma_v * r_v])

@@ -95,6 +95,10 @@ pub struct SeenByGrain<'a> {
 impl Flow for SeenByGrain<'_> {
     #[inline(always)]
     fn velocity(&self, y: f64) -> f64 {
+        self.profile.velocity(y)
+    }
+    #[inline(always)]
+    fn velocity_at_start(&self, y: f64) -> f64 {
         if y.to_bits() == self.known_y {
             self.known_u
         } else {

@@ -15,6 +15,13 @@ use crate::formulas::LogLaw;
 pub trait Flow {
     /// Streamwise fluid velocity `U(y)`, m/s.
     fn velocity(&self, y: f64) -> f64;
+    /// `U(y)` at the height a step (or the rest of a step after an event)
+    /// starts from: the same value, which a flow may have kept from the
+    /// step before ([`velocity`](Flow::velocity) otherwise).
+    #[inline(always)]
+    fn velocity_at_start(&self, y: f64) -> f64 {
+        self.velocity(y)
+    }
     /// Vertical fluid velocity `V(y)`, m/s (zero in the mean flow, §2).
     #[inline]
     fn vertical_velocity(&self, _y: f64) -> f64 {
@@ -26,6 +33,10 @@ impl<T: Flow + ?Sized> Flow for &T {
     #[inline]
     fn velocity(&self, y: f64) -> f64 {
         (**self).velocity(y)
+    }
+    #[inline]
+    fn velocity_at_start(&self, y: f64) -> f64 {
+        (**self).velocity_at_start(y)
     }
     #[inline]
     fn vertical_velocity(&self, y: f64) -> f64 {
@@ -75,6 +86,10 @@ impl<S: Flow> Flow for Fluctuated<S> {
     fn velocity(&self, y: f64) -> f64 {
         // MODEL §13: U_f = U_seen(y) + u'
         self.profile.velocity(y) + self.du
+    }
+    #[inline(always)]
+    fn velocity_at_start(&self, y: f64) -> f64 {
+        self.profile.velocity_at_start(y) + self.du
     }
     #[inline(always)]
     fn vertical_velocity(&self, _y: f64) -> f64 {

@@ -58,21 +58,23 @@ pub fn drag_coefficient_times_speed(p: &Params, speed: f64) -> f64 {
 }
 
 /// Accelerations `(du/dt, dv/dt)` of a grain (Eqs. 1–2 divided by the
-/// virtual mass): `K·C_D·|w|·(U − u) + G_x` and `K·C_D·|w|·(V − v) − G_y`.
+/// virtual mass) in a fluid of velocity `(U, V)` at its height:
+/// `K·C_D·|w|·(U − u) + G_x` and `K·C_D·|w|·(V − v) − G_y`.
 /// Inlined into each RK4 stage, so that one step is one function.
 #[inline(always)]
-pub fn acceleration<F: Flow>(p: &Params, flow: &F, k: &Kinematics) -> (f64, f64) {
-    let wu = flow.velocity(k.y) - k.u;
-    let wv = flow.vertical_velocity(k.y) - k.v; // V = 0 in the mean flow (§2)
+pub fn acceleration(p: &Params, fluid_u: f64, fluid_v: f64, k: &Kinematics) -> (f64, f64) {
+    let wu = fluid_u - k.u;
+    let wv = fluid_v - k.v; // V = 0 in the mean flow (§2)
     let speed = (wu * wu + wv * wv).sqrt();
     let c = p.motion.drag_factor * drag_coefficient_times_speed(p, speed);
     // Eqs. 1–2
     (c * wu + p.motion.gravity_x, c * wv - p.motion.gravity_y)
 }
 
+/// The state's rate of change in a fluid of velocity `(U, V)`.
 #[inline(always)]
-fn derivative<F: Flow>(p: &Params, flow: &F, k: &Kinematics) -> Kinematics {
-    let (du, dv) = acceleration(p, flow, k);
+fn derivative(p: &Params, fluid_u: f64, fluid_v: f64, k: &Kinematics) -> Kinematics {
+    let (du, dv) = acceleration(p, fluid_u, fluid_v, k);
     Kinematics {
         x: k.u,
         y: k.v,
@@ -81,13 +83,26 @@ fn derivative<F: Flow>(p: &Params, flow: &F, k: &Kinematics) -> Kinematics {
     }
 }
 
+/// The state's rate of change in `flow` at its height.
+#[inline(always)]
+fn derivative_in<F: Flow>(p: &Params, flow: &F, k: &Kinematics) -> Kinematics {
+    derivative(p, flow.velocity(k.y), flow.vertical_velocity(k.y), k)
+}
+
 /// One classical RK4 step of length `h` (s) of Eqs. 1–3 from `k`.
 #[inline]
 pub fn rk4_step<F: Flow>(p: &Params, flow: &F, k: &Kinematics, h: f64) -> Kinematics {
-    let k1 = derivative(p, flow, k);
-    let k2 = derivative(p, flow, &k.add_scaled(&k1, 0.5 * h));
-    let k3 = derivative(p, flow, &k.add_scaled(&k2, 0.5 * h));
-    let k4 = derivative(p, flow, &k.add_scaled(&k3, h));
+    // the first stage at the state the step starts from, which the flow
+    // may already know (Flow::velocity_at_start)
+    let k1 = derivative(
+        p,
+        flow.velocity_at_start(k.y),
+        flow.vertical_velocity(k.y),
+        k,
+    );
+    let k2 = derivative_in(p, flow, &k.add_scaled(&k1, 0.5 * h));
+    let k3 = derivative_in(p, flow, &k.add_scaled(&k2, 0.5 * h));
+    let k4 = derivative_in(p, flow, &k.add_scaled(&k3, h));
     let h6 = h / 6.0;
     Kinematics {
         x: k.x + h6 * (k1.x + 2.0 * k2.x + 2.0 * k3.x + k4.x),

@@ -153,9 +153,10 @@ impl TurbulenceModel {
     }
 }
 
-/// What one step of the process needs at a height (MODEL.md §13), with as
-/// few divisions as the formulas allow: they, and the square roots, share
-/// one unit of the processor that works on one at a time.
+/// What one step of the process needs at a height (MODEL.md §13), with
+/// fewer divisions than the formulas as written: a division, or a square
+/// root, that waits on the result before it takes several times as long
+/// as a sum (7 ns and 9.5 ns against 2 ns on the development host).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TurbulenceSteps {
     model: TurbulenceModel,

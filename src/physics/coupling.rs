@@ -342,3 +342,75 @@ impl Coupling {
         &self.clear
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::physics::flow::FluidSeen;
+    use crate::physics::free_flight::Kinematics;
+    use crate::physics::system::Grain;
+
+    #[test]
+    fn the_kept_u_seen_is_the_profiles_value_and_an_update_drops_it() {
+        let cfg = Config::preset("coupled").unwrap();
+        let p = cfg.params();
+        // an update after every step
+        let mut c = Coupling::new(cfg.column_grid(), cfg.flow(), 1, 1000.0, p.diameter);
+        let ys = [0.003, 0.0042, 0.0061];
+        let grains = ys
+            .iter()
+            .enumerate()
+            .map(|(i, &y)| Grain {
+                id: i as u32,
+                kin: Kinematics {
+                    x: 0.01 * (i as f64 + 1.0),
+                    y,
+                    u: 0.2,
+                    v: 0.0,
+                },
+                xu: 0.0,
+            })
+            .collect();
+        let sys = System {
+            step: 0,
+            dt: 0.002,
+            length: 0.1,
+            grains,
+        };
+        // grains slower than the flow: the first update takes momentum out
+        // of the column, ΔU ≠ 0 where they are
+        c.add_step_source(&sys, &p, None);
+        assert!(c.after_step(1, sys.dt).is_some());
+        let clear = cfg.flow();
+        for &y in &ys {
+            assert!(c.profile.velocity(y) < clear.velocity(y), "ΔU < 0 at {y}");
+        }
+        // the next step's source keeps U_seen at the grains' heights: the
+        // first RK4 stage gets the profile's value, the other stages and
+        // other heights the profile itself
+        c.add_step_source(&sys, &p, None);
+        for (i, &y) in ys.iter().enumerate() {
+            let seen = c.profile.seen_by(i);
+            let bits = |u: f64| u.to_bits();
+            assert_eq!(bits(seen.velocity_at_start(y)), bits(c.profile.velocity(y)));
+            let other = y + 1e-4;
+            assert_eq!(bits(seen.velocity(other)), bits(c.profile.velocity(other)));
+            assert_eq!(
+                bits(seen.velocity_at_start(other)),
+                bits(c.profile.velocity(other))
+            );
+        }
+        // an update changes ΔU: what was kept is gone, the new profile answers
+        let before: Vec<f64> = ys.iter().map(|&y| c.profile.velocity(y)).collect();
+        assert!(c.after_step(2, sys.dt).is_some());
+        for (i, &y) in ys.iter().enumerate() {
+            let now = c.profile.velocity(y);
+            assert_ne!(now, before[i], "the update moved U_seen at {y}");
+            assert_eq!(
+                c.profile.seen_by(i).velocity_at_start(y).to_bits(),
+                now.to_bits()
+            );
+        }
+    }
+}

@@ -6,7 +6,9 @@
 //! sizing gives the length at the paper's density; MPT 10 s instead of
 //! 100 s to keep a round short). Each variant's least time against the
 //! paper's least time at the same size, and the median ratio within a
-//! round (`BEDLOAD_BENCH_ROUNDS`: 15 at N = 7, 5 at N = 1,000;
+//! round (`BEDLOAD_BENCH_ROUNDS`: 60 at N = 7, 30 at N = 1,000, about
+//! five minutes in all: with fewer, a shared host's changes of speed
+//! within the rounds move the ratios by tenths;
 //! `BEDLOAD_BENCH_SIZES="7"` runs one size; `BEDLOAD_BENCH_ONLY=coupled`
 //! runs that variant alone, for a profiler, and its ratios are then
 //! meaningless; `BEDLOAD_BENCH_SET="flow.fluid_every=25"` sets config keys
@@ -25,7 +27,7 @@ use bedload::physics::column::Column;
 use bedload::physics::sequence::run_sequence;
 
 fn paired(particles: u32) {
-    let default_rounds = if particles == 7 { 15 } else { 5 };
+    let default_rounds = if particles == 7 { 60 } else { 30 };
     let rounds: usize = std::env::var("BEDLOAD_BENCH_ROUNDS")
         .ok()
         .and_then(|r| r.parse().ok())

@@ -7,7 +7,7 @@
 //! 100 s to keep a round short). Each variant's least time against the
 //! paper's least time at the same size, and the median ratio within a
 //! round (`BEDLOAD_BENCH_ROUNDS`: 60 at N = 7, 30 at N = 1,000, about
-//! five minutes in all: with fewer, a shared host's changes of speed
+//! four minutes in all with the criterion part: with fewer, a shared host's changes of speed
 //! within the rounds move the ratios by tenths;
 //! `BEDLOAD_BENCH_SIZES="7"` runs one size; `BEDLOAD_BENCH_ONLY=coupled`
 //! runs that variant alone, for a profiler, and its ratios are then

@@ -32,8 +32,8 @@ fn spun_up(n: u32) -> (System, Pcg64) {
     .pool;
     // paper: 7 grains in 47 d
     let n_bed = ((f64::from(n) * 47.0 / 7.0).round()).max(2.0);
-    let length = n_bed * p.diameter;
-    let grains = place_grains(n, length, p.diameter, &pool, &mut rng).unwrap();
+    let length = n_bed * p.diameter();
+    let grains = place_grains(n, length, p.diameter(), &pool, &mut rng).unwrap();
     let mut sys = System {
         step: 0,
         dt: cfg.time.dt,

@@ -12,7 +12,8 @@ use crate::formulas::{
 };
 use crate::physics::column::ColumnGrid;
 use crate::physics::exchange::ExchangePlan;
-use crate::physics::params::{BroadPhase, MotionCoefficients, Params, ReboundModel};
+use crate::physics::grain::{Bed, ClassTable, GrainClass, GrainMaterial};
+use crate::physics::params::{BroadPhase, Params, ReboundModel};
 use crate::physics::sequence::{CouplingPlan, RunPlan};
 use crate::physics::stages::SizingRule;
 
@@ -707,25 +708,25 @@ impl Config {
     /// (there are no defaults outside the presets).
     pub fn params(&self) -> Params {
         let (d, u_star) = (self.particle.diameter, self.flow.shear_velocity);
-        Params {
-            diameter: d,
+        let material = GrainMaterial {
             density_ratio: self.particle.density_ratio,
             added_mass: self.particle.added_mass_coefficient,
             drag_coefficient_inf: self.particle.drag_coefficient_inf,
             kinematic_viscosity: self.fluid.kinematic_viscosity,
             gravity: self.fluid.gravity,
-            motion: MotionCoefficients::new(
-                d,
-                self.particle.density_ratio,
-                self.particle.added_mass_coefficient,
-                self.fluid.gravity,
-                self.particle.slope,
-                self.fluid.kinematic_viscosity,
-            ),
+            sin_slope: self.particle.slope,
+            protrusion_per_d: self.bed.protrusion,
+        };
+        Params {
+            classes: ClassTable::single(GrainClass::new(d, &material)),
+            bed: Bed::uniform(d),
+            density_ratio: self.particle.density_ratio,
+            added_mass: self.particle.added_mass_coefficient,
+            kinematic_viscosity: self.fluid.kinematic_viscosity,
+            gravity: self.fluid.gravity,
             rebound: self.bed.rebound,
             bed_tangential: self.bed.restitution_tangential,
             bed_normal: self.bed.restitution_normal,
-            protrusion: self.bed.protrusion * d,
             particle_tangential: self.collision.restitution_tangential,
             particle_normal: self.collision.restitution_normal,
             pickup_u: self.pickup.u * u_star,
@@ -1578,11 +1579,16 @@ mod tests {
         assert_eq!(p.rebound, ReboundModel::Geometric);
         assert_eq!(p.broad_phase, BroadPhase::AllPairs);
         assert_eq!(p.pickup_u, 0.5 * c.flow.shear_velocity);
-        assert_eq!(p.protrusion, 0.2 * c.particle.diameter);
+        let class = p.classes.reference();
+        // Eq. 6's right side with Δ_b = 0.2·d
+        assert_eq!(
+            class.stop_energy,
+            (p.density_ratio - 1.0) * p.gravity * (0.2 * c.particle.diameter)
+        );
         assert_eq!(p.max_events_per_grain, 7);
         // Eqs. 1–3 by hand: K = 0.75/((2.6 + 0.5)·0.004), G_y = 1.6·9.81/3.1
-        assert!((p.motion.drag_factor - 0.75 / (3.1 * 0.004)).abs() < 1e-12);
-        assert!((p.motion.gravity_y - 1.6 * 9.81 / 3.1).abs() < 1e-12);
-        assert_eq!(p.motion.gravity_x, 0.0);
+        assert!((class.motion.drag_factor - 0.75 / (3.1 * 0.004)).abs() < 1e-12);
+        assert!((class.motion.gravity_y - 1.6 * 9.81 / 3.1).abs() < 1e-12);
+        assert_eq!(class.motion.gravity_x, 0.0);
     }
 }

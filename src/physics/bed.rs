@@ -5,20 +5,22 @@ use nalgebra::{Matrix2, Vector2};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_6};
 
 use super::free_flight::Kinematics;
+use super::grain::{contact_distance, Bed, GrainClass};
 use super::params::{Params, ReboundModel};
 
-/// Centre `x` of the bed sphere nearest to `x` (bed centres at `k·d`).
+/// Centre `x` of the bed sphere nearest to `x` on a bed of equal spheres
+/// of diameter `d` (centres at `k·d`; [`Bed::nearest_sphere`]).
 #[inline]
 pub fn nearest_bed_centre(x: f64, d: f64) -> f64 {
-    (x / d).round() * d
+    Bed::uniform(d).nearest_sphere(x).x
 }
 
-/// Contact envelope `y_c(x) = sqrt(d² − (x − x_k)²)`, the lowest centre
-/// height without overlap with a bed sphere (MODEL.md §1).
+/// Contact envelope `y_c(x) = sqrt(d² − (x − x_k)²)` of a grain of diameter
+/// `d` over a bed of spheres of the same diameter, the lowest centre height
+/// without overlap with a bed sphere (MODEL.md §1; [`Bed::envelope`]).
 #[inline]
 pub fn contact_envelope(x: f64, d: f64) -> f64 {
-    let dx = x - nearest_bed_centre(x, d);
-    (d * d - dx * dx).max(0.0).sqrt()
+    Bed::uniform(d).envelope(x, d)
 }
 
 /// Repulsion matrix of Eq. 4, `Ξ0(α; e, f)`: keeps `e` of the velocity
@@ -55,14 +57,12 @@ pub fn hypothetical_plane_angle(theta_in: f64, xi: f64) -> f64 {
     arg.clamp(-1.0, 1.0).asin() - theta_in + FRAC_PI_2
 }
 
-/// Condition of successive saltation, Eq. 6: `(s + C_M)·v_out²/2 > (s − 1)·g·Δ_b`,
-/// and the grain must leave the bed (`v_out > 0`).
+/// Condition of successive saltation, Eq. 6: `(s + C_M)·v_out²/2 > (s − 1)·g·Δ_b`
+/// for a grain of class `c`, and the grain must leave the bed (`v_out > 0`).
 #[inline]
-pub fn continues_saltation(p: &Params, v_out: f64) -> bool {
+pub fn continues_saltation(c: &GrainClass, v_out: f64) -> bool {
     // Eq. 6
-    v_out > 0.0
-        && (p.density_ratio + p.added_mass) * v_out * v_out / 2.0
-            > (p.density_ratio - 1.0) * p.gravity * p.protrusion
+    v_out > 0.0 && c.virtual_mass * v_out * v_out / 2.0 > c.stop_energy
 }
 
 /// Outcome of one bed contact.
@@ -80,43 +80,52 @@ pub struct Rebound {
     pub continues: bool,
 }
 
-/// Rebound by Eq. 4 on a plane at angle `alpha` (for `u_in ≥ 0`).
-fn rebound_on_plane(p: &Params, theta_in: f64, alpha: f64, u_in: f64, v_in: f64) -> Rebound {
+/// Rebound by Eq. 4 on a plane at angle `alpha` (for `u_in ≥ 0`) of a
+/// grain of class `c`.
+fn rebound_on_plane(
+    p: &Params,
+    c: &GrainClass,
+    theta_in: f64,
+    alpha: f64,
+    u_in: f64,
+    v_in: f64,
+) -> Rebound {
     let out = repulsion_matrix(alpha, p.bed_tangential, p.bed_normal) * Vector2::new(u_in, v_in);
     Rebound {
         theta_in,
         alpha,
         u_out: out.x,
         v_out: out.y,
-        continues: continues_saltation(p, out.y),
+        continues: continues_saltation(c, out.y),
     }
 }
 
 /// Stochastic rebound (MODEL.md §4): `α` from Eq. 5 with the drawn `xi`,
-/// Eq. 4, and the mirror image for a grain moving upstream (`u_in < 0`).
-pub fn stochastic_rebound(p: &Params, u_in: f64, v_in: f64, xi: f64) -> Rebound {
+/// Eq. 4, and the mirror image for a grain moving upstream (`u_in < 0`), of
+/// a grain of class `c`.
+pub fn stochastic_rebound(p: &Params, c: &GrainClass, u_in: f64, v_in: f64, xi: f64) -> Rebound {
     let theta_in = incidence_angle(u_in, v_in);
     let alpha = hypothetical_plane_angle(theta_in, xi);
     if u_in < 0.0 {
         // mirror x, rebound, mirror back
-        let r = rebound_on_plane(p, theta_in, alpha, -u_in, v_in);
+        let r = rebound_on_plane(p, c, theta_in, alpha, -u_in, v_in);
         Rebound {
             u_out: -r.u_out,
             ..r
         }
     } else {
-        rebound_on_plane(p, theta_in, alpha, u_in, v_in)
+        rebound_on_plane(p, c, theta_in, alpha, u_in, v_in)
     }
 }
 
 /// Geometric rebound: Eq. 4 on the true tangent plane at the contact with
-/// the bed sphere centred at `(x_k, 0)`.
-pub fn geometric_rebound(p: &Params, k: &Kinematics, x_k: f64) -> Rebound {
+/// the bed sphere centred at `(x_k, 0)`, of a grain of class `c`.
+pub fn geometric_rebound(p: &Params, c: &GrainClass, k: &Kinematics, x_k: f64) -> Rebound {
     let (nx, ny) = (k.x - x_k, k.y);
     // normal n = (−sin α, cos α)
     let alpha = (-nx).atan2(ny);
     let theta_in = incidence_angle(k.u, k.v);
-    rebound_on_plane(p, theta_in, alpha, k.u, k.v)
+    rebound_on_plane(p, c, theta_in, alpha, k.u, k.v)
 }
 
 /// First contact of a grain with the bed on the straight segment from `a`
@@ -131,24 +140,26 @@ pub fn geometric_rebound(p: &Params, k: &Kinematics, x_k: f64) -> Rebound {
 /// and approaching.
 pub fn bed_contact_on_segment(
     model: ReboundModel,
-    d: f64,
+    bed: &Bed,
+    grain_d: f64,
     a: &Kinematics,
     b: &Kinematics,
 ) -> Option<(f64, f64)> {
-    // Circles reach up to y = d: a segment wholly above that cannot touch.
-    if a.y > d && b.y > d {
+    // Circles reach up to the largest contact distance: a segment wholly
+    // above that cannot touch.
+    let top = contact_distance(grain_d, bed.sphere_diameter());
+    if a.y > top && b.y > top {
         return None;
     }
     let (dx, dy) = (b.x - a.x, b.y - a.y);
-    let k_lo = ((a.x.min(b.x) - d) / d).floor() as i64;
-    let k_hi = ((a.x.max(b.x) + d) / d).ceil() as i64;
     let mut best: Option<(f64, f64)> = None;
-    for k in k_lo..=k_hi {
-        let xk = k as f64 * d;
+    for sphere in bed.spheres_near(a.x.min(b.x), a.x.max(b.x), top) {
+        let xk = sphere.x;
+        let r = contact_distance(grain_d, sphere.diameter);
         let (px, py) = (a.x - xk, a.y);
         let qa = dx * dx + dy * dy;
         let qb = 2.0 * (px * dx + py * dy);
-        let qc = px * px + py * py - d * d;
+        let qc = px * px + py * py - r * r;
         let hit = match model {
             ReboundModel::Stochastic => {
                 inside_interval(qa, qb, qc).and_then(|(lo, hi)| first_falling(lo, hi, a.v, b.v))
@@ -280,16 +291,18 @@ mod tests {
         let p = paper();
         // (s + C_M)·v²/2 = (s − 1)·g·Δ_b  ⇒  v = sqrt(2·1.6·9.81·0.0004/3.1) = 0.06364 m/s
         let v_c = (2.0 * 1.6 * 9.81 * 0.0004 / 3.1f64).sqrt();
-        assert!(!continues_saltation(&p, v_c * 0.999));
-        assert!(continues_saltation(&p, v_c * 1.001));
-        assert!(!continues_saltation(&p, -1.0));
+        let c = p.classes.reference();
+        assert!(!continues_saltation(c, v_c * 0.999));
+        assert!(continues_saltation(c, v_c * 1.001));
+        assert!(!continues_saltation(c, -1.0));
     }
 
     #[test]
     fn upstream_grain_uses_the_mirror_image() {
         let p = paper();
-        let fwd = stochastic_rebound(&p, 0.4, -0.3, 0.5);
-        let back = stochastic_rebound(&p, -0.4, -0.3, 0.5);
+        let c = p.classes.reference();
+        let fwd = stochastic_rebound(&p, c, 0.4, -0.3, 0.5);
+        let back = stochastic_rebound(&p, c, -0.4, -0.3, 0.5);
         assert_eq!(fwd.alpha, back.alpha);
         assert_eq!(fwd.u_out, -back.u_out);
         assert_eq!(fwd.v_out, back.v_out);
@@ -305,7 +318,8 @@ mod tests {
         // straight down onto a crest from y = 1.2 d to y = 0.9 d: contact at y = d
         let a = k(0.0, 1.2 * d, 0.0, -0.1);
         let b = k(0.0, 0.9 * d, 0.0, -0.1);
-        let (s, xk) = bed_contact_on_segment(ReboundModel::Stochastic, d, &a, &b).unwrap();
+        let (s, xk) =
+            bed_contact_on_segment(ReboundModel::Stochastic, &Bed::uniform(d), d, &a, &b).unwrap();
         assert!((s - 2.0 / 3.0).abs() < 1e-12, "{s}");
         assert_eq!(xk, 0.0);
     }
@@ -318,7 +332,8 @@ mod tests {
         let a = k(-0.3 * d, 1.0 * d, 0.5, -0.01);
         let b = k(0.5 * d, 0.99 * d, 0.5, -0.01);
         assert!(a.y > contact_envelope(a.x, d) && b.y > contact_envelope(b.x, d));
-        let (s, _) = bed_contact_on_segment(ReboundModel::Stochastic, d, &a, &b).expect("graze");
+        let (s, _) = bed_contact_on_segment(ReboundModel::Stochastic, &Bed::uniform(d), d, &a, &b)
+            .expect("graze");
         assert!(s > 0.0 && s < 1.0);
         let c = a.lerp(&b, s);
         assert!(
@@ -332,7 +347,9 @@ mod tests {
         let d = 0.004;
         let a = k(0.0, 0.95 * d, 0.1, 0.2);
         let b = k(0.0005, 0.96 * d, 0.1, 0.15);
-        assert!(bed_contact_on_segment(ReboundModel::Stochastic, d, &a, &b).is_none());
+        assert!(
+            bed_contact_on_segment(ReboundModel::Stochastic, &Bed::uniform(d), d, &a, &b).is_none()
+        );
     }
 
     #[test]
@@ -340,7 +357,8 @@ mod tests {
         let d = 0.004;
         let a = k(0.0, 0.95 * d, 0.0, 0.1);
         let b = k(0.0, 0.95 * d, 0.0, -0.3);
-        let (s, _) = bed_contact_on_segment(ReboundModel::Stochastic, d, &a, &b).unwrap();
+        let (s, _) =
+            bed_contact_on_segment(ReboundModel::Stochastic, &Bed::uniform(d), d, &a, &b).unwrap();
         assert!((s - 0.25).abs() < 1e-12, "v = 0 at s = 0.25, got {s}");
     }
 
@@ -349,7 +367,8 @@ mod tests {
         let d = 0.004;
         let a = k(0.001, 0.9 * d, 0.3, -0.1);
         let b = k(0.0016, 0.85 * d, 0.3, -0.12);
-        let (s, _) = bed_contact_on_segment(ReboundModel::Stochastic, d, &a, &b).unwrap();
+        let (s, _) =
+            bed_contact_on_segment(ReboundModel::Stochastic, &Bed::uniform(d), d, &a, &b).unwrap();
         assert_eq!(s, 0.0);
     }
 
@@ -359,7 +378,8 @@ mod tests {
         // skims low over two pockets: enters the arc at x = d first
         let a = k(0.4 * d, 0.93 * d, 1.0, -0.01);
         let b = k(2.6 * d, 0.93 * d, 1.0, -0.01);
-        let (s, xk) = bed_contact_on_segment(ReboundModel::Stochastic, d, &a, &b).unwrap();
+        let (s, xk) =
+            bed_contact_on_segment(ReboundModel::Stochastic, &Bed::uniform(d), d, &a, &b).unwrap();
         assert_eq!(xk, d);
         let c = a.lerp(&b, s);
         assert!(c.x < d && (c.y - contact_envelope(c.x, d)).abs() < 1e-12);
@@ -370,13 +390,18 @@ mod tests {
         let d = 0.004;
         let a = k(0.0, 1.1 * d, 0.0, -0.2);
         let b = k(0.0, 0.95 * d, 0.0, -0.2);
-        let (s, xk) = bed_contact_on_segment(ReboundModel::Geometric, d, &a, &b).unwrap();
+        let (s, xk) =
+            bed_contact_on_segment(ReboundModel::Geometric, &Bed::uniform(d), d, &a, &b).unwrap();
         assert!((s - 0.1 / 0.15).abs() < 1e-12 && xk == 0.0);
         let up = k(0.0, 0.95 * d, 0.0, 0.2);
         let up_end = k(0.0, 1.1 * d, 0.0, 0.2);
-        assert!(bed_contact_on_segment(ReboundModel::Geometric, d, &up, &up_end).is_none());
+        assert!(
+            bed_contact_on_segment(ReboundModel::Geometric, &Bed::uniform(d), d, &up, &up_end)
+                .is_none()
+        );
         // on top of a crest the true tangent plane is horizontal: α = 0
-        let r = geometric_rebound(&paper(), &k(0.0, d, 0.3, -0.2), 0.0);
+        let p = paper();
+        let r = geometric_rebound(&p, p.classes.reference(), &k(0.0, d, 0.3, -0.2), 0.0);
         assert!(r.alpha.abs() < 1e-15);
         assert!((r.v_out - 0.75 * 0.2).abs() < 1e-15);
     }

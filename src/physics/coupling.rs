@@ -6,7 +6,7 @@ use std::ops::Range;
 
 use super::column::{Column, ColumnGrid, SourceMoments, SumRule};
 use super::flow::{Flow, FluidSeen};
-use super::free_flight::drag_coefficient_times_speed;
+use super::forces::{drag_coefficient_times_speed, relative_velocity, FluidSample};
 use super::params::Params;
 use super::system::System;
 use crate::formulas::LogLaw;
@@ -190,6 +190,8 @@ pub struct Coupling {
     last: SumRule,
     /// Updates whose source was zero everywhere at the clear state, skipped.
     pub skipped_updates: u64,
+    /// Per class, `s·A3·d³·K` (the grain's mass over `ρ` times `K`).
+    mass_k: Vec<f64>,
 }
 
 impl Coupling {
@@ -239,6 +241,7 @@ impl Coupling {
             log_at_centres,
             last,
             skipped_updates: 0,
+            mass_k: Vec::new(),
         }
     }
 
@@ -248,10 +251,19 @@ impl Coupling {
     /// spread over the cells by volume, `F_j = Σ f·fraction/(ρ·L·d·Δy)`.
     pub fn add_step_source(&mut self, sys: &System, p: &Params, fluct: Option<&[[f64; 2]]>) {
         let g = self.column.grid;
-        let d = p.diameter;
+        let d = p.diameter();
         let per_cell = self.source_factor / (sys.length * d * g.dy);
-        // the grain's mass over ρ times K: s·A3·d³·K
-        let mass_k = p.density_ratio * A3 * d * d * d * p.motion.drag_factor;
+        // per class, the grain's mass over ρ times K: s·A3·d³·K
+        if self.mass_k.len() != p.classes.len() {
+            self.mass_k = p
+                .classes
+                .iter()
+                .map(|c| {
+                    let d = c.diameter;
+                    p.density_ratio * A3 * d * d * d * c.motion.drag_factor
+                })
+                .collect();
+        }
         let zero_level = self.profile.log_law.zero_level;
         // first every grain's U_seen at its end-of-step height (independent
         // evaluations the processor overlaps), kept for the next step
@@ -265,11 +277,16 @@ impl Coupling {
         for (i, (grain, &[_, u_seen])) in sys.grains.iter().zip(&known).enumerate() {
             let k = grain.kin;
             let [du, dv] = fluct.map_or([0.0, 0.0], |f| f[i]);
-            let wu = u_seen + du - k.u;
-            let wv = dv - k.v;
-            let speed = (wu * wu + wv * wv).sqrt();
+            let seen = FluidSample {
+                u: u_seen + du,
+                v: dv,
+            };
+            let w = relative_velocity(&seen, &k);
+            let class = p.class(grain.class);
             // f/ρ = s·A3·d³·K·C_D·|w|·(U_f − u)  (the drag term of Eq. 1 times the grain's mass)
-            let f = mass_k * drag_coefficient_times_speed(p, speed) * wu;
+            let f = self.mass_k[usize::from(grain.class)]
+                * drag_coefficient_times_speed(class, w.speed)
+                * w.u;
             self.moments.add(k.y - zero_level, f * per_cell);
         }
         self.profile.known = known;
@@ -356,7 +373,7 @@ mod tests {
         let cfg = Config::preset("coupled").unwrap();
         let p = cfg.params();
         // an update after every step
-        let mut c = Coupling::new(cfg.column_grid(), cfg.flow(), 1, 1000.0, p.diameter);
+        let mut c = Coupling::new(cfg.column_grid(), cfg.flow(), 1, 1000.0, p.diameter());
         let ys = [0.003, 0.0042, 0.0061];
         let grains = ys
             .iter()
@@ -370,6 +387,7 @@ mod tests {
                     v: 0.0,
                 },
                 xu: 0.0,
+                class: 0,
             })
             .collect();
         let sys = System {

@@ -116,7 +116,7 @@ pub fn is_covered(grains: &[Grain], x: f64, length: f64, d: f64) -> bool {
 impl Exchange {
     /// The exchange of a stage starting from `sys` (ids `0..N` in use).
     pub fn new(plan: &ExchangePlan, sys: &System, p: &Params) -> Result<Exchange, CapError> {
-        let d = p.diameter;
+        let d = p.diameter();
         let n_bed = (sys.length / d).round() as u32;
         let default = 4 * n_bed;
         let cap = plan.max_particles.unwrap_or(default);
@@ -129,7 +129,7 @@ impl Exchange {
         }
         Ok(Exchange {
             rate: plan.rate,
-            params: *p,
+            params: p.clone(),
             max_particles: cap,
             n_bed,
             next_id: sys.grains.iter().map(|g| g.id + 1).max().unwrap_or(0),
@@ -145,7 +145,7 @@ impl Exchange {
         let p = &self.params;
         let p_s = self
             .rate
-            .per_grain(theta_f, p.density_ratio, p.gravity, p.diameter);
+            .per_grain(theta_f, p.density_ratio, p.gravity, p.diameter());
         (p_s, self.rate.domain_rate(p_s, self.n_bed))
     }
 
@@ -187,7 +187,7 @@ impl Exchange {
         let (_, lambda) = self.rates(theta_f);
         let p = &self.params;
         let count = poisson_by_inversion(lambda * sys.dt, rng.random::<f64>());
-        let d = p.diameter;
+        let d = p.diameter();
         let t = sys.time();
         for _ in 0..count {
             let x = sys.length * rng.random::<f64>();
@@ -199,16 +199,15 @@ impl Exchange {
                 out.blocked += 1;
                 continue;
             }
-            let g = Grain {
-                id: self.next_id,
-                kin: Kinematics {
+            let g = Grain::new(
+                self.next_id,
+                Kinematics {
                     x,
                     y: d,
                     u: p.pickup_u,
                     v: p.pickup_v,
                 },
-                xu: x,
-            };
+            );
             self.next_id += 1;
             sys.grains.push(g);
             out.entrained += 1;
@@ -272,6 +271,7 @@ mod tests {
                 v: 0.0,
             },
             xu: x,
+            class: 0,
         }
     }
 

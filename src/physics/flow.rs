@@ -7,6 +7,7 @@
 //! MODEL.md §12) and either of them plus a grain's turbulent fluctuation
 //! ([`WithFluctuations`], §13) answer it.
 
+use super::forces::FluidSample;
 use crate::formulas::LogLaw;
 
 /// The fluid a grain sees during a step: velocity as a function of height.
@@ -26,6 +27,23 @@ pub trait Flow {
     #[inline]
     fn vertical_velocity(&self, _y: f64) -> f64 {
         0.0
+    }
+    /// What the force law needs of the fluid at a grain centred at `y`.
+    #[inline(always)]
+    fn sample(&self, y: f64) -> FluidSample {
+        FluidSample {
+            u: self.velocity(y),
+            v: self.vertical_velocity(y),
+        }
+    }
+    /// [`sample`](Flow::sample) at the height a step (or the rest of a
+    /// step) starts from, with [`velocity_at_start`](Flow::velocity_at_start).
+    #[inline(always)]
+    fn sample_at_start(&self, y: f64) -> FluidSample {
+        FluidSample {
+            u: self.velocity_at_start(y),
+            v: self.vertical_velocity(y),
+        }
     }
 }
 

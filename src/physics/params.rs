@@ -8,6 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::grain::{Bed, ClassTable, GrainClass};
+
 /// How a grain rebounds from the bed (MODEL.md §4; `bed.rebound`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -30,30 +32,26 @@ pub enum BroadPhase {
 }
 
 /// Physical and numerical parameters of a run.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Params {
-    /// Grain diameter `d`, m.
-    pub diameter: f64,
+    /// The grains' classes (diameter and what follows from it, §1, §3).
+    pub classes: ClassTable,
+    /// The bed's spheres (MODEL.md §1).
+    pub bed: Bed,
     /// Specific density `s = σ/ρ`.
     pub density_ratio: f64,
     /// Added-mass coefficient `C_M`.
     pub added_mass: f64,
-    /// `C_D∞` of Eq. 3.
-    pub drag_coefficient_inf: f64,
     /// Kinematic viscosity `ν`, m²/s.
     pub kinematic_viscosity: f64,
     /// Gravitational acceleration `g`, m/s².
     pub gravity: f64,
-    /// `K`, `G_x`, `G_y` of Eqs. 1–2.
-    pub motion: MotionCoefficients,
     /// Bed rebound model.
     pub rebound: ReboundModel,
     /// Tangential restitution `e` at the bed (Eq. 4).
     pub bed_tangential: f64,
     /// Normal restitution `f` at the bed (Eq. 4).
     pub bed_normal: f64,
-    /// Protrusion height `Δ_b`, m (Eq. 6).
-    pub protrusion: f64,
     /// Tangential restitution `e_p` between grains (Eq. 12).
     pub particle_tangential: f64,
     /// Normal restitution `f_p` between grains (Eq. 12).
@@ -66,6 +64,21 @@ pub struct Params {
     pub max_events_per_grain: u32,
     /// Pair search.
     pub broad_phase: BroadPhase,
+}
+
+impl Params {
+    /// The class of grain class index `i`.
+    #[inline(always)]
+    pub fn class(&self, i: u8) -> &GrainClass {
+        self.classes.get(i)
+    }
+
+    /// The diameter of the reference class (MODEL.md §8's `d`: the one class
+    /// of every run today), m.
+    #[inline]
+    pub fn diameter(&self) -> f64 {
+        self.classes.reference().diameter
+    }
 }
 
 /// The coefficients of Eqs. 1–2 divided by the virtual mass `s + C_M`.

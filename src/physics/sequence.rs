@@ -88,7 +88,7 @@ impl RunPlan {
                     self.log_law,
                     c.fluid_every,
                     c.density,
-                    self.params.diameter,
+                    self.params.diameter(),
                 )
             });
         }
@@ -257,7 +257,7 @@ pub fn run_sequence<S: RunSink>(
     let Some(grains) = place_grains_until(
         sizing.n_particles,
         sizing.length,
-        p.diameter,
+        p.diameter(),
         &spt.pool,
         &mut rng,
         || sink.keep_going_before(Stage::Mpt),

@@ -92,7 +92,7 @@ impl Fluid {
             Some(c) => c.last_wall_stress(),
             None => self.log_law.shear_velocity * self.log_law.shear_velocity,
         };
-        wall / ((p.density_ratio - 1.0) * p.gravity * p.diameter)
+        wall / ((p.density_ratio - 1.0) * p.gravity * p.diameter())
     }
 
     /// The step's motion and events, with the flow each grain sees (§2,
@@ -298,16 +298,15 @@ pub fn spt_system(p: &Params, length: f64, dt: f64) -> System {
         step: 0,
         dt,
         length,
-        grains: vec![Grain {
-            id: 0,
-            kin: Kinematics {
+        grains: vec![Grain::new(
+            0,
+            Kinematics {
                 x: 0.0,
-                y: p.diameter,
+                y: p.diameter(),
                 u: p.pickup_u,
                 v: p.pickup_v,
             },
-            xu: 0.0,
-        }],
+        )],
     }
 }
 
@@ -411,7 +410,7 @@ pub fn size_control_volume(
         n_particles: n_override,
         length: length_override,
     } = *rule;
-    let d = p.diameter;
+    let d = p.diameter();
     let q_star = formula.dimensionless_rate(tau_star);
     // q_B = q*·sqrt((s − 1)·g·d³)
     let q_b = q_star * ((p.density_ratio - 1.0) * p.gravity * d.powi(3)).sqrt();
@@ -535,11 +534,7 @@ pub fn place_grains_until<R: Rng + ?Sized>(
             continue;
         }
         cells[c].push(grains.len() as u32);
-        grains.push(Grain {
-            id: grains.len() as u32,
-            kin: Kinematics { x, y, u, v },
-            xu: x,
-        });
+        grains.push(Grain::new(grains.len() as u32, Kinematics { x, y, u, v }));
     }
     Ok(Some(grains))
 }
@@ -555,7 +550,7 @@ mod tests {
     /// a pick-up velocity of (0, 0.1) m/s.
     fn params() -> Params {
         let mut p = crate::config::Config::paper().params();
-        assert_eq!(p.diameter, D);
+        assert_eq!(p.diameter(), D);
         p.pickup_u = 0.0;
         p.pickup_v = 0.1;
         p

@@ -26,6 +26,7 @@ use super::boundary::{minimum_image, wrap};
 use super::collision::{collision_response, pair_contact_on_segments, tangent_angle, PairContact};
 use super::flow::FluidSeen;
 use super::free_flight::{rk4_step, Kinematics};
+use super::grain::contact_distance;
 use super::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use super::params::{BroadPhase, Params, ReboundModel};
 use super::system::System;
@@ -181,6 +182,8 @@ pub struct Stepper {
     pub deposit_stops: bool,
     /// Grains deposited in the current step (indices, in event order).
     deposited: Vec<u32>,
+    /// Each grain's class index this step (in `sys.grains` order).
+    classes: Vec<u8>,
     is_deposited: Vec<bool>,
 }
 
@@ -308,6 +311,7 @@ impl Stepper {
         obs: &mut O,
     ) -> Result<StepReport, StepError<O::Error>> {
         self.free_flight(sys, p, flow);
+        self.classes_of(sys);
         self.search_events(sys, p);
         let mut report = self.resolve_events(sys, p, flow, rng, obs)?;
         report.multi = self.event_counts.iter().filter(|&&k| k > 1).count() as u32;
@@ -332,7 +336,7 @@ impl Stepper {
             self.segments.push(Segment {
                 a: 0.0,
                 start: g.kin,
-                end: rk4_step(p, &flow.seen_by(i), &g.kin, sys.dt),
+                end: rk4_step(p.class(g.class), &flow.seen_by(i), &g.kin, sys.dt),
             });
             self.step_start_x.push(g.kin.x);
         }
@@ -348,6 +352,12 @@ impl Stepper {
         self.is_deposited.resize(n, false);
     }
 
+    /// The classes of the step's grains, kept beside their segments.
+    fn classes_of(&mut self, sys: &System) {
+        self.classes.clear();
+        self.classes.extend(sys.grains.iter().map(|g| g.class));
+    }
+
     /// 2. Event search (§4, §5) from the start of the step: every grain's
     ///    first bed contact and every neighbouring pair's first contact.
     fn search_events(&mut self, sys: &System, p: &Params) {
@@ -356,8 +366,12 @@ impl Stepper {
         for i in 0..n {
             self.push_bed_candidate(p, i, 0.0);
         }
-        self.cells
-            .build(p.broad_phase, &self.segments, sys.length, p.diameter);
+        self.cells.build(
+            p.broad_phase,
+            &self.segments,
+            sys.length,
+            p.classes.largest_diameter(),
+        );
         let mut nbr = std::mem::take(&mut self.neighbours);
         for i in 0..n {
             self.cells.neighbours(i, n, &mut nbr);
@@ -452,7 +466,8 @@ impl Stepper {
         }
         let seg = &self.segments[i];
         let a = seg.at(r0);
-        if let Some((s, xk)) = bed_contact_on_segment(p.rebound, p.diameter, &a, &seg.end) {
+        let grain_d = p.class(self.classes[i]).diameter;
+        if let Some((s, xk)) = bed_contact_on_segment(p.rebound, &p.bed, grain_d, &a, &seg.end) {
             self.queue.push(Candidate {
                 r: r0 + s * (1.0 - r0),
                 event: Event::Bed { bed_x: xk },
@@ -472,13 +487,17 @@ impl Stepper {
         }
         let (si, sj) = (&self.segments[i], &self.segments[j]);
         let (ai, aj) = (si.at(r0), sj.at(r0));
-        // cheap reject: streamwise gap larger than d plus both displacements
-        let reach = p.diameter + (si.end.x - ai.x).abs() + (sj.end.x - aj.x).abs();
+        let touch = contact_distance(
+            p.class(self.classes[i]).diameter,
+            p.class(self.classes[j]).diameter,
+        );
+        // cheap reject: streamwise gap larger than the contact distance plus
+        // both displacements
+        let reach = touch + (si.end.x - ai.x).abs() + (sj.end.x - aj.x).abs();
         if minimum_image(ai.x - aj.x, length).abs() > reach {
             return;
         }
-        if let Some((s, kind)) =
-            pair_contact_on_segments(&ai, &si.end, &aj, &sj.end, p.diameter, length)
+        if let Some((s, kind)) = pair_contact_on_segments(&ai, &si.end, &aj, &sj.end, touch, length)
         {
             self.queue.push(Candidate {
                 r: r0 + s * (1.0 - r0),
@@ -532,7 +551,12 @@ impl Stepper {
         self.segments[i] = Segment {
             a: r,
             start: k,
-            end: rk4_step(p, &flow.seen_by(i), &k, (1.0 - r) * self.dt),
+            end: rk4_step(
+                p.class(self.classes[i]),
+                &flow.seen_by(i),
+                &k,
+                (1.0 - r) * self.dt,
+            ),
         };
     }
 
@@ -547,12 +571,13 @@ impl Stepper {
     ) -> Result<(), StepError<O::Error>> {
         let BedHit { i, r, bed_x } = hit;
         let k = self.segments[i].at(r);
+        let class = p.class(self.classes[i]);
         let (rebound, xi): (Rebound, Option<f64>) = match p.rebound {
             ReboundModel::Stochastic => {
                 let xi: f64 = rng.random();
-                (stochastic_rebound(p, k.u, k.v, xi), Some(xi))
+                (stochastic_rebound(p, class, k.u, k.v, xi), Some(xi))
             }
-            ReboundModel::Geometric => (geometric_rebound(p, &k, bed_x), None),
+            ReboundModel::Geometric => (geometric_rebound(p, class, &k, bed_x), None),
         };
         let t = (sys.step as f64 + r) * sys.dt;
         let step = sys.step + 1;
@@ -621,15 +646,16 @@ impl Stepper {
         Ok(())
     }
 
-    /// `y = d`, raised until it just touches any grain it would overlap at
+    /// `y = d` (the contact distance of the grain and a bed sphere), raised
+    /// until it just touches any grain it would overlap at
     /// step fraction `r`, repeated until free (MODEL.md §7). The result is
     /// the lowest free height at or above `d` whatever order the grains are
     /// visited in (every raise lifts it to the top of an interval that holds
     /// no free height), so only the broad-phase neighbours are visited: a
     /// grain that overlaps grain `i` at `r` is one of them.
     fn pickup_height(&mut self, p: &Params, length: f64, i: usize, x: f64, r: f64) -> f64 {
-        let d = p.diameter;
-        let mut y = d;
+        let d_i = p.class(self.classes[i]).diameter;
+        let mut y = contact_distance(d_i, p.bed.sphere_diameter());
         let n = self.segments.len();
         let mut nbr = std::mem::take(&mut self.neighbours);
         self.cells.neighbours(i, n, &mut nbr);
@@ -642,6 +668,7 @@ impl Stepper {
                     continue;
                 }
                 let kq = self.segments[q].at(r);
+                let d = contact_distance(d_i, p.class(self.classes[q]).diameter);
                 let dx = minimum_image(x - kq.x, length);
                 let dy = y - kq.y;
                 if dx * dx + dy * dy < d * d {
@@ -746,7 +773,7 @@ impl Stepper {
     }
 }
 
-/// Finite state, centre above the crest level `d/2` (MODEL.md §1).
+/// Finite state, centre above the crest level (MODEL.md §1: `d/2`).
 fn check_invariants(
     g: &super::system::Grain,
     p: &Params,
@@ -762,11 +789,11 @@ fn check_invariants(
     if !g.kin.is_finite() || !g.xu.is_finite() {
         return Err(fail(format!("non-finite state {:?}", g.kin)));
     }
-    if g.kin.y < 0.5 * p.diameter {
+    if g.kin.y < p.bed.crest() {
         return Err(fail(format!(
             "centre at y = {} m, below the crest level d/2 = {} m",
             g.kin.y,
-            0.5 * p.diameter
+            p.bed.crest()
         )));
     }
     Ok(())
@@ -805,15 +832,28 @@ mod tests {
     /// Ballistic grains (no drag, no gravity), every coefficient the tests
     /// depend on set here.
     fn params(rebound: ReboundModel) -> Params {
+        use crate::physics::grain::{Bed, ClassTable, GrainClass, GrainMaterial};
         let mut p = crate::config::Config::paper().params();
-        p.diameter = D;
-        p.motion.drag_factor = 0.0;
-        p.motion.gravity_x = 0.0;
-        p.motion.gravity_y = 0.0;
+        let mut class = GrainClass::new(
+            D,
+            &GrainMaterial {
+                density_ratio: p.density_ratio,
+                added_mass: p.added_mass,
+                drag_coefficient_inf: 0.4,
+                kinematic_viscosity: p.kinematic_viscosity,
+                gravity: p.gravity,
+                sin_slope: 0.0,
+                protrusion_per_d: 0.1,
+            },
+        );
+        class.motion.drag_factor = 0.0;
+        class.motion.gravity_x = 0.0;
+        class.motion.gravity_y = 0.0;
+        p.classes = ClassTable::single(class);
+        p.bed = Bed::uniform(D);
         p.rebound = rebound;
         p.bed_tangential = 0.75;
         p.bed_normal = 0.75;
-        p.protrusion = 0.1 * D;
         p.particle_tangential = 0.8;
         p.particle_normal = 0.8;
         p.pickup_u = 0.0;
@@ -824,11 +864,7 @@ mod tests {
     }
 
     fn grain(id: u32, x: f64, y: f64, u: f64, v: f64) -> Grain {
-        Grain {
-            id,
-            kin: Kinematics { x, y, u, v },
-            xu: x,
-        }
+        Grain::new(id, Kinematics { x, y, u, v })
     }
 
     fn system(length: f64, grains: Vec<Grain>) -> System {

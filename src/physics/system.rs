@@ -11,6 +11,20 @@ pub struct Grain {
     pub kin: Kinematics,
     /// Unwrapped streamwise centre, m (MODEL.md §6).
     pub xu: f64,
+    /// Index of its class in the run's [`ClassTable`](super::grain::ClassTable).
+    pub class: u8,
+}
+
+impl Grain {
+    /// A grain of class 0 with its unwrapped centre at its centre.
+    pub fn new(id: u32, kin: Kinematics) -> Grain {
+        Grain {
+            id,
+            kin,
+            xu: kin.x,
+            class: 0,
+        }
+    }
 }
 
 /// The grains of one stage and the clock.

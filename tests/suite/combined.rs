@@ -242,8 +242,8 @@ fn mpt_system(cfg: &Config) -> (System, Pcg64) {
     )
     .unwrap()
     .pool;
-    let length = 47.0 * p.diameter;
-    let grains = place_grains(7, length, p.diameter, &pool, &mut rng).unwrap();
+    let length = 47.0 * p.diameter();
+    let grains = place_grains(7, length, p.diameter(), &pool, &mut rng).unwrap();
     let sys = System {
         step: 0,
         dt: cfg.time.dt,
@@ -317,7 +317,7 @@ fn direct_spreading_against_the_updates(
 ) -> (usize, f64) {
     let p = cfg.params();
     let grid = cfg.column_grid();
-    let (d, r) = (p.diameter, 0.5 * p.diameter);
+    let (d, r) = (p.diameter(), 0.5 * p.diameter());
     let every = u64::from(cfg.flow.fluid_every);
     let mut direct = vec![0.0; grid.n];
     let (mut updates, mut worst) = (0, 0.0_f64);
@@ -333,12 +333,13 @@ fn direct_spreading_against_the_updates(
             let (wu, wv) = (before.velocity(k.y) + du - k.u, dv - k.v);
             let speed = (wu * wu + wv * wv).sqrt();
             // f/ρ = s·A3·d³·K·C_D·|w|·(U_f − u), C_D = C_D∞ + 24/Re
-            let cd_speed = p.drag_coefficient_inf * speed + 24.0 * p.kinematic_viscosity / d;
+            let cd_speed = p.classes.reference().drag_coefficient_inf * speed
+                + 24.0 * p.kinematic_viscosity / d;
             let f = p.density_ratio * std::f64::consts::PI / 6.0
                 * d
                 * d
                 * d
-                * p.motion.drag_factor
+                * p.classes.reference().motion.drag_factor
                 * cd_speed
                 * wu;
             let zc = k.y - cfg.flow().zero_level;
@@ -381,8 +382,8 @@ fn every_update_spreads_the_source_as_section_12_does_grain_by_grain() {
     let pool: Vec<[f64; 3]> = (0..200)
         .map(|k| [0.004 * (1.0 + 0.02 * f64::from(k)), 0.8, 0.1])
         .collect();
-    let length = 400.0 * p.diameter;
-    let grains = place_grains(400, length, p.diameter, &pool, &mut rng).unwrap();
+    let length = 400.0 * p.diameter();
+    let grains = place_grains(400, length, p.diameter(), &pool, &mut rng).unwrap();
     let mut sys = System {
         step: 0,
         dt: cfg.time.dt,

@@ -63,6 +63,7 @@ fn crowd(cells: &[(f64, f64, f64, f64)], offset: f64, length: f64) -> System {
                     v,
                 },
                 xu: x,
+                class: 0,
             }
         })
         .collect();
@@ -134,7 +135,7 @@ proptest! {
         let (p, flow) = (cfg.params(), cfg.flow());
         let (nx, ny) = (-tilt.sin(), tilt.cos());
         let (x0, y0) = (offset, height * D);
-        let grain = |id, x, y, u, v| Grain { id, kin: Kinematics { x, y, u, v }, xu: x };
+        let grain = |id, x, y, u, v| Grain { id, kin: Kinematics { x, y, u, v }, xu: x, class: 0 };
         let mut sys = System {
             step: 0,
             dt: cfg.time.dt,

@@ -8,7 +8,8 @@ use bedload::formulas::TransportFormula;
 use bedload::physics::bed::{contact_envelope, hypothetical_plane_angle, stochastic_rebound};
 use bedload::physics::collision::{collision_response, tangent_angle};
 use bedload::physics::flow::Flow;
-use bedload::physics::free_flight::{rk4_step, settling_velocity, Kinematics};
+use bedload::physics::forces::settling_velocity;
+use bedload::physics::free_flight::{rk4_step, Kinematics};
 use bedload::physics::stages::{size_control_volume, SizingRule};
 use nalgebra::Vector2;
 use serde_json::Value;
@@ -66,7 +67,13 @@ fn eq5_matches_vectors() {
 fn bed_rebound_matches_vectors() {
     let p = Config::paper().params();
     for row in vectors()["bed_rebound"].as_array().unwrap() {
-        let r = stochastic_rebound(&p, f(row, "u_in"), f(row, "v_in"), f(row, "xi"));
+        let r = stochastic_rebound(
+            &p,
+            p.classes.reference(),
+            f(row, "u_in"),
+            f(row, "v_in"),
+            f(row, "xi"),
+        );
         close(r.theta_in, f(row, "theta_in"), 1e-12, "theta_in");
         close(r.alpha, f(row, "alpha"), 1e-12, "alpha");
         close(r.u_out, f(row, "u_out"), 1e-12, "u_out");
@@ -115,7 +122,7 @@ fn rk4_step_matches_vectors() {
             u: f(row, "u"),
             v: f(row, "v"),
         };
-        let e = rk4_step(&p, &flow, &k, 0.002);
+        let e = rk4_step(p.classes.reference(), &flow, &k, 0.002);
         close(e.x, f(row, "x1"), 1e-9, "x1");
         close(e.y, f(row, "y1"), 1e-9, "y1");
         close(e.u, f(row, "u1"), 1e-9, "u1");
@@ -125,7 +132,7 @@ fn rk4_step_matches_vectors() {
 
 #[test]
 fn settling_velocity_of_the_paper_grain() {
-    let w = settling_velocity(&Config::paper().params());
+    let w = settling_velocity(Config::paper().params().classes.reference());
     close(
         w,
         f(&vectors(), "settling_velocity_still_water"),

@@ -284,6 +284,16 @@ pub struct ExchangeConfig {
 }
 
 impl ExchangeConfig {
+    /// The pick-up law of these coefficients (MODEL.md §15).
+    pub fn pickup_rate(&self) -> PickupRate {
+        PickupRate {
+            f0: self.f0,
+            k_p: self.k_p,
+            theta_c: self.theta_c,
+            m: self.m,
+        }
+    }
+
     /// Nakagawa & Tsujimoto (1980), the presets' values (MODEL.md §15).
     pub fn nakagawa_tsujimoto() -> ExchangeConfig {
         ExchangeConfig {
@@ -802,12 +812,7 @@ impl Config {
             exchange: (self.bed.exchange == ExchangeMode::Rate).then(|| {
                 let x = &self.exchange;
                 ExchangePlan {
-                    rate: PickupRate {
-                        f0: x.f0,
-                        k_p: x.k_p,
-                        theta_c: x.theta_c,
-                        m: x.m,
-                    },
+                    rate: x.pickup_rate(),
                     max_particles: x.max_particles,
                 }
             }),

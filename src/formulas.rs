@@ -11,6 +11,40 @@ pub const A2: f64 = PI / 4.0;
 /// `A3 = π/6`, the volume coefficient of a sphere (MODEL.md §8.2, §11).
 pub const A3: f64 = PI / 6.0;
 
+/// Nezu & Nakagawa's streamwise intensity coefficient, `σ_u = 2.30·u*·e^{−z/h}` (MODEL.md §13).
+pub const NEZU_NAKAGAWA_U: f64 = 2.30;
+/// Nezu & Nakagawa's vertical intensity coefficient, `σ_v = 1.27·u*·e^{−z/h}` (MODEL.md §13).
+pub const NEZU_NAKAGAWA_V: f64 = 1.27;
+
+/// Transport rate of grains of diameter `d` whose streamwise velocities sum
+/// to `sum_u` over a bed length `length`, `q = A3·d²·Σu/L`, m²/s (MODEL.md
+/// §8.2, §16): each grain carries its volume `A3·d³` at `u` over `L·d`.
+#[inline]
+pub fn transport_rate(d: f64, sum_u: f64, length: f64) -> f64 {
+    A3 * d * d * sum_u / length
+}
+
+/// Number of bed spheres of diameter `d` in a periodic length `L`,
+/// `n_b = round(L/d)` (MODEL.md §8.2, §15).
+#[inline]
+pub fn bed_count(length: f64, d: f64) -> u32 {
+    (length / d).round() as u32
+}
+
+/// Roughness length of the rough-wall log law, `z0 = k_s·exp(−κ·A_r)`, m
+/// (MODEL.md §2, §12): the height above `y0` where `U` reaches zero.
+#[inline]
+pub fn roughness_length(roughness_height: f64, kappa: f64, log_law_constant: f64) -> f64 {
+    roughness_height * (-kappa * log_law_constant).exp()
+}
+
+/// The rough-wall log law in the form `U = (u*/κ)·ln(z/z0)` at `z` above
+/// `y0`, m/s (MODEL.md §2 written with [`roughness_length`], §12's wall).
+#[inline]
+pub fn log_law_of_roughness_length(shear_velocity: f64, kappa: f64, z: f64, z0: f64) -> f64 {
+    shear_velocity / kappa * (z / z0).ln()
+}
+
 /// The theoretical bed level `y0`, m above the bed-sphere centres, for a
 /// zero level `below_crest·d` below the crests at `d/2` (MODEL.md §2).
 pub fn zero_level(d: f64, below_crest: f64) -> f64 {
@@ -56,6 +90,11 @@ impl LogLaw {
             zero_level: zero_level(d, zero_level_below_crest),
             depth,
         }
+    }
+
+    /// Roughness length `z0 = k_s·exp(−κ·A_r)`, m above `y0`.
+    pub fn roughness_length(&self) -> f64 {
+        roughness_length(self.roughness_height, self.kappa, self.log_law_constant)
     }
 
     /// The log law itself, without the clamps at the bed and the surface.
@@ -124,10 +163,11 @@ impl TurbulenceModel {
         let growth = depth_fraction.exp();
         let decay = 1.0 / growth;
         // MODEL §13 (Nezu & Nakagawa): σ_u = 2.30·u*·e^{−z/h}, σ_v = 1.27·u*·e^{−z/h}
-        let sigma_u = 2.30 * u_star * decay;
-        let sigma_v = 1.27 * u_star * decay;
+        let sigma_u = NEZU_NAKAGAWA_U * u_star * decay;
+        let sigma_v = NEZU_NAKAGAWA_V * u_star * decay;
         // −⟨u'v'⟩ = u*²·(1 − z/h)  ⇒  R = −(1 − z/h)·e^{2z/h}/(2.30·1.27)
-        let correlation = -(1.0 - depth_fraction) * (growth * growth) / (2.30 * 1.27);
+        let correlation =
+            -(1.0 - depth_fraction) * (growth * growth) / (NEZU_NAKAGAWA_U * NEZU_NAKAGAWA_V);
         // T_L = ν_t/σ_v², ν_t = κ·u*·z·(1 − z/h)
         let nu_t = self.kappa * u_star * z * (1.0 - depth_fraction);
         Intensities {
@@ -187,14 +227,15 @@ impl TurbulenceSteps {
         let growth2 = growth * growth;
         let decay = 1.0 / growth;
         // σ_u = 2.30·u*·e^{−z/h}, σ_v = 1.27·u*·e^{−z/h}
-        let sigma_u = 2.30 * u_star * decay;
-        let sigma_v = 1.27 * u_star * decay;
+        let sigma_u = NEZU_NAKAGAWA_U * u_star * decay;
+        let sigma_v = NEZU_NAKAGAWA_V * u_star * decay;
         // R = −(1 − z/h)·e^{2z/h}/(2.30·1.27)
-        let correlation = -(1.0 - depth_fraction) * growth2 * (1.0 / (2.30 * 1.27));
+        let correlation =
+            -(1.0 - depth_fraction) * growth2 * (1.0 / (NEZU_NAKAGAWA_U * NEZU_NAKAGAWA_V));
         // ν_t = κ·u*·z·(1 − z/h); a = exp(−Δt/T_L), T_L = ν_t/σ_v²
         let nu_t = m.kappa * u_star * z * (1.0 - depth_fraction);
         let memory = if nu_t > 0.0 {
-            let v2 = 1.27 * u_star;
+            let v2 = NEZU_NAKAGAWA_V * u_star;
             (-(dt * (v2 * v2)) / (nu_t * growth2)).exp()
         } else {
             0.0
@@ -224,7 +265,13 @@ pub struct StepIntensities {
 
 /// Fluid Shields number `θ = u*²/((s − 1)·g·d)` (MODEL.md §15).
 pub fn shields_number(shear_velocity: f64, density_ratio: f64, gravity: f64, d: f64) -> f64 {
-    shear_velocity * shear_velocity / ((density_ratio - 1.0) * gravity * d)
+    shields_of_stress(shear_velocity * shear_velocity, density_ratio, gravity, d)
+}
+
+/// Shields number of a wall stress over the fluid's density, `θ =
+/// (τ/ρ)/((s − 1)·g·d)` (MODEL.md §15; `τ/ρ = u*²` in clear water).
+pub fn shields_of_stress(stress_per_density: f64, density_ratio: f64, gravity: f64, d: f64) -> f64 {
+    stress_per_density / ((density_ratio - 1.0) * gravity * d)
 }
 
 /// Shear velocity of a Shields number, `u* = sqrt(θ·(s − 1)·g·d)`, m/s: the

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
 use crate::config::Config;
-use crate::formulas::A3;
+use crate::formulas;
 use crate::log::messages::PickupCause;
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
 use crate::log::metadata::{
@@ -509,7 +509,7 @@ fn stage_record(
         ),
         n_particles: Some(sys.grains.len() as u32),
         length: Some(sys.length),
-        n_bed: Some((sys.length / d).round() as u64),
+        n_bed: Some(u64::from(formulas::bed_count(sys.length, d))),
         dt: Some(sys.dt),
         duration: Some(duration),
         steps: Some(steps),
@@ -569,7 +569,7 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
         if cfg.log.scene {
             let bed = log.add_channel(&stage.scene_bed_topic(), SCHEMA_SCENE)?;
             let d = cfg.particle.diameter;
-            let n_bed = (sys.length / d).round() as u32;
+            let n_bed = formulas::bed_count(sys.length, d);
             let (note, place) = viewer_note(cfg, stage, fluid, sys.length, exchange.is_some());
             let scene = bed_scene(Time { sec: 0, nsec: 0 }, d, n_bed, sys.length, &note, place);
             log.write_json(bed, 0.0, &scene)?;
@@ -643,7 +643,7 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> StageSink
                 totals,
                 mean_n: x.n / k,
                 // MODEL §16: q_k = A3·d²·Σu/L
-                mean_q: A3 * d * d * x.sum_u / (k * sys.length),
+                mean_q: formulas::transport_rate(d, x.sum_u, k * sys.length),
                 mean_theta_f: x.theta_f / k,
             });
         }

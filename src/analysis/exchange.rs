@@ -28,7 +28,7 @@ use serde::Serialize;
 
 use crate::analysis::decode::StateBuf;
 use crate::config::{Config, ExchangeMode};
-use crate::formulas::{self, PickupRate, TransportFormula, A2, A3};
+use crate::formulas::{self, PickupRate, TransportFormula, A2};
 use crate::log::messages::{BedCollision, FlowProfile, Pickup, PickupCause};
 
 /// The config values §16 needs (from the logged config, read as JSON so
@@ -65,12 +65,7 @@ impl ExchangeParams {
             gravity: pos(c.fluid.gravity)?,
             density: pos(c.fluid.density)?,
             u_star: pos(c.flow.shear_velocity)?,
-            pickup: Some(PickupRate {
-                f0: x.f0,
-                k_p: x.k_p,
-                theta_c: x.theta_c,
-                m: x.m,
-            }),
+            pickup: Some(x.pickup_rate()),
         })
     }
 
@@ -657,7 +652,7 @@ pub fn summary(s: &ExchangeStats, dt: f64, length: Option<f64>) -> ExchangeSumma
     let p = s.params;
     let d = p.map_or(f64::NAN, |p| p.d);
     let l = length.unwrap_or(f64::NAN);
-    let qk = A3 * d * d / l;
+    let qk = formulas::transport_rate(d, 1.0, l);
     let q_mean = qk * s.sum_u / s.steps as f64;
     let q_var = qk * qk * (s.sum_uu / s.steps as f64) - q_mean * q_mean;
     let q_star = p.map_or(f64::NAN, |p| q_mean / p.q_scale());

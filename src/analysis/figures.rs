@@ -1303,7 +1303,7 @@ fn exchange_series_figure<DB: DrawingBackend>(
             "mean q (m²/s)",
             &|w, r| {
                 let l = r.length.as_ref().map_or(f64::NAN, |l| l.0);
-                crate::formulas::A3 * r.d * r.d / l * w.sum_u / w.steps as f64
+                crate::formulas::transport_rate(r.d, w.sum_u / w.steps as f64, l)
             },
         ),
     ];

@@ -126,7 +126,7 @@ impl StageResult {
     pub fn q(&self) -> Option<f64> {
         let (l, _) = self.length.as_ref()?;
         let q =
-            self.n_mean() * crate::formulas::A3 * self.d * self.d * self.profile.mean_u_all() / l;
+            crate::formulas::transport_rate(self.d, self.n_mean() * self.profile.mean_u_all(), *l);
         q.is_finite().then_some(q)
     }
 }
@@ -427,7 +427,7 @@ impl StageAcc {
         self.tracker.done.check().map_err(spill_err)?;
         if self.r.length.is_none() && self.wrap_l.is_finite() {
             // Round to whole bed spacings (L = n_b·d).
-            let nb = (self.wrap_l / self.r.d).round();
+            let nb = f64::from(crate::formulas::bed_count(self.wrap_l, self.r.d));
             self.r.length = Some((nb * self.r.d, "inferred from the first wrap of x".into()));
         }
         self.r.duration = self.r.steps as f64 * self.r.dt;
@@ -652,7 +652,11 @@ impl<'o> Replay<'o> {
             let mut r = a.finish(log_index)?;
             if let Some(ex) = &mut r.exchange {
                 let d = r.d;
-                ex.n_bed = n_bed.or_else(|| r.length.as_ref().map(|x| (x.0 / d).round() as u64));
+                ex.n_bed = n_bed.or_else(|| {
+                    r.length
+                        .as_ref()
+                        .map(|x| u64::from(crate::formulas::bed_count(x.0, d)))
+                });
             }
             let name = s.name();
             if r.length.is_none() {

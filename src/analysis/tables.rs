@@ -473,7 +473,7 @@ fn write_exchange(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
         let qk = r
             .length
             .as_ref()
-            .map_or(f64::NAN, |l| crate::formulas::A3 * r.d * r.d / l.0);
+            .map_or(f64::NAN, |l| crate::formulas::transport_rate(r.d, 1.0, l.0));
         for win in &x.windows {
             let t0 = ((r.k0 - 1) + win.index * spw) as f64 * r.dt;
             let k = win.steps as f64;
@@ -789,7 +789,7 @@ fn push_window(
     // q = (samples per step)·A3·d²·ū / L
     let q = match &r.length {
         Some((len, _)) => {
-            (x.total as f64 / x.steps as f64) * crate::formulas::A3 * r.d * r.d * mu / len
+            crate::formulas::transport_rate(r.d, (x.total as f64 / x.steps as f64) * mu, *len)
         }
         None => f64::NAN,
     };

@@ -43,7 +43,7 @@ impl ColumnGrid {
         cells_per_d: f64,
     ) -> ColumnGrid {
         // MODEL §12: z0 = k_s·exp(−κ·A_r), H = h − z0, n = round(H/(d/c)), Δy = H/n
-        let z0 = roughness_height * (-kappa * log_law_constant).exp();
+        let z0 = crate::formulas::roughness_length(roughness_height, kappa, log_law_constant);
         let height = depth - z0;
         let n = ((height / (d / cells_per_d)).round() as usize).max(1);
         ColumnGrid {
@@ -74,7 +74,7 @@ impl ColumnGrid {
     /// The rough-wall log law `U = (u*/κ)·ln(z/z0)` at `z`, m/s.
     #[inline]
     pub fn log_law(&self, z: f64) -> f64 {
-        self.shear_velocity / self.kappa * (z / self.z0).ln()
+        crate::formulas::log_law_of_roughness_length(self.shear_velocity, self.kappa, z, self.z0)
     }
 
     /// Wall-function factor `(κ/ln(z_c0/z0))²` of `c_w` (MODEL §12).

@@ -117,7 +117,7 @@ impl Exchange {
     /// The exchange of a stage starting from `sys` (ids `0..N` in use).
     pub fn new(plan: &ExchangePlan, sys: &System, p: &Params) -> Result<Exchange, CapError> {
         let d = p.diameter();
-        let n_bed = (sys.length / d).round() as u32;
+        let n_bed = crate::formulas::bed_count(sys.length, d);
         let default = 4 * n_bed;
         let cap = plan.max_particles.unwrap_or(default);
         if (cap as usize) < sys.grains.len() {

@@ -15,7 +15,7 @@ use super::params::Params;
 use super::step::{StepError, Stepper};
 use super::system::{Grain, System};
 use super::turbulence::Langevin;
-use crate::formulas::{LogLaw, TransportFormula, A3};
+use crate::formulas::{self, LogLaw, TransportFormula};
 
 /// Event counts of a stage.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -92,7 +92,7 @@ impl Fluid {
             Some(c) => c.last_wall_stress(),
             None => self.log_law.shear_velocity * self.log_law.shear_velocity,
         };
-        wall / ((p.density_ratio - 1.0) * p.gravity * p.diameter())
+        formulas::shields_of_stress(wall, p.density_ratio, p.gravity, p.diameter())
     }
 
     /// The step's motion and events, with the flow each grain sees (§2,
@@ -413,8 +413,9 @@ pub fn size_control_volume(
     let d = p.diameter();
     let q_star = formula.dimensionless_rate(tau_star);
     // q_B = q*·sqrt((s − 1)·g·d³)
-    let q_b = q_star * ((p.density_ratio - 1.0) * p.gravity * d.powi(3)).sqrt();
-    let grain_flux = A3 * d * d * mean_u_spt; // transport by one grain per unit length
+    let q_b = q_star * formulas::transport_scale(p.density_ratio, p.gravity, d);
+    // transport by one grain per unit length
+    let grain_flux = formulas::transport_rate(d, mean_u_spt, 1.0);
     let needs_rate = n_override.is_none() || length_override.is_none();
     if needs_rate && q_b <= 0.0 {
         return Err(SizingError::NoTransport(tau_star));
@@ -425,7 +426,7 @@ pub fn size_control_volume(
     let n_float = q_b * length_override.unwrap_or(nominal_length) / grain_flux;
     let n_particles = n_override.unwrap_or((round_half_up(n_float) as u32).max(2));
     let n_bed = match length_override {
-        Some(l) => (l / d).round() as u32,
+        Some(l) => formulas::bed_count(l, d),
         None => (round_half_up(f64::from(n_particles) * grain_flux / (q_b * d)) as u32).max(2),
     };
     let length = f64::from(n_bed) * d;

@@ -18,6 +18,7 @@
 //!
 //! `cargo bench --bench combined`
 
+use bedload::plan::Plan;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, Criterion, Throughput};

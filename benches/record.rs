@@ -55,6 +55,7 @@
 //! `BEDLOAD_BENCH_ONLY=readers cargo bench --no-default-features --bench
 //! record -- readers` (no analyser needed)
 
+use bedload::plan::Plan;
 use std::collections::{BTreeSet, HashSet};
 use std::fs::File;
 use std::hash::{DefaultHasher, Hash, Hasher};

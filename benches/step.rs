@@ -5,6 +5,7 @@
 //!
 //! `cargo bench --bench step`
 
+use bedload::plan::Plan;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;

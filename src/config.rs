@@ -8,14 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::formulas::{
     grain_time_scale, shear_velocity_of_shields, stokes_response_time, LogLaw, PickupRate,
-    TransportFormula, TurbulenceModel,
+    TransportFormula,
 };
-use crate::physics::column::ColumnGrid;
-use crate::physics::exchange::ExchangePlan;
-use crate::physics::grain::{Bed, ClassTable, GrainClass, GrainMaterial};
-use crate::physics::params::{BroadPhase, Params, ReboundModel};
-use crate::physics::sequence::{CouplingPlan, RunPlan};
-use crate::physics::stages::SizingRule;
 
 /// Every parameter of MODEL.md. Each field's doc gives its meaning and
 /// unit, [`FIELD_DOCS`] the text `bedload config` prints (with the MODEL.md
@@ -128,6 +122,44 @@ impl ScaledConfig {
 
 /// The fields a scaled case derives ([`Config::apply_scaling`]): setting one
 /// of them beside `[scaled]` is an error naming it.
+/// How a grain rebounds from the bed (MODEL.md §4; `bed.rebound`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReboundModel {
+    /// The paper's random hypothetical repulsive plane (Eq. 5, `ξ0` drawn).
+    Stochastic,
+    /// The true tangent plane of the bed sphere hit (comparison only).
+    Geometric,
+}
+
+/// How pairs of grains are found that may touch in a step
+/// (`collision.broad_phase`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BroadPhase {
+    /// A periodic cell list along x: cost per grain flat in N.
+    Cells,
+    /// Every pair (for checking the cell list).
+    AllPairs,
+}
+
+/// The column's wall and height of a config's flow (MODEL.md §12), for
+/// validation: `z0 = k_s·exp(−κ·A_r)`, `H = h − z0`.
+struct ColumnExtent {
+    z0: f64,
+    height: f64,
+}
+
+impl ColumnExtent {
+    fn of(c: &Config) -> ColumnExtent {
+        let z0 = c.flow().roughness_length();
+        ColumnExtent {
+            z0,
+            height: c.flow.depth - z0,
+        }
+    }
+}
+
 pub const SCALED_DERIVED: &[(&str, &str)] = &[
     ("flow.shear_velocity", "scaled.shields"),
     ("flow.depth", "scaled.depth_d"),
@@ -714,38 +746,6 @@ impl Config {
         }
     }
 
-    /// The physics parameters of this config: every field from the config
-    /// (there are no defaults outside the presets).
-    pub fn params(&self) -> Params {
-        let (d, u_star) = (self.particle.diameter, self.flow.shear_velocity);
-        let material = GrainMaterial {
-            density_ratio: self.particle.density_ratio,
-            added_mass: self.particle.added_mass_coefficient,
-            drag_coefficient_inf: self.particle.drag_coefficient_inf,
-            kinematic_viscosity: self.fluid.kinematic_viscosity,
-            gravity: self.fluid.gravity,
-            sin_slope: self.particle.slope,
-            protrusion_per_d: self.bed.protrusion,
-        };
-        Params {
-            classes: ClassTable::single(GrainClass::new(d, &material)),
-            bed: Bed::uniform(d),
-            density_ratio: self.particle.density_ratio,
-            added_mass: self.particle.added_mass_coefficient,
-            kinematic_viscosity: self.fluid.kinematic_viscosity,
-            gravity: self.fluid.gravity,
-            rebound: self.bed.rebound,
-            bed_tangential: self.bed.restitution_tangential,
-            bed_normal: self.bed.restitution_normal,
-            particle_tangential: self.collision.restitution_tangential,
-            particle_normal: self.collision.restitution_normal,
-            pickup_u: self.pickup.u * u_star,
-            pickup_v: self.pickup.v * u_star,
-            max_events_per_grain: self.collision.max_events_per_grain,
-            broad_phase: self.collision.broad_phase,
-        }
-    }
-
     /// The flow of this config.
     pub fn flow(&self) -> LogLaw {
         match self.flow.profile {
@@ -759,70 +759,6 @@ impl Config {
                 self.flow.depth,
             ),
         }
-    }
-
-    /// The coupled column's grid (MODEL.md §12).
-    pub fn column_grid(&self) -> ColumnGrid {
-        ColumnGrid::new(
-            self.flow.shear_velocity,
-            self.flow.depth,
-            self.flow.kappa,
-            self.flow.log_law_constant,
-            self.flow.roughness_height,
-            self.particle.diameter,
-            self.flow.cells_per_d,
-        )
-    }
-
-    /// The constants of the turbulent fluctuations (MODEL.md §13).
-    pub fn turbulence_model(&self) -> TurbulenceModel {
-        TurbulenceModel {
-            shear_velocity: self.flow.shear_velocity,
-            depth: self.flow.depth,
-            zero_level: self.flow().zero_level,
-            kappa: self.flow.kappa,
-        }
-    }
-
-    /// What the run sequence needs (MODEL.md §8 with §12–§13's options).
-    pub fn run_plan(&self) -> RunPlan {
-        let sz = &self.sizing;
-        RunPlan {
-            params: self.params(),
-            seed: self.seed,
-            dt: self.time.dt,
-            spt_length: self.spt_length(),
-            spt_duration: self.spt.duration,
-            mpt_duration: self.mpt.duration,
-            sizing: SizingRule {
-                formula: sz.formula,
-                tau_star: sz.tau_star,
-                nominal_length: sz.nominal_length,
-                n_particles: sz.n_particles,
-                length: sz.length,
-            },
-            log_law: self.flow(),
-            coupling: (self.flow.coupling == CouplingMode::TwoWay).then(|| CouplingPlan {
-                grid: self.column_grid(),
-                fluid_every: u64::from(self.flow.fluid_every),
-                density: self.fluid.density,
-            }),
-            turbulence: (self.flow.turbulence == TurbulenceMode::Langevin)
-                .then(|| self.turbulence_model()),
-            exchange: (self.bed.exchange == ExchangeMode::Rate).then(|| {
-                let x = &self.exchange;
-                ExchangePlan {
-                    rate: x.pickup_rate(),
-                    max_particles: x.max_particles,
-                }
-            }),
-        }
-    }
-
-    /// Periodic length of the SPT stage: `L0` rounded to whole bed spacings.
-    pub fn spt_length(&self) -> f64 {
-        let d = self.particle.diameter;
-        (self.sizing.nominal_length / d).round().max(2.0) * d
     }
 
     /// Build a config: a preset, then a TOML file's tables merged over it,
@@ -1134,7 +1070,8 @@ impl Config {
         }
         if self.flow.coupling == CouplingMode::TwoWay {
             let d = self.particle.diameter;
-            let grid = self.column_grid();
+            // the column's wall and height (MODEL §12: z0 = k_s·exp(−κ·A_r), H = h − z0)
+            let grid = ColumnExtent::of(self);
             if grid.height <= 0.0 {
                 return Err(out_of_range(
                     "flow.depth",
@@ -1503,6 +1440,7 @@ fn check_finite(path: &str, v: &toml::Value) -> Result<(), ConfigError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plan::Plan;
 
     /// Every leaf key of a TOML table, dotted.
     fn keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {

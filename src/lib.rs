@@ -10,6 +10,7 @@ pub mod formulas;
 pub mod log;
 pub mod output;
 pub mod physics;
+pub mod plan;
 pub mod record;
 pub mod stage;
 pub mod sweep;

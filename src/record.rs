@@ -2,6 +2,7 @@
 //! reports into the log messages of LOG-FORMAT.md. It is the only bridge
 //! between `physics` and `log`.
 
+use crate::plan::Plan;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 

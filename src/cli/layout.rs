@@ -2,6 +2,7 @@
 //! layout (see [`crate::log::layout`]), framed for a recorded log or, without
 //! one, for the paper's preset (what `viewer/` ships).
 
+use crate::plan::Plan;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

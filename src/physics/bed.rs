@@ -245,6 +245,7 @@ pub(crate) fn first_approaching_entry(
 mod tests {
     use super::*;
     use crate::physics::params::Params;
+    use crate::plan::Plan;
 
     /// The paper preset's parameters (pick-up v = u*).
     fn paper() -> Params {

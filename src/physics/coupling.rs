@@ -367,6 +367,7 @@ mod tests {
     use crate::physics::flow::FluidSeen;
     use crate::physics::free_flight::Kinematics;
     use crate::physics::system::Grain;
+    use crate::plan::Plan;
 
     #[test]
     fn the_kept_u_seen_is_the_profiles_value_and_an_update_drops_it() {

@@ -241,6 +241,7 @@ impl Exchange {
 mod tests {
     use super::*;
     use crate::physics::observer::Recorded;
+    use crate::plan::Plan;
     use rand::SeedableRng;
 
     const D: f64 = 0.004;

@@ -4,32 +4,11 @@
 //! that fills it: the defaults live in the config's presets alone); the
 //! coefficients of Eqs. 1–3 are precomputed ([`MotionCoefficients`]) so the
 //! step loop only multiplies. The option enums are the config's own types
-//! (serde names in kebab-case, as in the TOML).
+//! (serde names in kebab-case, as in the TOML), re-exported here.
 
-use serde::{Deserialize, Serialize};
+pub use crate::config::{BroadPhase, ReboundModel};
 
 use super::grain::{Bed, ClassTable, GrainClass};
-
-/// How a grain rebounds from the bed (MODEL.md §4; `bed.rebound`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ReboundModel {
-    /// The paper's random hypothetical repulsive plane (Eq. 5, `ξ0` drawn).
-    Stochastic,
-    /// The true tangent plane of the bed sphere hit (comparison only).
-    Geometric,
-}
-
-/// How pairs of grains are found that may touch in a step
-/// (`collision.broad_phase`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum BroadPhase {
-    /// A periodic cell list along x: cost per grain flat in N.
-    Cells,
-    /// Every pair (for checking the cell list).
-    AllPairs,
-}
 
 /// Physical and numerical parameters of a run.
 #[derive(Debug, Clone, PartialEq)]

@@ -543,6 +543,7 @@ pub fn place_grains_until<R: Rng + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plan::Plan;
     use rand::SeedableRng;
 
     const D: f64 = 0.004;

@@ -807,6 +807,7 @@ mod tests {
     //! root-finding and lerp round-offs).
     use super::*;
     use crate::physics::system::Grain;
+    use crate::plan::Plan;
 
     const D: f64 = 0.005;
     const DT: f64 = 0.002;

@@ -13,6 +13,7 @@ use bedload::physics::observer::{BedContact, Observer, ParticleContact, PickupEv
 use bedload::physics::stages::{place_grains, run_spt, run_stage, spt_system, steps_in, Fluid};
 use bedload::physics::system::{Grain, System};
 use bedload::physics::turbulence::{memory, Langevin};
+use bedload::plan::Plan;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde_json::Value;

@@ -2,6 +2,7 @@
 //! to round-off, no two grains overlap by more than 1e-9 d after a step, and
 //! no centre ever goes below the crest level d/2.
 
+use bedload::plan::Plan;
 use std::convert::Infallible;
 
 use bedload::config::Config;

@@ -11,6 +11,7 @@ use bedload::physics::flow::Flow;
 use bedload::physics::forces::settling_velocity;
 use bedload::physics::free_flight::{rk4_step, Kinematics};
 use bedload::physics::stages::{size_control_volume, SizingRule};
+use bedload::plan::Plan;
 use nalgebra::Vector2;
 use serde_json::Value;
 

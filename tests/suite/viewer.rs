@@ -18,6 +18,7 @@
 //! has no `../shared`: the test is `#[ignore]`d in `cargo test`, and
 //! `tests/run.sh` runs it when `look` is there, else names it as not run.
 
+use bedload::plan::Plan;
 use std::path::PathBuf;
 use std::process::Command;
 

@@ -23,7 +23,8 @@ use crate::log::topics::{
 };
 use crate::log::writer::{Channel, LogError, LogWriter};
 use crate::physics::coupling::FlowUpdate;
-use crate::physics::exchange::{CapError, Exchange, ExchangeStep, ExchangeTotals};
+use crate::physics::exchange::{CapError, Exchange, ExchangeTotals};
+use crate::physics::observer::ExchangeStep;
 use crate::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use crate::physics::sequence::{run_sequence, RunError, RunSink, StageSink};
 use crate::physics::stages::{

@@ -125,17 +125,30 @@ fn stage_color(s: Stage) -> RGBColor {
     }
 }
 
+/// Draws a figure in memory and writes it through an [`Output`]
+/// (crate::output::Output): a figure file appears whole or not at all.
 macro_rules! render {
     ($fmt:expr, $path:expr, $size:expr, $f:expr) => {{
         let path: &Path = $path;
+        let size: (u32, u32) = $size;
         let r: R = match $fmt {
             PlotFormat::Png => {
-                let root = BitMapBackend::new(path, $size).into_drawing_area();
-                ($f)(&root).and_then(|_| root.present().s())
+                let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+                let drawn = {
+                    let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+                    ($f)(&root).and_then(|_| root.present().s())
+                };
+                drawn
+                    .and_then(|_| encode_png(&rgb, size))
+                    .and_then(|png| crate::output::write_whole(path, &png).s())
             }
             PlotFormat::Svg => {
-                let root = SVGBackend::new(path, $size).into_drawing_area();
-                ($f)(&root).and_then(|_| root.present().s())
+                let mut svg = String::new();
+                let drawn = {
+                    let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+                    ($f)(&root).and_then(|_| root.present().s())
+                };
+                drawn.and_then(|_| crate::output::write_whole(path, svg.as_bytes()).s())
             }
             PlotFormat::None => Ok(()),
         };
@@ -144,6 +157,20 @@ macro_rules! render {
             what: e,
         })
     }};
+}
+
+/// An 8-bit RGB image as PNG bytes.
+fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().s()?;
+        wr.write_image_data(rgb).s()?;
+        wr.finish().s()?;
+    }
+    Ok(out)
 }
 
 /// Splits off a caption strip at the bottom, draws it, returns the plot area.

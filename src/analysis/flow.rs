@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::analysis::accumulate::Bins;
 use crate::analysis::spread::mean_sd;
-use crate::analysis::tables::{row, write, Kind, Table};
+use crate::analysis::table::{row, write, Kind, Table};
 use crate::analysis::{AnalysisError, LogResult};
 use crate::config::Config;
 use crate::formulas::{self, LogLaw, TurbulenceModel};

@@ -27,6 +27,7 @@ pub mod saltation;
 pub mod spill;
 pub mod spread;
 pub mod summary;
+pub(crate) mod table;
 pub mod tables;
 
 use std::collections::BTreeMap;

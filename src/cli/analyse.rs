@@ -251,7 +251,8 @@ fn analyse_group(
     let s = summary::build(&logs, &pooled, &o);
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&s)?;
-    std::fs::write(&path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
+    crate::output::write_whole(&path, (json + "\n").as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
     for l in &s.logs {
         for (stage, st) in &l.stages {
             print_stage(&l.label, stage, st, l.partial);

@@ -4,7 +4,7 @@
 use nalgebra::{Matrix2, Vector2};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_6};
 
-use super::free_flight::Kinematics;
+use super::grain::Kinematics;
 use super::grain::{contact_distance, Bed, GrainClass};
 use super::params::{Params, ReboundModel};
 

@@ -4,7 +4,7 @@ use nalgebra::Vector2;
 
 use super::bed::{quadratic_roots, repulsion_matrix};
 use super::boundary::minimum_image;
-use super::free_flight::Kinematics;
+use super::grain::Kinematics;
 
 /// Tangent angle of the common tangent plane at contact, Eq. 11:
 /// `φ = Arctan(−(x1 − x2)/(y1 − y2))`, with the minimum-image `x1 − x2`.

@@ -365,7 +365,7 @@ mod tests {
     use super::*;
     use crate::config::Config;
     use crate::physics::flow::FluidSeen;
-    use crate::physics::free_flight::Kinematics;
+    use crate::physics::grain::Kinematics;
     use crate::physics::system::Grain;
     use crate::plan::Plan;
 

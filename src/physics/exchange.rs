@@ -8,8 +8,8 @@
 use rand::{Rng, RngExt};
 
 use super::boundary::minimum_image;
-use super::free_flight::Kinematics;
-use super::observer::{Observer, PickupEvent};
+use super::grain::Kinematics;
+use super::observer::{ExchangeStep, Observer, PickupEvent};
 use super::params::Params;
 use super::system::{Grain, System};
 use super::turbulence::Langevin;
@@ -34,21 +34,6 @@ pub struct CapError {
     pub n: usize,
     /// `4·n_b`.
     pub default: u32,
-}
-
-/// What the exchange did in one step.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct ExchangeStep {
-    /// The fluid Shields number `θ_f` the step's entrainment used.
-    pub theta_f: f64,
-    /// Grains deposited.
-    pub deposited: u32,
-    /// Grains entrained.
-    pub entrained: u32,
-    /// Candidates not made: the bed there was covered.
-    pub blocked: u32,
-    /// Candidates not made: `N` was at the cap.
-    pub capped: u32,
 }
 
 /// Totals of a stage.

@@ -7,10 +7,10 @@
 //! divided by (the class's [`MotionCoefficients`]). The two-way coupling's
 //! source (MODEL.md §12) uses the same drag term.
 //!
-//! [`MotionCoefficients`]: super::params::MotionCoefficients
+//! [`MotionCoefficients`]: super::grain::MotionCoefficients
 
-use super::free_flight::Kinematics;
 use super::grain::GrainClass;
+use super::grain::Kinematics;
 
 /// What the fluid is at a grain, as the force terms need it: the fluid
 /// velocity the grain sees at its centre, m/s.

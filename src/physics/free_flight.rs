@@ -4,48 +4,7 @@
 
 use super::flow::Flow;
 use super::forces::{acceleration, FluidSample};
-use super::grain::GrainClass;
-
-/// Kinematic state of one grain: centre `(x, y)` in m, velocity `(u, v)` in m/s.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Kinematics {
-    /// Streamwise centre, m (not wrapped during a step).
-    pub x: f64,
-    /// Centre height above the bed-sphere centres, m.
-    pub y: f64,
-    /// Streamwise velocity, m/s.
-    pub u: f64,
-    /// Upward velocity, m/s.
-    pub v: f64,
-}
-
-impl Kinematics {
-    /// Linear interpolation between `self` (at 0) and `end` (at 1).
-    #[inline]
-    pub fn lerp(&self, end: &Kinematics, w: f64) -> Kinematics {
-        Kinematics {
-            x: self.x + w * (end.x - self.x),
-            y: self.y + w * (end.y - self.y),
-            u: self.u + w * (end.u - self.u),
-            v: self.v + w * (end.v - self.v),
-        }
-    }
-
-    #[inline]
-    fn add_scaled(&self, k: &Kinematics, h: f64) -> Kinematics {
-        Kinematics {
-            x: self.x + h * k.x,
-            y: self.y + h * k.y,
-            u: self.u + h * k.u,
-            v: self.v + h * k.v,
-        }
-    }
-
-    /// All four components are finite.
-    pub fn is_finite(&self) -> bool {
-        self.x.is_finite() && self.y.is_finite() && self.u.is_finite() && self.v.is_finite()
-    }
-}
+use super::grain::{GrainClass, Kinematics};
 
 /// The state's rate of change in the fluid `f` (Eqs. 1–3 by [`acceleration`]).
 #[inline(always)]

@@ -12,8 +12,80 @@
 //! Today every run has one class and a bed of equal touching spheres of the
 //! same diameter (§1), so every distance below reduces to `d` exactly.
 
-use super::params::MotionCoefficients;
 use crate::formulas::A3;
+
+/// Kinematic state of one grain: centre `(x, y)` in m, velocity `(u, v)` in m/s.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Kinematics {
+    /// Streamwise centre, m (not wrapped during a step).
+    pub x: f64,
+    /// Centre height above the bed-sphere centres, m.
+    pub y: f64,
+    /// Streamwise velocity, m/s.
+    pub u: f64,
+    /// Upward velocity, m/s.
+    pub v: f64,
+}
+
+impl Kinematics {
+    /// Linear interpolation between `self` (at 0) and `end` (at 1).
+    #[inline]
+    pub fn lerp(&self, end: &Kinematics, w: f64) -> Kinematics {
+        Kinematics {
+            x: self.x + w * (end.x - self.x),
+            y: self.y + w * (end.y - self.y),
+            u: self.u + w * (end.u - self.u),
+            v: self.v + w * (end.v - self.v),
+        }
+    }
+
+    /// `self + h·k`, component by component (a Runge–Kutta stage).
+    #[inline]
+    pub(crate) fn add_scaled(&self, k: &Kinematics, h: f64) -> Kinematics {
+        Kinematics {
+            x: self.x + h * k.x,
+            y: self.y + h * k.y,
+            u: self.u + h * k.u,
+            v: self.v + h * k.v,
+        }
+    }
+
+    /// All four components are finite.
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite() && self.u.is_finite() && self.v.is_finite()
+    }
+}
+
+/// The coefficients of Eqs. 1–2 divided by the virtual mass `s + C_M`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionCoefficients {
+    /// `K = (3/4) / ((s + C_M)·d)`, 1/m.
+    pub drag_factor: f64,
+    /// `G_x = (s − 1)·g·sin θ / (s + C_M)`, m/s².
+    pub gravity_x: f64,
+    /// `G_y = (s − 1)·g·cos θ / (s + C_M)`, m/s².
+    pub gravity_y: f64,
+    /// `24·ν/d`, m/s: the viscous part of `C_D·|w|` (Eq. 3).
+    pub viscous_drag: f64,
+}
+
+impl MotionCoefficients {
+    /// From the diameter `d`, specific density `s`, added-mass coefficient
+    /// `C_M`, gravity `g`, `sin θ` of the slope and the kinematic viscosity
+    /// `ν` (MODEL.md §3).
+    pub fn new(d: f64, s: f64, c_m: f64, g: f64, sin_slope: f64, nu: f64) -> Self {
+        let virtual_mass = s + c_m;
+        let cos_slope = (1.0 - sin_slope * sin_slope).sqrt();
+        // Eqs. 1–3: K, G_x, G_y
+        MotionCoefficients {
+            drag_factor: 0.75 / (virtual_mass * d),
+            gravity_x: (s - 1.0) * g * sin_slope / virtual_mass,
+            gravity_y: (s - 1.0) * g * cos_slope / virtual_mass,
+            // Eq. 3: C_D·|w| = C_D∞·|w| + 24·ν/d (evaluated as before: (24·ν)/d)
+            viscous_drag: 24.0 * nu / d,
+        }
+    }
+}
 
 /// One size class of grain: its diameter and what follows from it.
 #[derive(Debug, Clone, Copy, PartialEq)]

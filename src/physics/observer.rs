@@ -4,7 +4,6 @@
 //! physics to the log; the physics itself knows nothing of files or formats.
 
 use super::coupling::FlowUpdate;
-use super::exchange::ExchangeStep;
 use super::system::System;
 
 /// A contact with the bed (MODEL.md §4).
@@ -90,6 +89,21 @@ pub struct PickupEvent {
     pub v: f64,
     /// An entrainment from the bed (MODEL.md §15), not a §7 pick-up.
     pub entrainment: bool,
+}
+
+/// What the exchange did in one step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ExchangeStep {
+    /// The fluid Shields number `θ_f` the step's entrainment used.
+    pub theta_f: f64,
+    /// Grains deposited.
+    pub deposited: u32,
+    /// Grains entrained.
+    pub entrained: u32,
+    /// Candidates not made: the bed there was covered.
+    pub blocked: u32,
+    /// Candidates not made: `N` was at the cap.
+    pub capped: u32,
 }
 
 /// Receives the events of a stage in time order, and each end-of-step state.

@@ -2,7 +2,7 @@
 //!
 //! Built once from the validated config (`Config::params`, the only place
 //! that fills it: the defaults live in the config's presets alone); the
-//! coefficients of Eqs. 1–3 are precomputed ([`MotionCoefficients`]) so the
+//! coefficients of Eqs. 1–3 are precomputed ([`MotionCoefficients`](super::grain::MotionCoefficients)) so the
 //! step loop only multiplies. The option enums are the config's own types
 //! (serde names in kebab-case, as in the TOML), re-exported here.
 
@@ -57,36 +57,5 @@ impl Params {
     #[inline]
     pub fn diameter(&self) -> f64 {
         self.classes.reference().diameter
-    }
-}
-
-/// The coefficients of Eqs. 1–2 divided by the virtual mass `s + C_M`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MotionCoefficients {
-    /// `K = (3/4) / ((s + C_M)·d)`, 1/m.
-    pub drag_factor: f64,
-    /// `G_x = (s − 1)·g·sin θ / (s + C_M)`, m/s².
-    pub gravity_x: f64,
-    /// `G_y = (s − 1)·g·cos θ / (s + C_M)`, m/s².
-    pub gravity_y: f64,
-    /// `24·ν/d`, m/s: the viscous part of `C_D·|w|` (Eq. 3).
-    pub viscous_drag: f64,
-}
-
-impl MotionCoefficients {
-    /// From the diameter `d`, specific density `s`, added-mass coefficient
-    /// `C_M`, gravity `g`, `sin θ` of the slope and the kinematic viscosity
-    /// `ν` (MODEL.md §3).
-    pub fn new(d: f64, s: f64, c_m: f64, g: f64, sin_slope: f64, nu: f64) -> Self {
-        let virtual_mass = s + c_m;
-        let cos_slope = (1.0 - sin_slope * sin_slope).sqrt();
-        // Eqs. 1–3: K, G_x, G_y
-        MotionCoefficients {
-            drag_factor: 0.75 / (virtual_mass * d),
-            gravity_x: (s - 1.0) * g * sin_slope / virtual_mass,
-            gravity_y: (s - 1.0) * g * cos_slope / virtual_mass,
-            // Eq. 3: C_D·|w| = C_D∞·|w| + 24·ν/d (evaluated as before: (24·ν)/d)
-            viscous_drag: 24.0 * nu / d,
-        }
     }
 }

@@ -25,8 +25,9 @@ use super::bed::{bed_contact_on_segment, geometric_rebound, stochastic_rebound, 
 use super::boundary::{minimum_image, wrap};
 use super::collision::{collision_response, pair_contact_on_segments, tangent_angle, PairContact};
 use super::flow::FluidSeen;
-use super::free_flight::{rk4_step, Kinematics};
+use super::free_flight::rk4_step;
 use super::grain::contact_distance;
+use super::grain::Kinematics;
 use super::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use super::params::{BroadPhase, Params, ReboundModel};
 use super::system::System;

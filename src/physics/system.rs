@@ -1,6 +1,6 @@
 //! The state of a stage: the moving grains in their periodic control volume.
 
-use super::free_flight::Kinematics;
+use super::grain::Kinematics;
 
 /// One moving grain.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -7,7 +7,7 @@ use std::convert::Infallible;
 
 use bedload::config::Config;
 use bedload::physics::boundary::minimum_image;
-use bedload::physics::free_flight::Kinematics;
+use bedload::physics::grain::Kinematics;
 use bedload::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
 use bedload::physics::step::Stepper;
 use bedload::physics::system::{Grain, System};

@@ -9,7 +9,8 @@ use bedload::physics::bed::{contact_envelope, hypothetical_plane_angle, stochast
 use bedload::physics::collision::{collision_response, tangent_angle};
 use bedload::physics::flow::Flow;
 use bedload::physics::forces::settling_velocity;
-use bedload::physics::free_flight::{rk4_step, Kinematics};
+use bedload::physics::free_flight::rk4_step;
+use bedload::physics::grain::Kinematics;
 use bedload::physics::stages::{size_control_volume, SizingRule};
 use bedload::plan::Plan;
 use nalgebra::Vector2;

@@ -78,7 +78,7 @@ use bedload::log::schemas;
 use bedload::log::topics::{classify, TopicKind};
 use bedload::log::writer::{LogWriter, WriterOptions};
 use bedload::physics::exchange::Exchange;
-use bedload::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
+use bedload::physics::observer::Observer;
 use bedload::physics::sequence::run_sequence;
 use bedload::physics::sequence::{RunSink, StageSink};
 use bedload::physics::stages::{Fluid, Sizing, StageOutcome};
@@ -435,15 +435,6 @@ impl RunSink for MeanN {
 
 impl Observer for MeanNStage<'_> {
     type Error = std::convert::Infallible;
-    fn bed_contact(&mut self, _: &BedContact) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn particle_collision(&mut self, _: &ParticleContact) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn pickup(&mut self, _: &PickupEvent) -> Result<(), Self::Error> {
-        Ok(())
-    }
     fn state(&mut self, sys: &System, _: u32) -> Result<(), Self::Error> {
         if self.mpt && sys.step > 0 {
             self.acc.sum += sys.grains.len() as u64;

@@ -11,41 +11,22 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64;
 
 use bedload::config::Config;
-use bedload::physics::stages::{place_grains, run_spt, spt_system, steps_in, Fluid};
 use bedload::physics::step::Stepper;
 use bedload::physics::system::System;
 
 /// An MPT system of `n` grains at the paper's density, spun up for 1 s.
 fn spun_up(n: u32) -> (System, Pcg64) {
     let cfg = Config::paper();
-    let (p, flow) = (cfg.params(), cfg.flow());
+    let (plan, flow) = (cfg.run_plan(), cfg.flow());
+    let p = &plan.params;
     let mut rng = Pcg64::seed_from_u64(1);
-    let mut spt = spt_system(&p, cfg.spt_length(), cfg.time.dt);
-    let pool = run_spt(
-        &mut spt,
-        &p,
-        &mut Fluid::clear(flow),
-        &mut rng,
-        &mut (),
-        steps_in(20.0, cfg.time.dt),
-    )
-    .unwrap()
-    .pool;
     // paper: 7 grains in 47 d
     let n_bed = ((f64::from(n) * 47.0 / 7.0).round()).max(2.0);
     let length = n_bed * p.diameter();
-    let grains = place_grains(n, length, p.diameter(), &pool, &mut rng).unwrap();
-    let mut sys = System {
-        step: 0,
-        dt: cfg.time.dt,
-        length,
-        grains,
-    };
+    let mut sys = plan.placed_system(20.0, n, length, &mut rng).unwrap();
     let mut stepper = Stepper::new();
     for _ in 0..500 {
-        stepper
-            .step(&mut sys, &p, &flow, &mut rng, &mut ())
-            .unwrap();
+        stepper.step(&mut sys, p, &flow, &mut rng, &mut ()).unwrap();
     }
     (sys, rng)
 }

@@ -227,6 +227,26 @@ pub enum TurbulenceMode {
     Langevin,
 }
 
+/// An option value's name as the config and the log's metadata spell it
+/// (`"two-way"`, `"langevin"`, `"rate"`), and back.
+pub trait OptionName: Serialize + serde::de::DeserializeOwned + Sized {
+    /// The value's name.
+    fn name(&self) -> String {
+        match serde_json::to_value(self) {
+            Ok(serde_json::Value::String(s)) => s,
+            _ => unreachable!("option values serialise as their names"),
+        }
+    }
+    /// The value of a name, if it is one.
+    fn from_name(name: &str) -> Option<Self> {
+        serde_json::from_value(serde_json::Value::String(name.to_string())).ok()
+    }
+}
+
+impl OptionName for CouplingMode {}
+impl OptionName for TurbulenceMode {}
+impl OptionName for ExchangeMode {}
+
 /// Flow profile (§2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -1441,6 +1461,19 @@ fn check_finite(path: &str, v: &toml::Value) -> Result<(), ConfigError> {
 mod tests {
     use super::*;
     use crate::plan::Plan;
+
+    #[test]
+    fn option_values_have_their_config_names() {
+        assert_eq!(CouplingMode::TwoWay.name(), "two-way");
+        assert_eq!(CouplingMode::None.name(), "none");
+        assert_eq!(TurbulenceMode::Langevin.name(), "langevin");
+        assert_eq!(ExchangeMode::Rate.name(), "rate");
+        assert_eq!(
+            ExchangeMode::from_name("immediate"),
+            Some(ExchangeMode::Immediate)
+        );
+        assert_eq!(CouplingMode::from_name("two way"), None);
+    }
 
     /// Every leaf key of a TOML table, dotted.
     fn keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {

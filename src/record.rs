@@ -6,7 +6,7 @@ use crate::plan::Plan;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
-use crate::config::Config;
+use crate::config::{Config, CouplingMode, ExchangeMode, OptionName, TurbulenceMode};
 use crate::formulas;
 use crate::log::messages::PickupCause;
 use crate::log::messages::{BedCollision, FlowProfile, ParticleCollision, Pickup, State};
@@ -23,52 +23,20 @@ use crate::log::topics::{
 };
 use crate::log::writer::{Channel, LogError, LogWriter};
 use crate::physics::coupling::FlowUpdate;
-use crate::physics::exchange::{CapError, Exchange, ExchangeTotals};
+use crate::physics::exchange::{Exchange, ExchangeTotals};
 use crate::physics::observer::ExchangeStep;
 use crate::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
-use crate::physics::sequence::{run_sequence, RunError, RunSink, StageSink};
-use crate::physics::stages::{
-    Fluid, PlacementError, Sizing, SizingError, StageOutcome, StageTotals,
-};
+use crate::physics::sequence::{run_sequence, RunError, RunSink, RunStages, StageSink};
+use crate::physics::stages::{Fluid, Sizing, StageOutcome, StageTotals};
 use crate::physics::system::System;
 
-/// Why a recording failed.
-#[derive(Debug, thiserror::Error)]
-pub enum RecordError {
-    /// Writing the log failed.
-    #[error(transparent)]
-    Log(#[from] LogError),
-    /// The physics broke an invariant.
-    #[error("{stage} stage: {source}")]
-    Invariant {
-        /// Stage.
-        stage: &'static str,
-        /// What broke.
-        source: crate::physics::step::InvariantViolation,
-    },
-    /// Sizing impossible.
-    #[error(transparent)]
-    Sizing(#[from] SizingError),
-    /// Placement impossible.
-    #[error(transparent)]
-    Placement(#[from] PlacementError),
-    /// The exchange's cap is below the initial `N` (MODEL.md §15).
-    #[error(transparent)]
-    Exchange(#[from] CapError),
-}
+/// Why a recording failed: the run's errors ([`RunError`]), the sink's
+/// being the log's.
+pub type RecordError = RunError<LogError>;
 
-impl From<RunError<LogError>> for RecordError {
-    fn from(e: RunError<LogError>) -> RecordError {
-        match e {
-            RunError::Invariant { stage, source } => RecordError::Invariant {
-                stage: stage.name(),
-                source,
-            },
-            RunError::Sizing(e) => RecordError::Sizing(e),
-            RunError::Placement(e) => RecordError::Placement(e),
-            RunError::Cap(e) => RecordError::Exchange(e),
-            RunError::Sink(e) => RecordError::Log(e),
-        }
+impl From<LogError> for RecordError {
+    fn from(e: LogError) -> RecordError {
+        RunError::Sink(e)
     }
 }
 
@@ -146,16 +114,8 @@ pub struct FluctuationStats {
     pub rms_v: f64,
 }
 
-/// What a recording produced.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunSummary {
-    /// SPT counts.
-    pub spt: StageCounts,
-    /// Sizing (absent if the run stopped during SPT).
-    pub sizing: Option<Sizing>,
-    /// MPT counts (absent if the run stopped before MPT).
-    pub mpt: Option<StageCounts>,
-}
+/// What a recording produced: each stage's counts as logged.
+pub type RunSummary = RunStages<StageCounts>;
 
 impl RunSummary {
     /// Both stages ran to the end.
@@ -493,21 +453,28 @@ fn stage_record(
     let theta_f = fluid.shields_number(&p);
     let rates = exchange.map(|x| x.rates(theta_f));
     StageRecord {
-        exchange: exchange.map(|_| "rate".to_string()),
+        exchange: exchange.map(|_| ExchangeMode::Rate.name()),
         max_particles: exchange.map(|x| x.max_particles),
         theta_f: exchange.map(|_| theta_f),
         p_s: rates.map(|r| r.0),
         lambda: rates.map(|r| r.1),
-        coupling: Some(if coupled.is_some() { "two-way" } else { "none" }.to_string()),
+        coupling: Some(
+            if coupled.is_some() {
+                CouplingMode::TwoWay
+            } else {
+                CouplingMode::None
+            }
+            .name(),
+        ),
         fluid_every: Some(coupled.map_or(0, |c| c.fluid_every)),
         cells: Some(coupled.map_or(0, |c| c.column.grid.n as u64)),
         turbulence: Some(
             if fluid.turbulence.is_some() {
-                "langevin"
+                TurbulenceMode::Langevin
             } else {
-                "none"
+                TurbulenceMode::None
             }
-            .to_string(),
+            .name(),
         ),
         n_particles: Some(sys.grains.len() as u32),
         length: Some(sys.length),
@@ -759,14 +726,14 @@ pub fn record<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized>(
             mpt: None,
         },
     };
-    let run = run_sequence(&cfg.run_plan(), &mut rec).map_err(RecordError::from);
+    let run = run_sequence(&cfg.run_plan(), &mut rec);
     let summary = rec.summary;
     match run {
         Ok(_) => {
             log.write_metadata(META_END, end_record(&summary, None).to_map())?;
             Ok((summary, log.finish()?))
         }
-        Err(RecordError::Log(e)) => Err(RecordError::Log(e)),
+        Err(RunError::Sink(e)) => Err(RunError::Sink(e)),
         Err(e) => {
             log.write_metadata(
                 META_END,

@@ -155,7 +155,7 @@ struct Open {
 
 /// The accumulated §16 statistics of one MPT stage of one log.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct ExchangeStats {
+pub struct ExchangeResult {
     /// The config values.
     pub params: Option<ExchangeParams>,
     /// Analysed steps.
@@ -205,10 +205,10 @@ pub struct ExchangeStats {
     pub n_bed: Option<u64>,
 }
 
-impl ExchangeStats {
+impl ExchangeResult {
     /// Adds another log's statistics (pooling: sums, the N histogram and
     /// the lives; the per-window series are per log and left out).
-    pub fn merge(&mut self, o: &ExchangeStats) {
+    pub fn merge(&mut self, o: &ExchangeResult) {
         self.windows.clear();
         self.steps += o.steps;
         self.sum_n += o.sum_n;
@@ -245,7 +245,7 @@ impl ExchangeStats {
 #[derive(Debug, Clone)]
 pub struct ExchangeAcc {
     /// What is accumulated.
-    pub s: ExchangeStats,
+    pub s: ExchangeResult,
     params: Option<ExchangeParams>,
     k0: u64,
     spw: u64,
@@ -273,7 +273,7 @@ impl ExchangeAcc {
     /// A new accumulator: first analysed step `k0`, `spw` steps per window.
     pub fn new(params: Option<ExchangeParams>, k0: u64, spw: u64) -> ExchangeAcc {
         ExchangeAcc {
-            s: ExchangeStats {
+            s: ExchangeResult {
                 params,
                 sum_p_s: params.and_then(|p| p.pickup).map(|_| 0.0),
                 ..Default::default()
@@ -464,7 +464,7 @@ impl ExchangeAcc {
     }
 
     /// The end of the log: the lives still open are cut by the span's end.
-    pub fn finish(mut self) -> ExchangeStats {
+    pub fn finish(mut self) -> ExchangeResult {
         let mut open: Vec<(u32, Open)> = self.open.drain().collect();
         open.sort_by_key(|x| x.0);
         for (_, o) in open {
@@ -492,7 +492,7 @@ fn cut_open(t: f64, xu: f64) -> Open {
 }
 
 /// Mean, standard deviation (ddof = 0) and variance-to-mean ratio of `N`.
-pub fn n_moments(s: &ExchangeStats) -> (f64, f64, f64) {
+pub fn n_moments(s: &ExchangeResult) -> (f64, f64, f64) {
     if s.steps == 0 {
         return (f64::NAN, f64::NAN, f64::NAN);
     }
@@ -645,7 +645,7 @@ pub struct ExchangeSummary {
 }
 
 /// The §16 summary of `s` with `L` and `n_b` when known.
-pub fn summary(s: &ExchangeStats, dt: f64, length: Option<f64>) -> ExchangeSummary {
+pub fn summary(s: &ExchangeResult, dt: f64, length: Option<f64>) -> ExchangeSummary {
     let n_bed = s.n_bed;
     let t = s.steps as f64 * dt;
     let (n_mean, n_sd, vmr) = n_moments(s);

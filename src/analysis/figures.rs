@@ -1201,7 +1201,7 @@ fn exchange_logs(
 ) -> Vec<(
     &str,
     &StageResult,
-    &crate::analysis::exchange::ExchangeStats,
+    &crate::analysis::exchange::ExchangeResult,
     crate::analysis::exchange::ExchangeSummary,
 )> {
     logs.iter()
@@ -1303,7 +1303,7 @@ fn exchange_figures(
 type ExLog<'a> = (
     &'a str,
     &'a StageResult,
-    &'a crate::analysis::exchange::ExchangeStats,
+    &'a crate::analysis::exchange::ExchangeResult,
     crate::analysis::exchange::ExchangeSummary,
 );
 

@@ -38,7 +38,7 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::log::metadata::{MetaError, SizingRecord, StageRecord};
 use crate::log::reader::{ReadError, Truncation};
-use crate::log::run::{RunError, RunInfo};
+use crate::log::run::{RunInfo, RunRecordError};
 use crate::log::topics::Stage;
 
 pub use replay::{analyse_log, StageResult};
@@ -228,7 +228,7 @@ pub enum AnalysisError {
     Read(#[from] ReadError),
     /// `bedload.run` is missing or wrong.
     #[error(transparent)]
-    Run(#[from] RunError),
+    Run(#[from] RunRecordError),
     /// The config lacks a value the analyser needs.
     #[error("bad config in bedload.run: {0}")]
     Config(String),

@@ -17,7 +17,7 @@ use crate::analysis::decode::{
     DecodeError, StateBuf,
 };
 use crate::analysis::events::{BedStats, CollisionStats};
-use crate::analysis::exchange::{ExchangeAcc, ExchangeParams, ExchangeStats, TrackerEffect};
+use crate::analysis::exchange::{ExchangeAcc, ExchangeParams, ExchangeResult, TrackerEffect};
 use crate::analysis::flow::{FlowAcc, FlowParams, TurbAcc};
 use crate::analysis::saltation::{SaltationTracker, Saltations};
 use crate::analysis::{AnalysisError, LogResult, Options, RunParams};
@@ -106,7 +106,7 @@ pub struct StageResult {
     /// The config values of §14 (absent in older logs).
     pub flow_params: Option<FlowParams>,
     /// The statistics of MODEL.md §16 (MPT stage of exchange logs only).
-    pub exchange: Option<ExchangeStats>,
+    pub exchange: Option<ExchangeResult>,
 }
 
 impl StageResult {
@@ -476,7 +476,7 @@ pub fn analyse_log(
             Some(t) => format!(" (the file is cut at byte {} of {})", t.offset, t.file_len),
             None => String::new(),
         };
-        return Err(crate::log::run::RunError::NotBedload(why).into());
+        return Err(crate::log::run::RunRecordError::NotBedload(why).into());
     };
     let params = replay.params.expect("params are set with run");
     let mut warnings = Vec::new();

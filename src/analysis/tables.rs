@@ -114,7 +114,7 @@ fn write_exchange(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
     let ex: Vec<(
         &str,
         &StageResult,
-        &crate::analysis::exchange::ExchangeStats,
+        &crate::analysis::exchange::ExchangeResult,
     )> = logs
         .iter()
         .flat_map(|l| {

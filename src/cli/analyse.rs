@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 
 use crate::analysis::figures::{self, PlotFormat};
 use crate::analysis::{self, pool, summary, tables, HeightOrigin, Options};
-use crate::log::run::RunError;
+use crate::log::run::RunRecordError;
 use crate::log::topics::Stage;
 
 /// Which stages to analyse.
@@ -280,7 +280,9 @@ fn analyse_one(
         .map_err(|e| {
             let bad_run = matches!(
                 &e,
-                analysis::AnalysisError::Run(RunError::UnknownFormat(_) | RunError::BadConfig(_))
+                analysis::AnalysisError::Run(
+                    RunRecordError::UnknownFormat(_) | RunRecordError::BadConfig(_)
+                )
             );
             let e = anyhow::Error::from(e);
             if bad_run {

@@ -12,7 +12,7 @@ use crate::log::topics::Stage;
 
 /// A stage on the command line.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum StageArg {
+pub enum OneStage {
     /// Single-particle tracing.
     Spt,
     /// Multiple-particle tracing.
@@ -34,7 +34,7 @@ pub struct ConvertArgs {
     /// Keep only this stage's channels and metadata (its time axis is then
     /// the whole timeline).
     #[arg(long, value_enum)]
-    pub stage: Option<StageArg>,
+    pub stage: Option<OneStage>,
     /// Keep messages from this log time on, s.
     #[arg(long, value_name = "T")]
     pub from: Option<f64>,
@@ -59,8 +59,8 @@ pub fn run(args: &ConvertArgs) -> anyhow::Result<ExitCode> {
     let o = ConvertOptions {
         encoding: args.encoding,
         stage: args.stage.map(|s| match s {
-            StageArg::Spt => Stage::Spt,
-            StageArg::Mpt => Stage::Mpt,
+            OneStage::Spt => Stage::Spt,
+            OneStage::Mpt => Stage::Mpt,
         }),
         from: args.from,
         to: args.to,

@@ -16,7 +16,7 @@ use anyhow::Context;
 use crate::config::Config;
 use crate::log::metadata::{MetaRecord, SizingRecord, StageRecord};
 use crate::log::reader::{Item, LogReader, Metadata};
-use crate::log::run::{check_run, RunError, RunInfo};
+use crate::log::run::{check_run, RunInfo, RunRecordError};
 use crate::log::topics;
 use crate::output::describe_partial;
 
@@ -95,7 +95,7 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
 fn checked_run(r: &LogReader, metas: &[Metadata]) -> anyhow::Result<RunInfo> {
     let run_meta = metas.iter().find(|m| m.name == topics::META_RUN);
     match (run_meta, r.truncation()) {
-        (None, Some(t)) => Err(anyhow::Error::from(RunError::NotBedload(format!(
+        (None, Some(t)) => Err(anyhow::Error::from(RunRecordError::NotBedload(format!(
             " (the file is cut at byte {} of {}: {})",
             t.offset, t.file_len, t.what
         )))),
@@ -107,7 +107,7 @@ fn checked_run(r: &LogReader, metas: &[Metadata]) -> anyhow::Result<RunInfo> {
             } else {
                 topics.join(", ")
             };
-            Err(anyhow::Error::from(RunError::NotBedload(format!(
+            Err(anyhow::Error::from(RunRecordError::NotBedload(format!(
                 " (header library `{}`; channels: {channels})",
                 r.library().unwrap_or("")
             ))))

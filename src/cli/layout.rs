@@ -9,8 +9,8 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 
-use super::convert::StageArg;
-use crate::config::Config;
+use super::convert::OneStage;
+use crate::config::{Config, CouplingMode, ExchangeMode, OptionName, TurbulenceMode};
 use crate::log::layout::{layout_text, LayoutSpec};
 use crate::log::metadata::{MetaRecord, StageRecord};
 use crate::log::reader::{Item, LogReader};
@@ -23,7 +23,7 @@ use crate::log::topics::{Stage, META_RUN};
 pub struct LayoutArgs {
     /// The stage whose topics the layout shows.
     #[arg(value_enum, default_value = "mpt")]
-    pub stage: StageArg,
+    pub stage: OneStage,
     /// Frame the 3-D view for this log (its L, d and flow depth) and add the
     /// panels of its variant (coupled, turbulent).
     #[arg(long)]
@@ -46,8 +46,8 @@ pub struct LayoutArgs {
 /// Runs `bedload layout`.
 pub fn run(args: &LayoutArgs) -> anyhow::Result<ExitCode> {
     let stage = match args.stage {
-        StageArg::Spt => Stage::Spt,
-        StageArg::Mpt => Stage::Mpt,
+        OneStage::Spt => Stage::Spt,
+        OneStage::Mpt => Stage::Mpt,
     };
     let spec = match &args.log {
         Some(log) => {
@@ -193,8 +193,13 @@ pub fn spec_of_log(path: &Path, stage: Stage) -> anyhow::Result<LayoutSpec> {
         diameter: cfg.particle.diameter,
         length,
         depth: cfg.flow.depth,
-        coupled: rec.coupling.as_deref() == Some("two-way"),
-        turbulent: rec.turbulence.as_deref() == Some("langevin"),
-        exchange: stage == Stage::Mpt && rec.exchange.as_deref() == Some("rate"),
+        coupled: named(&rec.coupling) == Some(CouplingMode::TwoWay),
+        turbulent: named(&rec.turbulence) == Some(TurbulenceMode::Langevin),
+        exchange: stage == Stage::Mpt && named(&rec.exchange) == Some(ExchangeMode::Rate),
     })
+}
+
+/// The option value a metadata key names (`None` when absent or unknown).
+fn named<T: OptionName>(key: &Option<String>) -> Option<T> {
+    key.as_deref().and_then(T::from_name)
 }

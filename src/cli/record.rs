@@ -135,7 +135,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
             out.commit()?;
             summary
         }
-        Err(e @ RecordError::Log(_)) => {
+        Err(e @ RecordError::Sink(_)) => {
             // unfinished: the partial file stays for `bedload repair`
             let left = if out.partial() == out.target() {
                 String::new() // a device or FIFO, written in place

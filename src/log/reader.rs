@@ -28,7 +28,7 @@ use super::complete::{check_file, Completeness};
 use super::framing::op;
 use super::framing::parse::{next_record, parse_record, ChunkDecoder, Frame, Loc, RecordFile};
 /// The record layer's error and limits, as the reader's callers see them.
-pub use super::framing::parse::{RecordError, MAGIC, MAX_RECORD_BYTES};
+pub use super::framing::parse::{FramingError, MAGIC, MAX_RECORD_BYTES};
 use super::run::StageTimes;
 use super::topics::{classify, Stage, TopicKind};
 
@@ -68,7 +68,7 @@ pub enum ReadError {
     /// A record is damaged: an impossible length, a body that does not
     /// parse, a chunk that does not decompress or fails its CRC.
     #[error(transparent)]
-    Record(#[from] RecordError),
+    Record(#[from] FramingError),
     /// A message names a channel no channel record defined before it.
     #[error("message at {at} uses channel {channel}, which no earlier channel record defines")]
     UnknownChannel {
@@ -87,7 +87,7 @@ fn io_err(path: &str, source: std::io::Error) -> ReadError {
 }
 
 fn malformed(at: Loc, opcode: u8, what: &str) -> ReadError {
-    ReadError::Record(RecordError::Malformed {
+    ReadError::Record(FramingError::Malformed {
         at: at.to_string(),
         opcode,
         what: what.to_string(),
@@ -445,7 +445,7 @@ impl LogReader {
         }
         let off = self.pos;
         let frame = self.file.frame_at(off).map_err(|e| io_err(&self.path, e))?;
-        let bad = |opcode, len, why| RecordError::BadRecordLength {
+        let bad = |opcode, len, why| FramingError::BadRecordLength {
             offset: off,
             opcode,
             len,

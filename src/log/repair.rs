@@ -32,7 +32,7 @@ use mcap::{Compression, WriteOptions};
 
 use super::framing::op;
 use super::framing::parse::{
-    parse_record, ChunkDecoder, ChunkRecords, Frame, Loc, RecordError, RecordFile, MAGIC,
+    parse_record, ChunkDecoder, ChunkRecords, Frame, FramingError, Loc, RecordFile, MAGIC,
     MAX_RECORD_BYTES,
 };
 use super::metadata::{EndFields, EndRecord, MetaRecord};
@@ -203,7 +203,7 @@ fn frame(input: &mut Input, off: u64) -> std::io::Result<Framed> {
 
 /// The decompressed records of the chunk record body `body` at `off`, CRC
 /// checked.
-fn chunk_records(body: &[u8], off: u64) -> Result<Vec<u8>, RecordError> {
+fn chunk_records(body: &[u8], off: u64) -> Result<Vec<u8>, FramingError> {
     let Some(Record::Chunk { header, data }) = parse_record(op::CHUNK, body, Loc::File(off))?
     else {
         unreachable!("parse_record gives a chunk for a chunk opcode")

@@ -9,7 +9,7 @@ use super::topics::{self, Stage, TopicKind};
 
 /// Errors of the `bedload.run` check.
 #[derive(Debug, thiserror::Error)]
-pub enum RunError {
+pub enum RunRecordError {
     /// No `bedload.run` metadata.
     #[error("not a bedload log: no `bedload.run` metadata record{0}")]
     NotBedload(String),
@@ -43,19 +43,19 @@ pub struct RunInfo {
 }
 
 /// Checks the map of a `bedload.run` record (or its absence, `None`).
-pub fn check_run(meta: Option<&BTreeMap<String, String>>) -> Result<RunInfo, RunError> {
-    let m = meta.ok_or_else(|| RunError::NotBedload(String::new()))?;
+pub fn check_run(meta: Option<&BTreeMap<String, String>>) -> Result<RunInfo, RunRecordError> {
+    let m = meta.ok_or_else(|| RunRecordError::NotBedload(String::new()))?;
     let r = RunRecord::from_map(m)?;
     let format = r.format.unwrap_or_default();
     if format != topics::FORMAT_VERSION {
-        return Err(RunError::UnknownFormat(if format.is_empty() {
+        return Err(RunRecordError::UnknownFormat(if format.is_empty() {
             "(none)".to_string()
         } else {
             format
         }));
     }
     let config = serde_json::from_str(r.config.as_deref().unwrap_or(""))
-        .map_err(|e| RunError::BadConfig(e.to_string()))?;
+        .map_err(|e| RunRecordError::BadConfig(e.to_string()))?;
     Ok(RunInfo {
         format,
         software: r.software.unwrap_or_default(),
@@ -68,10 +68,10 @@ pub fn check_run(meta: Option<&BTreeMap<String, String>>) -> Result<RunInfo, Run
 impl RunInfo {
     /// The logged config read through its own serde type (the crate's
     /// `Config`), an error naming the field that does not fit.
-    pub fn typed_config<T: serde::de::DeserializeOwned>(&self) -> Result<T, RunError> {
+    pub fn typed_config<T: serde::de::DeserializeOwned>(&self) -> Result<T, RunRecordError> {
         serde_path_to_error::deserialize(&self.config).map_err(|e| {
             let path = e.path().to_string();
-            RunError::ConfigType(format!("{path}: {}", e.into_inner()))
+            RunRecordError::ConfigType(format!("{path}: {}", e.into_inner()))
         })
     }
 }
@@ -136,12 +136,18 @@ mod tests {
 
     #[test]
     fn the_run_check_names_what_is_wrong() {
-        assert!(matches!(check_run(None), Err(RunError::NotBedload(_))));
+        assert!(matches!(
+            check_run(None),
+            Err(RunRecordError::NotBedload(_))
+        ));
         let mut m = BTreeMap::from([("format".to_string(), "2".to_string())]);
-        assert!(matches!(check_run(Some(&m)), Err(RunError::UnknownFormat(f)) if f == "2"));
+        assert!(matches!(check_run(Some(&m)), Err(RunRecordError::UnknownFormat(f)) if f == "2"));
         m.insert("format".into(), topics::FORMAT_VERSION.into());
         m.insert("config".into(), "{".into());
-        assert!(matches!(check_run(Some(&m)), Err(RunError::BadConfig(_))));
+        assert!(matches!(
+            check_run(Some(&m)),
+            Err(RunRecordError::BadConfig(_))
+        ));
         m.insert("config".into(), "{\"seed\": 3}".into());
         m.insert("seed".into(), "3".into());
         let r = check_run(Some(&m)).unwrap();

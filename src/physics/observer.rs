@@ -107,18 +107,28 @@ pub struct ExchangeStep {
 }
 
 /// Receives the events of a stage in time order, and each end-of-step state.
+/// Every method has a default that ignores what it is given, so an observer
+/// writes only the ones it uses.
 pub trait Observer {
     /// What the observer can fail with (e.g. an I/O error of the log).
     type Error;
     /// A bed contact.
-    fn bed_contact(&mut self, e: &BedContact) -> Result<(), Self::Error>;
+    fn bed_contact(&mut self, _e: &BedContact) -> Result<(), Self::Error> {
+        Ok(())
+    }
     /// A particle–particle collision.
-    fn particle_collision(&mut self, e: &ParticleContact) -> Result<(), Self::Error>;
+    fn particle_collision(&mut self, _e: &ParticleContact) -> Result<(), Self::Error> {
+        Ok(())
+    }
     /// A pick-up.
-    fn pickup(&mut self, e: &PickupEvent) -> Result<(), Self::Error>;
+    fn pickup(&mut self, _e: &PickupEvent) -> Result<(), Self::Error> {
+        Ok(())
+    }
     /// The state at the end of a step (and the initial state, step 0), with
     /// the count of grains that took part in more than one event in the step.
-    fn state(&mut self, sys: &System, multi: u32) -> Result<(), Self::Error>;
+    fn state(&mut self, _sys: &System, _multi: u32) -> Result<(), Self::Error> {
+        Ok(())
+    }
     /// The turbulent fluctuations `(u', v')` (m/s, id order) of the step
     /// whose state comes next (MODEL.md §13; only with turbulence on).
     fn fluctuations(&mut self, _seen: &[[f64; 2]]) -> Result<(), Self::Error> {
@@ -146,18 +156,6 @@ pub trait Observer {
 /// An observer that ignores everything (benchmarks, sizing runs).
 impl Observer for () {
     type Error = std::convert::Infallible;
-    fn bed_contact(&mut self, _: &BedContact) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn particle_collision(&mut self, _: &ParticleContact) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn pickup(&mut self, _: &PickupEvent) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn state(&mut self, _: &System, _: u32) -> Result<(), Self::Error> {
-        Ok(())
-    }
 }
 
 /// An observer for unit tests: every event and the count of end states.

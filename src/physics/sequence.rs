@@ -15,8 +15,8 @@ use super::exchange::{CapError, Exchange, ExchangePlan};
 use super::observer::Observer;
 use super::params::Params;
 use super::stages::{
-    place_grains_until, run_spt, run_stage, size_control_volume, spt_system, steps_in, Fluid,
-    PlacementError, Sizing, SizingError, SizingRule, StageOutcome, StageTotals,
+    place_grains, place_grains_until, run_spt, run_stage, size_control_volume, spt_system,
+    steps_in, Fluid, PlacementError, Sizing, SizingError, SizingRule, StageOutcome, StageTotals,
 };
 use super::step::{InvariantViolation, StepError};
 use super::system::System;
@@ -101,6 +101,40 @@ impl RunPlan {
     fn start_turbulence(&self) -> Option<Langevin> {
         self.turbulence.map(|m| Langevin::new(m, self.seed))
     }
+
+    /// An MPT system of `n` grains in a periodic length `length`, placed
+    /// (§8.3) from the pool of an SPT stage of `spt_duration` s in clear
+    /// water (§8.1), both drawn from `rng`: how [`run_sequence`] starts its
+    /// MPT stage, with `N` and `L` given instead of sized (for tests and
+    /// benchmarks of the stepping alone).
+    pub fn placed_system(
+        &self,
+        spt_duration: f64,
+        n: u32,
+        length: f64,
+        rng: &mut Pcg64,
+    ) -> Result<System, RunError<std::convert::Infallible>> {
+        let p = &self.params;
+        let mut spt = spt_system(p, self.spt_length, self.dt);
+        let steps = steps_in(spt_duration, self.dt);
+        let pool = run_spt(
+            &mut spt,
+            p,
+            &mut Fluid::clear(self.log_law),
+            rng,
+            &mut (),
+            steps,
+        )
+        .map_err(RunError::in_stage(Stage::Spt))?
+        .pool;
+        let grains = place_grains(n, length, p.diameter(), &pool, rng)?;
+        Ok(System {
+            step: 0,
+            dt: self.dt,
+            length,
+            grains,
+        })
+    }
 }
 
 /// Where a run's output goes: one [`StageSink`] per stage, and the sizing.
@@ -184,7 +218,7 @@ pub enum RunError<E> {
     #[error(transparent)]
     Cap(#[from] CapError),
     /// The sink failed.
-    #[error("{0}")]
+    #[error(transparent)]
     Sink(E),
 }
 
@@ -197,16 +231,21 @@ impl<E> RunError<E> {
     }
 }
 
-/// How a run ended.
+/// A run: its two stages and the sizing between them. `S` is what is known
+/// of a stage: the physics' [`StageOutcome`] here, the recorder's counts in
+/// [`crate::record::RunSummary`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct RunOutcome {
+pub struct RunStages<S> {
     /// The SPT stage.
-    pub spt: StageOutcome,
+    pub spt: S,
     /// The sizing (absent if the SPT stage was stopped).
     pub sizing: Option<Sizing>,
     /// The MPT stage (absent if the run stopped before it).
-    pub mpt: Option<StageOutcome>,
+    pub mpt: Option<S>,
 }
+
+/// How a run ended, as the physics saw it.
+pub type RunOutcome = RunStages<StageOutcome>;
 
 impl RunOutcome {
     /// Steps traced in both stages.

@@ -301,7 +301,7 @@ pub fn run_entry(
     let marked = marker.is_some_and(|m| write_marker(m).is_ok());
     let opts = entry.config.log.writer_options();
     let result = LogWriter::new(BufWriter::with_capacity(1 << 20, file), &opts)
-        .map_err(RecordError::Log)
+        .map_err(RecordError::Sink)
         .and_then(|log| record(&entry.config, "sweep", log, &mut hooks));
     let wall = (started.elapsed().as_secs_f64() * 1e3).round() / 1e3;
     let partial = out.partial().display().to_string();
@@ -318,7 +318,7 @@ pub fn run_entry(
                 Err(e) => bare_row(entry, Status::Error, Some(wall), e.to_string()),
             }
         }
-        Err(e @ RecordError::Log(_)) => {
+        Err(e @ RecordError::Sink(_)) => {
             drop(out);
             let note = format!("{e}; what was written is left in {partial}");
             bare_row(entry, Status::Error, Some(wall), note)

@@ -7,8 +7,8 @@ use crate::logbuilder::{bed, state, LogBuilder};
 use bedload::analysis::{analyse_log, pool, summary, AnalysisError, Options};
 use bedload::formulas::A3;
 use bedload::log::messages::{ParticleCollision, Pickup, State};
-use bedload::log::reader::{LogReader, ReadError, RecordError};
-use bedload::log::run::RunError;
+use bedload::log::reader::{FramingError, LogReader, ReadError};
+use bedload::log::run::RunRecordError;
 use bedload::log::topics::Stage;
 
 const D: f64 = 0.004;
@@ -566,7 +566,7 @@ mod truncated {
                     assert!(n >= prev, "samples must not decrease with a later cut");
                     prev = n;
                 }
-                Err(AnalysisError::Run(RunError::NotBedload(why))) => {
+                Err(AnalysisError::Run(RunRecordError::NotBedload(why))) => {
                     assert!(cut < 400, "bedload.run is at the start (cut {cut})");
                     assert!(why.contains("cut"), "{why}");
                 }
@@ -632,7 +632,7 @@ mod damaged {
             let e = err_of(dir.path(), &bad);
             match &e {
                 AnalysisError::Read(ReadError::Record(
-                    RecordError::ChunkCrc { offset, .. } | RecordError::Decompress { offset, .. },
+                    FramingError::ChunkCrc { offset, .. } | FramingError::Decompress { offset, .. },
                 )) => {
                     assert_eq!(*offset, c.chunk_start_offset, "{e}");
                 }
@@ -657,7 +657,7 @@ mod damaged {
         assert!(
             matches!(
                 e,
-                AnalysisError::Read(ReadError::Record(RecordError::BadRecordLength { .. }))
+                AnalysisError::Read(ReadError::Record(FramingError::BadRecordLength { .. }))
             ),
             "{e}"
         );

@@ -9,8 +9,8 @@ use bedload::log::topics::Stage;
 use bedload::physics::column::{Column, ColumnGrid, SumRule};
 use bedload::physics::coupling::{Coupling, FlowUpdate};
 use bedload::physics::flow::Flow;
-use bedload::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
-use bedload::physics::stages::{place_grains, run_spt, run_stage, spt_system, steps_in, Fluid};
+use bedload::physics::observer::Observer;
+use bedload::physics::stages::{place_grains, run_stage, steps_in, Fluid};
 use bedload::physics::system::{Grain, System};
 use bedload::physics::turbulence::{memory, Langevin};
 use bedload::plan::Plan;
@@ -204,15 +204,6 @@ struct Collect {
 
 impl Observer for Collect {
     type Error = std::convert::Infallible;
-    fn bed_contact(&mut self, _: &BedContact) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn particle_collision(&mut self, _: &ParticleContact) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn pickup(&mut self, _: &PickupEvent) -> Result<(), Self::Error> {
-        Ok(())
-    }
     fn state(&mut self, sys: &System, _: u32) -> Result<(), Self::Error> {
         self.states.push(sys.grains.clone());
         Ok(())
@@ -230,27 +221,10 @@ impl Observer for Collect {
 
 /// The paper's MPT system after a 20 s SPT stage (seed 3), and its rng.
 fn mpt_system(cfg: &Config) -> (System, Pcg64) {
-    let p = cfg.params();
+    let plan = cfg.run_plan();
     let mut rng = Pcg64::seed_from_u64(3);
-    let mut spt = spt_system(&p, cfg.spt_length(), cfg.time.dt);
-    let pool = run_spt(
-        &mut spt,
-        &p,
-        &mut Fluid::clear(cfg.flow()),
-        &mut rng,
-        &mut (),
-        steps_in(20.0, cfg.time.dt),
-    )
-    .unwrap()
-    .pool;
-    let length = 47.0 * p.diameter();
-    let grains = place_grains(7, length, p.diameter(), &pool, &mut rng).unwrap();
-    let sys = System {
-        step: 0,
-        dt: cfg.time.dt,
-        length,
-        grains,
-    };
+    let length = 47.0 * plan.params.diameter();
+    let sys = plan.placed_system(20.0, 7, length, &mut rng).unwrap();
     (sys, rng)
 }
 

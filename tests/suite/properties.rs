@@ -8,7 +8,7 @@ use std::convert::Infallible;
 use bedload::config::Config;
 use bedload::physics::boundary::minimum_image;
 use bedload::physics::grain::Kinematics;
-use bedload::physics::observer::{BedContact, Observer, ParticleContact, PickupEvent};
+use bedload::physics::observer::{Observer, ParticleContact};
 use bedload::physics::step::Stepper;
 use bedload::physics::system::{Grain, System};
 use proptest::prelude::*;
@@ -23,17 +23,8 @@ struct Collisions(Vec<ParticleContact>);
 
 impl Observer for Collisions {
     type Error = Infallible;
-    fn bed_contact(&mut self, _: &BedContact) -> Result<(), Infallible> {
-        Ok(())
-    }
     fn particle_collision(&mut self, e: &ParticleContact) -> Result<(), Infallible> {
         self.0.push(*e);
-        Ok(())
-    }
-    fn pickup(&mut self, _: &PickupEvent) -> Result<(), Infallible> {
-        Ok(())
-    }
-    fn state(&mut self, _: &System, _: u32) -> Result<(), Infallible> {
         Ok(())
     }
 }

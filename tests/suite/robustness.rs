@@ -739,7 +739,7 @@ fn output_errors_fail_clearly_and_leave_no_complete_looking_file() {
     };
     let log = LogWriter::new(sink.clone(), &opts).unwrap();
     let e = record(&cfg, "paper", log, &mut ()).map(|_| ()).unwrap_err();
-    assert!(matches!(e, RecordError::Log(_)), "{e}");
+    assert!(matches!(e, RecordError::Sink(_)), "{e}");
     let chain = anyhow::Error::from(e);
     assert!(
         format!("{chain:#}").contains("No space left on device"),

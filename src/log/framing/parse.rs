@@ -4,7 +4,7 @@
 //! Every length read from the input is checked against the bytes actually
 //! present (and [`MAX_RECORD_BYTES`]) before anything is taken or allocated.
 //! Record bodies are parsed into the `mcap` crate's plain record structs.
-//! Every error is a [`RecordError`] naming the byte offset ([`Loc`]) and
+//! Every error is a [`FramingError`] naming the byte offset ([`Loc`]) and
 //! what was expected.
 //!
 //! The pieces, in the order a reader uses them:
@@ -127,7 +127,7 @@ impl std::fmt::Display for Loc {
 /// Errors of the record layer; each names the byte offset and what was
 /// expected.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum RecordError {
+pub enum FramingError {
     /// A record length is impossible (beyond the end of a complete file,
     /// beyond its chunk, or larger than [`MAX_RECORD_BYTES`]).
     #[error("bad record length at byte {offset}: record 0x{opcode:02X} claims {len} bytes, {why}")]
@@ -254,8 +254,8 @@ impl<'a> Cur<'a> {
 /// reads or copies: header, schema, channel, message, chunk, metadata,
 /// attachment); `Ok(None)` for the others. The body is borrowed, nothing
 /// is allocated beyond the strings and maps it holds.
-pub fn parse_record(op: u8, body: &[u8], at: Loc) -> Result<Option<Record<'_>>, RecordError> {
-    let mal = |what: String| RecordError::Malformed {
+pub fn parse_record(op: u8, body: &[u8], at: Loc) -> Result<Option<Record<'_>>, FramingError> {
+    let mal = |what: String| FramingError::Malformed {
         at: at.to_string(),
         opcode: op,
         what,
@@ -340,8 +340,8 @@ fn parse_attachment<'a>(c: &mut Cur<'a>) -> Result<Record<'a>, String> {
 
 /// A chunk record: its header, and its records' length equal to the bytes
 /// that follow it in the body.
-fn parse_chunk(body: &[u8], at: Loc) -> Result<Record<'_>, RecordError> {
-    let mal = |what: String| RecordError::Malformed {
+fn parse_chunk(body: &[u8], at: Loc) -> Result<Record<'_>, FramingError> {
+    let mal = |what: String| FramingError::Malformed {
         at: at.to_string(),
         opcode: op::CHUNK,
         what,
@@ -361,7 +361,7 @@ fn parse_chunk(body: &[u8], at: Loc) -> Result<Record<'_>, RecordError> {
             Loc::File(o) => o,
             Loc::Chunk { chunk, .. } => chunk,
         };
-        return Err(RecordError::BadRecordLength {
+        return Err(FramingError::BadRecordLength {
             offset,
             opcode: op::CHUNK,
             len: header.compressed_size,
@@ -512,15 +512,15 @@ impl ChunkDecoder {
         data: &[u8],
         off: u64,
         out: &mut Vec<u8>,
-    ) -> Result<(), RecordError> {
+    ) -> Result<(), FramingError> {
         let size = header.uncompressed_size;
-        let decompress = |what: String| RecordError::Decompress {
+        let decompress = |what: String| FramingError::Decompress {
             offset: off,
             compression: header.compression.clone(),
             what,
         };
         if size > MAX_RECORD_BYTES {
-            return Err(RecordError::BadRecordLength {
+            return Err(FramingError::BadRecordLength {
                 offset: off,
                 opcode: op::CHUNK,
                 len: size,
@@ -532,7 +532,7 @@ impl ChunkDecoder {
         out.clear();
         match header.compression.as_str() {
             "" if size != data.len() as u64 => {
-                return Err(RecordError::BadRecordLength {
+                return Err(FramingError::BadRecordLength {
                     offset: off,
                     opcode: op::CHUNK,
                     len: size,
@@ -569,7 +569,7 @@ impl ChunkDecoder {
         if header.uncompressed_crc != 0 {
             let actual = crc32fast::hash(out);
             if actual != header.uncompressed_crc {
-                return Err(RecordError::ChunkCrc {
+                return Err(FramingError::ChunkCrc {
                     offset: off,
                     expected: header.uncompressed_crc,
                     actual,
@@ -599,7 +599,7 @@ pub fn next_record(
     records: &[u8],
     pos: usize,
     chunk: u64,
-) -> Result<Option<InnerRecord>, RecordError> {
+) -> Result<Option<InnerRecord>, FramingError> {
     if pos >= records.len() {
         return Ok(None);
     }
@@ -607,7 +607,7 @@ pub fn next_record(
     let left = records.len() - pos;
     let op = records[pos];
     if left < RECORD_HEADER as usize {
-        return Err(RecordError::Malformed {
+        return Err(FramingError::Malformed {
             at: at.to_string(),
             opcode: op,
             what: format!("record header needs 9 bytes, {left} left in the chunk"),
@@ -616,7 +616,7 @@ pub fn next_record(
     let len = u64::from_le_bytes(records[pos + 1..pos + 9].try_into().expect("8 bytes"));
     let room = (left - RECORD_HEADER as usize) as u64;
     if len > room {
-        return Err(RecordError::BadRecordLength {
+        return Err(FramingError::BadRecordLength {
             offset: chunk,
             opcode: op,
             len,
@@ -654,7 +654,7 @@ impl<'a> ChunkRecords<'a> {
 }
 
 impl<'a> Iterator for ChunkRecords<'a> {
-    type Item = Result<(Loc, u8, &'a [u8]), RecordError>;
+    type Item = Result<(Loc, u8, &'a [u8]), FramingError>;
     fn next(&mut self) -> Option<Self::Item> {
         if self.failed {
             return None;
@@ -738,7 +738,7 @@ mod tests {
             .unwrap_err();
         assert_eq!(
             e,
-            RecordError::ChunkCrc {
+            FramingError::ChunkCrc {
                 offset: 40,
                 expected: good ^ 1,
                 actual: good
@@ -755,7 +755,7 @@ mod tests {
         assert!(
             matches!(
                 e,
-                RecordError::BadRecordLength {
+                FramingError::BadRecordLength {
                     offset: 100,
                     len: u64::MAX,
                     ..
@@ -818,7 +818,7 @@ mod tests {
         assert!(
             matches!(
                 e,
-                RecordError::BadRecordLength {
+                FramingError::BadRecordLength {
                     offset: 8,
                     opcode: op::CHUNK,
                     ..

@@ -1,0 +1,322 @@
+//! Foxglove `SceneUpdate` messages (JSON) for the viewer channels.
+//!
+//! Frame `world`: x streamwise, y across the slot, z up. Only the fields the
+//! published schema requires are written, all of them.
+//!
+//! This module holds the Foxglove message types and the colours; the
+//! scenes are in its submodules: the flow line and its profile
+//! (`flow.rs`), the bed with the stage's note and the exchange's count
+//! (`bed.rs`), and the grains (`grains.rs`).
+
+mod bed;
+mod flow;
+mod grains;
+
+pub use bed::*;
+pub use flow::*;
+pub use grains::*;
+
+use serde::{Deserialize, Serialize};
+
+/// `{sec, nsec}` time stamp or duration.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+pub struct Time {
+    /// Whole seconds.
+    pub sec: u64,
+    /// Nanoseconds, `0..1e9`.
+    pub nsec: u32,
+}
+
+impl Time {
+    /// From integer nanoseconds.
+    pub fn from_nanos(ns: u64) -> Time {
+        Time {
+            sec: ns / 1_000_000_000,
+            nsec: (ns % 1_000_000_000) as u32,
+        }
+    }
+}
+
+/// `foxglove.Vector3`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Vector3 {
+    /// x.
+    pub x: f32,
+    /// y.
+    pub y: f32,
+    /// z.
+    pub z: f32,
+}
+
+/// `foxglove.Quaternion`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Quaternion {
+    /// x.
+    pub x: f32,
+    /// y.
+    pub y: f32,
+    /// z.
+    pub z: f32,
+    /// w.
+    pub w: f32,
+}
+
+/// `foxglove.Pose`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Pose {
+    /// Position, m.
+    pub position: Vector3,
+    /// Orientation.
+    pub orientation: Quaternion,
+}
+
+impl Pose {
+    /// A pose at `(x, y, z)` (m) with no rotation; viewer coordinates are
+    /// single precision (0.1 µm at 1 m), the data channels keep f64.
+    pub fn at(x: f64, y: f64, z: f64) -> Pose {
+        Pose {
+            position: Vector3 {
+                x: x as f32,
+                y: y as f32,
+                z: z as f32,
+            },
+            orientation: Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 1.0,
+            },
+        }
+    }
+}
+
+/// `foxglove.Color`, components in `[0, 1]`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Color {
+    /// Red.
+    pub r: f32,
+    /// Green.
+    pub g: f32,
+    /// Blue.
+    pub b: f32,
+    /// Alpha.
+    pub a: f32,
+}
+
+/// `foxglove.SpherePrimitive`.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Sphere {
+    /// Centre.
+    pub pose: Pose,
+    /// Diameters, m.
+    pub size: Vector3,
+    /// Colour.
+    pub color: Color,
+}
+
+/// `foxglove.TextPrimitive`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Text {
+    /// Anchor.
+    pub pose: Pose,
+    /// Always face the camera.
+    pub billboard: bool,
+    /// Font size (pixels when scale invariant).
+    pub font_size: f32,
+    /// Same size at any zoom.
+    pub scale_invariant: bool,
+    /// Colour.
+    pub color: Color,
+    /// The text.
+    pub text: String,
+}
+
+/// `foxglove.KeyValuePair`.
+#[derive(Debug, Clone, Serialize)]
+pub struct KeyValue {
+    /// Key.
+    pub key: &'static str,
+    /// Value.
+    pub value: String,
+}
+
+/// `foxglove.SceneEntity` with spheres and texts only (the other primitive
+/// lists are written empty, as the schema requires them).
+#[derive(Debug, Clone, Serialize)]
+pub struct Entity {
+    /// Time stamp.
+    pub timestamp: Time,
+    /// Frame (`world`).
+    pub frame_id: &'static str,
+    /// Entity id (unique per topic; a newer entity replaces an older one).
+    pub id: String,
+    /// Zero: until replaced.
+    pub lifetime: Time,
+    /// Not locked to the frame.
+    pub frame_locked: bool,
+    /// Key/value metadata.
+    pub metadata: Vec<KeyValue>,
+    /// Unused, empty.
+    pub arrows: [(); 0],
+    /// Unused, empty.
+    pub cubes: [(); 0],
+    /// The spheres.
+    pub spheres: Vec<Sphere>,
+    /// Unused, empty.
+    pub cylinders: [(); 0],
+    /// Unused, empty.
+    pub lines: [(); 0],
+    /// Unused, empty.
+    pub triangles: [(); 0],
+    /// Labels.
+    pub texts: Vec<Text>,
+    /// Unused, empty.
+    pub models: [(); 0],
+}
+
+/// `foxglove.SceneUpdate` without deletions.
+#[derive(Debug, Clone, Serialize)]
+pub struct SceneUpdate {
+    /// Unused, empty.
+    pub deletions: [(); 0],
+    /// The entities.
+    pub entities: Vec<Entity>,
+}
+
+/// Moving grains: orange. Bed spheres: grey.
+pub const GRAIN_COLOR: Color = Color {
+    r: 0.93,
+    g: 0.55,
+    b: 0.14,
+    a: 1.0,
+};
+/// Bed colour.
+pub const BED_COLOR: Color = Color {
+    r: 0.55,
+    g: 0.55,
+    b: 0.58,
+    a: 1.0,
+};
+const LABEL_COLOR: Color = Color {
+    r: 1.0,
+    g: 1.0,
+    b: 1.0,
+    a: 1.0,
+};
+
+fn entity(
+    t: Time,
+    id: String,
+    metadata: Vec<KeyValue>,
+    spheres: Vec<Sphere>,
+    texts: Vec<Text>,
+) -> Entity {
+    Entity {
+        timestamp: t,
+        frame_id: "world",
+        id,
+        lifetime: Time { sec: 0, nsec: 0 },
+        frame_locked: false,
+        metadata,
+        arrows: [],
+        cubes: [],
+        spheres,
+        cylinders: [],
+        lines: [],
+        triangles: [],
+        texts,
+        models: [],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn note_texts(data: &[u8]) -> Vec<(String, f64, f64)> {
+        let v: serde_json::Value = serde_json::from_slice(data).unwrap();
+        let note = v["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["id"] == "note")
+            .expect("a note entity")
+            .clone();
+        note["texts"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| {
+                let p = &t["pose"]["position"];
+                (
+                    t["text"].as_str().unwrap().to_string(),
+                    p["x"].as_f64().unwrap(),
+                    p["z"].as_f64().unwrap(),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_bed_note_marks_the_stage_end_and_msgpack_and_convert_rewrites_it() {
+        let framing = Framing::new(0.004, 0.2, 0.0605);
+        let note = StageNote {
+            stage: "mpt",
+            duration: 100.0,
+            other: Some(("spt", 200.0)),
+            encoding: "msgpack",
+        };
+        let t = Time { sec: 0, nsec: 0 };
+        let place = framing.note_place();
+        let bed = serde_json::to_vec(&bed_scene(t, 0.004, 50, 0.2, &note, place)).unwrap();
+        let texts = note_texts(&bed);
+        assert_eq!(texts.len(), 2);
+        assert!(
+            texts[0].0.contains("MPT stage: t = 0 to 100 s"),
+            "{texts:?}"
+        );
+        assert!(
+            texts[0].0.contains("SPT stage plays on to 200 s"),
+            "{texts:?}"
+        );
+        assert!(texts[1].0.contains("msgpack"), "{texts:?}");
+        assert!(texts[1].0.contains("bedload convert LOG --stage mpt"));
+        // in the view, below its top, above the flow depth
+        let top = place.top;
+        for (_, x, z) in &texts {
+            assert!(*x > 0.0 && *x < 0.2 && *z < top && *z > 0.0605, "{x} {z}");
+        }
+        // converted to json, one stage: one line, at the same place
+        let json_alone = renote_bed_scene(&bed, "json", true).unwrap();
+        let renoted = note_texts(&json_alone);
+        assert_eq!(renoted.len(), 1);
+        assert_eq!(renoted[0].0, "MPT stage: t = 0 to 100 s");
+        assert!((renoted[0].1 - texts[0].1).abs() < 1e-6);
+        assert!((renoted[0].2 - texts[0].2).abs() < 1e-6);
+        // the bed itself is unchanged
+        let v: serde_json::Value = serde_json::from_slice(&json_alone).unwrap();
+        let w: serde_json::Value = serde_json::from_slice(&bed).unwrap();
+        assert_eq!(v["entities"][0], w["entities"][0]);
+        // back to msgpack: the recorder's scene for one stage, byte for byte
+        let back = renote_bed_scene(&json_alone, "msgpack", false).unwrap();
+        let alone = StageNote {
+            other: None,
+            ..note.clone()
+        };
+        let want = serde_json::to_vec(&bed_scene(t, 0.004, 50, 0.2, &alone, place)).unwrap();
+        assert!(back == want);
+        // a scene without a note is left alone
+        let plain =
+            serde_json::to_vec(&grains_scene(t, 0.004, false, [(1, 0.1, 0.01)].into_iter()))
+                .unwrap();
+        assert_eq!(renote_bed_scene(&plain, "json", true), None);
+        // a stage that is the longer one: no end mark
+        let spt = StageNote {
+            stage: "spt",
+            duration: 200.0,
+            other: Some(("mpt", 100.0)),
+            encoding: "json",
+        };
+        assert_eq!(spt.lines(), vec!["SPT stage: t = 0 to 200 s".to_string()]);
+    }
+}

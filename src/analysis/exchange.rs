@@ -27,6 +27,7 @@ use std::collections::HashMap;
 use serde::Serialize;
 
 use crate::analysis::decode::StateBuf;
+use crate::analysis::RunParams;
 use crate::config::{Config, ExchangeMode};
 use crate::formulas::{self, PickupRate, TransportFormula, A2};
 use crate::log::messages::{BedCollision, FlowProfile, Pickup, PickupCause};
@@ -37,16 +38,14 @@ use crate::log::messages::{BedCollision, FlowProfile, Pickup, PickupCause};
 pub struct ExchangeParams {
     /// Whether the config says `bed.exchange = "rate"`.
     pub rate_mode: bool,
-    /// `d`, m.
-    pub d: f64,
+    /// The run's `d` and `u*` (the analyser's one record of them).
+    pub run: RunParams,
     /// `s = σ/ρ`.
     pub density_ratio: f64,
     /// `g`, m/s².
     pub gravity: f64,
     /// `ρ`, kg/m³.
     pub density: f64,
-    /// `u*`, m/s.
-    pub u_star: f64,
     /// The pick-up formula's coefficients (`exchange.f0`, `k_p`, `theta_c`,
     /// `m`), when the config has them.
     pub pickup: Option<PickupRate>,
@@ -60,36 +59,40 @@ impl ExchangeParams {
         let x = &c.exchange;
         Some(ExchangeParams {
             rate_mode: c.bed.exchange == ExchangeMode::Rate,
-            d: pos(c.particle.diameter)?,
+            run: RunParams::from_config(c).ok()?,
             density_ratio: pos(c.particle.density_ratio - 1.0).map(|_| c.particle.density_ratio)?,
             gravity: pos(c.fluid.gravity)?,
             density: pos(c.fluid.density)?,
-            u_star: pos(c.flow.shear_velocity)?,
             pickup: Some(x.pickup_rate()),
         })
     }
 
     /// `θ = u*²/((s − 1)·g·d)` of the clear-water flow (MODEL.md §15).
     pub fn theta_clear(&self) -> f64 {
-        formulas::shields_number(self.u_star, self.density_ratio, self.gravity, self.d)
+        formulas::shields_number(
+            self.run.u_star,
+            self.density_ratio,
+            self.gravity,
+            self.run.d,
+        )
     }
 
     /// `θ_f = τ_w/(ρ·(s − 1)·g·d)` (MODEL.md §15, coupled): the Shields
     /// number of the shear velocity `sqrt(τ_w/ρ)`.
     pub fn theta_of_tau(&self, tau_w: f64) -> f64 {
         let u = (tau_w.max(0.0) / self.density).sqrt();
-        formulas::shields_number(u, self.density_ratio, self.gravity, self.d)
+        formulas::shields_number(u, self.density_ratio, self.gravity, self.run.d)
     }
 
     /// The pick-up rate per surface grain at `θ_f`, 1/s (MODEL.md §15).
     pub fn p_s(&self, theta_f: f64) -> Option<f64> {
         self.pickup
-            .map(|p| p.per_grain(theta_f, self.density_ratio, self.gravity, self.d))
+            .map(|p| p.per_grain(theta_f, self.density_ratio, self.gravity, self.run.d))
     }
 
     /// `sqrt((s − 1)·g·d³)`, m²/s.
     pub fn q_scale(&self) -> f64 {
-        formulas::transport_scale(self.density_ratio, self.gravity, self.d)
+        formulas::transport_scale(self.density_ratio, self.gravity, self.run.d)
     }
 }
 
@@ -650,7 +653,7 @@ pub fn summary(s: &ExchangeResult, dt: f64, length: Option<f64>) -> ExchangeSumm
     let t = s.steps as f64 * dt;
     let (n_mean, n_sd, vmr) = n_moments(s);
     let p = s.params;
-    let d = p.map_or(f64::NAN, |p| p.d);
+    let d = p.map_or(f64::NAN, |p| p.run.d);
     let l = length.unwrap_or(f64::NAN);
     let qk = formulas::transport_rate(d, 1.0, l);
     let q_mean = qk * s.sum_u / s.steps as f64;

@@ -943,7 +943,9 @@ fn flow_figures(
         .filter(|(_, r)| r.count >= MIN_COUNT)
         .collect();
     if !turb.is_empty() {
-        let u_star = logs.iter().find_map(|l| l.flow_params.map(|p| p.u_star));
+        let u_star = logs
+            .iter()
+            .find_map(|l| l.flow_params.map(|p| p.run.u_star));
         render!(
             sink.fmt,
             &sink.path("turbulence_profile"),

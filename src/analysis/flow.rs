@@ -13,7 +13,7 @@ use serde::Serialize;
 use crate::analysis::accumulate::Bins;
 use crate::analysis::spread::mean_sd;
 use crate::analysis::table::{row, write, Kind, Table};
-use crate::analysis::{AnalysisError, LogResult};
+use crate::analysis::{AnalysisError, LogResult, RunParams};
 use crate::config::Config;
 use crate::formulas::{self, LogLaw, TurbulenceModel};
 use crate::log::messages::FlowProfile;
@@ -23,8 +23,8 @@ use crate::log::topics::Stage;
 /// before the combined model.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct FlowParams {
-    /// `u*`, m/s.
-    pub u_star: f64,
+    /// The run's `d` and `u*` (the analyser's one record of them).
+    pub run: RunParams,
     /// `κ`.
     pub kappa: f64,
     /// `A_r`.
@@ -37,30 +37,27 @@ pub struct FlowParams {
     pub zero_level: f64,
     /// `ρ`, kg/m³.
     pub density: f64,
-    /// `d`, m.
-    pub d: f64,
 }
 
 impl FlowParams {
     /// The values of the logged config.
-    pub fn from_config(c: &Config) -> FlowParams {
+    pub fn from_config(c: &Config, run: RunParams) -> FlowParams {
         let d = c.particle.diameter;
         FlowParams {
-            u_star: c.flow.shear_velocity,
+            run,
             kappa: c.flow.kappa,
             log_law_constant: c.flow.log_law_constant,
             roughness_height: c.flow.roughness_height,
             depth: c.flow.depth,
             zero_level: formulas::zero_level(d, c.flow.zero_level),
             density: c.fluid.density,
-            d,
         }
     }
 
     /// The clear-water log law of MODEL.md §2 at `y`, m/s.
     pub fn log_law(&self, y: f64) -> f64 {
         LogLaw {
-            shear_velocity: self.u_star,
+            shear_velocity: self.run.u_star,
             kappa: self.kappa,
             log_law_constant: self.log_law_constant,
             roughness_height: self.roughness_height,
@@ -73,7 +70,7 @@ impl FlowParams {
     /// `(σ_u², σ_v², R)` of MODEL.md §13 at `y` (z clamped to `[0, h]`).
     pub fn targets(&self, y: f64) -> (f64, f64, f64) {
         let s = TurbulenceModel {
-            shear_velocity: self.u_star,
+            shear_velocity: self.run.u_star,
             depth: self.depth,
             zero_level: self.zero_level,
             kappa: self.kappa,
@@ -84,7 +81,7 @@ impl FlowParams {
 
     /// `ρ·u*²`, Pa.
     pub fn bed_stress(&self) -> f64 {
-        self.density * self.u_star * self.u_star
+        self.density * self.run.u_star * self.run.u_star
     }
 }
 
@@ -372,12 +369,12 @@ pub fn flow_rows(logs: &[LogResult]) -> Vec<FlowRow> {
             log: log.to_string(),
             cell: j as u64,
             y_m: y,
-            y_over_d: y / p.d,
+            y_over_d: y / p.run.d,
             u_mean_m_s: u,
             u_sd_m_s: sd,
             u_log_m_s: law,
-            u_over_u_star: u / p.u_star,
-            u_log_over_u_star: law / p.u_star,
+            u_over_u_star: u / p.run.u_star,
+            u_log_over_u_star: law / p.run.u_star,
             reduction: 1.0 - u / law,
         }
     };
@@ -567,7 +564,7 @@ pub fn flow_summary(f: &FlowAcc, p: &FlowParams) -> FlowSummary {
         reduction_at: REDUCTION_HEIGHTS
             .iter()
             .map(|&h| {
-                let y = h * p.d;
+                let y = h * p.run.d;
                 let j =
                     f.y.iter()
                         .enumerate()

@@ -544,8 +544,9 @@ impl<'o> Replay<'o> {
         if m.name == topics::META_RUN && self.run.is_none() {
             let r = check_run(Some(&m.map))?;
             let cfg: crate::config::Config = r.typed_config()?;
-            self.params = Some(RunParams::from_config(&cfg)?);
-            self.flow_params = Some(FlowParams::from_config(&cfg));
+            let run = RunParams::from_config(&cfg)?;
+            self.params = Some(run);
+            self.flow_params = Some(FlowParams::from_config(&cfg, run));
             self.ex_params = ExchangeParams::from_config(&cfg);
             self.run = Some(r);
         } else if m.name == topics::META_SIZING {

@@ -243,21 +243,115 @@ fn split(direction: &str, panels: &[Value]) -> Value {
 }
 
 /// The layout for `spec` (Lichtblick / Foxglove layout JSON: Layouts →
-/// Import).
+/// Import): the 3-D view, the grains, the events, and a panel or two per
+/// model option the log has.
 pub fn layout(spec: &LayoutSpec) -> Value {
-    let s = format!("/{}", spec.stage.name());
-    let grains: &[usize] = match spec.stage {
-        Stage::Spt => &[0],
-        Stage::Mpt => &[0, 1, 2],
-    };
-    let mut config = serde_json::Map::new();
-    let mut panels: Vec<&str> = Vec::new();
-    let mut add = |id: &'static str, v: Value, panels: &mut Vec<&str>| {
-        config.insert(id.to_string(), v);
-        panels.push(id);
-    };
-    add("3D!scene", three_d(spec), &mut panels);
-    add(
+    let g = Grains::of(spec);
+    let mut p = Panels::default();
+    p.add("3D!scene", three_d(spec));
+    grain_panels(&g, &mut p);
+    event_panels(spec, &mut p);
+    if spec.turbulent {
+        p.add("Plot!fluctuations", fluctuations_panel(&g));
+    }
+    if spec.coupled {
+        coupled_panels(&mut p);
+    }
+    if spec.exchange {
+        p.add("Plot!exchange", exchange_panel());
+    }
+    p.add("SourceInfo!info", json!({}));
+    p.arranged()
+}
+
+/// The panels of a layout by id, in the order they are placed.
+#[derive(Default)]
+struct Panels {
+    config: serde_json::Map<String, Value>,
+    ids: Vec<&'static str>,
+}
+
+impl Panels {
+    fn add(&mut self, id: &'static str, v: Value) {
+        self.config.insert(id.to_string(), v);
+        self.ids.push(id);
+    }
+
+    /// The first panel (the 3-D view) across the top; the rest in two rows
+    /// below it.
+    fn arranged(self) -> Value {
+        let rest: Vec<Value> = self.ids[1..].iter().map(|p| json!(p)).collect();
+        let half = rest.len().div_ceil(2);
+        let rows = json!({
+            "direction": "column",
+            "splitPercentage": 50,
+            "first": split("row", &rest[..half]),
+            "second": split("row", &rest[half..]),
+        });
+        json!({
+            "configById": self.config,
+            "globalVariables": {},
+            "userNodes": {},
+            "playbackConfig": {"speed": 1.0},
+            "layout": {
+                "direction": "column",
+                "splitPercentage": 30,
+                "first": self.ids[0],
+                "second": rows,
+            },
+        })
+    }
+}
+
+/// The grains a layout follows by index, and how its labels name them.
+struct Grains {
+    /// `/spt` or `/mpt`.
+    s: String,
+    indices: &'static [usize],
+    /// "grain", or "index" with exchange (index i is not one grain: ids
+    /// leave and join).
+    grain: &'static str,
+    /// The panels' words for the grains followed.
+    which: &'static str,
+}
+
+impl Grains {
+    fn of(spec: &LayoutSpec) -> Grains {
+        let indices: &[usize] = match spec.stage {
+            Stage::Spt => &[0],
+            Stage::Mpt => &[0, 1, 2],
+        };
+        let (which, grain) = if spec.exchange {
+            (
+                "the grains at indices 0-2 (by id; they change as grains leave)",
+                "index",
+            )
+        } else {
+            ("grains 0-2", "grain")
+        };
+        Grains {
+            s: format!("/{}", spec.stage.name()),
+            indices,
+            grain,
+            which,
+        }
+    }
+
+    /// One series per grain of `state.FIELD`, labelled short (so that the
+    /// legend has room for the values).
+    fn series(&self, field: &str, prefix: &str) -> Vec<Series> {
+        let (s, grain) = (&self.s, self.grain);
+        self.indices
+            .iter()
+            .map(|i| series(format!("{s}/state.{field}[{i}]"), &format!("{prefix}{grain} {i}")))
+            .collect()
+    }
+}
+
+/// Every grain now, and the heights and velocities of the grains followed.
+fn grain_panels(g: &Grains, p: &mut Panels) {
+    let (s, which) = (&g.s, g.which);
+    p.add(
         "Plot!grains",
         current_xy(
             &format!("every grain now: height y (m) against x (m), 0 to L, {s}/state"),
@@ -265,63 +359,43 @@ pub fn layout(spec: &LayoutSpec) -> Value {
             &format!("{s}/state.y[:]"),
             false,
         ),
-        &mut panels,
     );
-    // short legend labels, so that the legend has room for the values;
-    // with exchange, index i is not one grain (ids leave and join)
-    let (which_grains, grain) = if spec.exchange {
-        (
-            "the grains at indices 0-2 (by id; they change as grains leave)",
-            "index",
-        )
-    } else {
-        ("grains 0-2", "grain")
-    };
-    let per_grain = |field: &str, prefix: &str| -> Vec<Series> {
-        grains
-            .iter()
-            .map(|i| {
-                series(
-                    format!("{s}/state.{field}[{i}]"),
-                    &format!("{prefix}{grain} {i}"),
-                )
-            })
-            .collect()
-    };
-    add(
+    p.add(
         "Plot!heights",
         plot(
-            &format!("heights y (m) of {which_grains}, last {HOP_WINDOW_S} s, {s}/state"),
-            &per_grain("y", ""),
+            &format!("heights y (m) of {which}, last {HOP_WINDOW_S} s, {s}/state"),
+            &g.series("y", ""),
             Some(HOP_WINDOW_S),
         ),
-        &mut panels,
     );
-    add(
+    p.add(
         "Plot!velocities",
         plot(
-            &format!("velocities u (m/s) of {which_grains}, last {HOP_WINDOW_S} s, {s}/state"),
-            &per_grain("u", ""),
+            &format!("velocities u (m/s) of {which}, last {HOP_WINDOW_S} s, {s}/state"),
+            &g.series("u", ""),
             Some(HOP_WINDOW_S),
         ),
-        &mut panels,
     );
+}
+
+/// The events' heights and the bed contacts' velocities out.
+fn event_panels(spec: &LayoutSpec, p: &mut Panels) {
+    let s = format!("/{}", spec.stage.name());
     let mut heights = vec![points(format!("{s}/bed.y"))];
     let mut which = "bed contacts";
     if spec.stage == Stage::Mpt {
         heights.push(points(format!("{s}/collision.yi")));
         which = "bed contacts (bed.y), particle collisions (collision.yi)";
     }
-    add(
+    p.add(
         "Plot!event_heights",
         plot(
             &format!("event heights (m): {which}; last {EVENT_WINDOW_S} s"),
             &heights,
             Some(EVENT_WINDOW_S),
         ),
-        &mut panels,
     );
-    add(
+    p.add(
         "Plot!event_velocities",
         plot(
             &format!("bed contacts: velocities out (m/s); last {EVENT_WINDOW_S} s"),
@@ -331,102 +405,82 @@ pub fn layout(spec: &LayoutSpec) -> Value {
             ],
             Some(EVENT_WINDOW_S),
         ),
-        &mut panels,
     );
-    if spec.turbulent {
-        let mut fl = per_grain("uf", "u' ");
-        fl.extend(
-            grains
-                .iter()
-                .take(1)
-                .map(|i| series(format!("{s}/state.vf[{i}]"), &format!("v' {grain} {i}"))),
-        );
-        add(
-            "Plot!fluctuations",
-            plot(
-                &format!("fluctuations seen u', v' (m/s), last {HOP_WINDOW_S} s, {s}/state"),
-                &fl,
-                Some(HOP_WINDOW_S),
-            ),
-            &mut panels,
-        );
-    }
-    if spec.coupled {
-        add(
-            "Plot!profile",
-            current_xy(
-                &format!("mean flow now: height y (m) against U (m/s), {TOPIC_MPT_FLOW}"),
-                &format!("{TOPIC_MPT_FLOW}.u[:]"),
-                &format!("{TOPIC_MPT_FLOW}.y[:]"),
-                true,
-            ),
-            &mut panels,
-        );
-        add(
-            "Plot!stress",
-            plot(
-                &format!("stress partition (Pa): tau_wall, drag, {TOPIC_MPT_FLOW}"),
-                &[
-                    series(format!("{TOPIC_MPT_FLOW}.tau_wall"), ""),
-                    series(format!("{TOPIC_MPT_FLOW}.drag"), ""),
-                ],
-                None,
-            ),
-            &mut panels,
-        );
-    }
-    if spec.exchange {
-        // N is the length of the state's arrays, which a message path
-        // cannot take: a viewer channel counts it (scene::ExchangeCount)
-        let count = |key: &str| {
-            format!(
-                "{TOPIC_MPT_SCENE_EXCHANGE}.entities[:]{{id==\"{EXCHANGE_ENTITY}\"}}.metadata[:]{{key==\"{key}\"}}.value"
-            )
-        };
-        let mut n = vec![series(count("N"), "N")];
-        for (key, label) in [
-            ("N_entrainment", "entrainment"),
-            ("N_deposition", "deposition"),
-        ] {
-            let mut p = points(count(key));
-            p.label = label.to_string();
-            n.push(p);
-        }
-        let mut v = plot(
-            &format!(
-                "grains in motion N (line), entrainments and depositions (points, at the N after them), {TOPIC_MPT_SCENE_EXCHANGE}"
-            ),
-            &n,
+}
+
+/// The fluctuations `u'` of the grains followed and `v'` of the first
+/// (MODEL.md §13).
+fn fluctuations_panel(g: &Grains) -> Value {
+    let (s, grain) = (&g.s, g.grain);
+    let mut fl = g.series("uf", "u' ");
+    fl.extend(
+        g.indices
+            .iter()
+            .take(1)
+            .map(|i| series(format!("{s}/state.vf[{i}]"), &format!("v' {grain} {i}"))),
+    );
+    plot(
+        &format!("fluctuations seen u', v' (m/s), last {HOP_WINDOW_S} s, {s}/state"),
+        &fl,
+        Some(HOP_WINDOW_S),
+    )
+}
+
+/// The coupled column's mean flow now and its stress partition (MODEL.md
+/// §12).
+fn coupled_panels(p: &mut Panels) {
+    p.add(
+        "Plot!profile",
+        current_xy(
+            &format!("mean flow now: height y (m) against U (m/s), {TOPIC_MPT_FLOW}"),
+            &format!("{TOPIC_MPT_FLOW}.u[:]"),
+            &format!("{TOPIC_MPT_FLOW}.y[:]"),
+            true,
+        ),
+    );
+    p.add(
+        "Plot!stress",
+        plot(
+            &format!("stress partition (Pa): tau_wall, drag, {TOPIC_MPT_FLOW}"),
+            &[
+                series(format!("{TOPIC_MPT_FLOW}.tau_wall"), ""),
+                series(format!("{TOPIC_MPT_FLOW}.drag"), ""),
+            ],
             None,
-        );
-        // N blue, entrainments green, depositions red
-        for (k, colour) in [COLOURS[2], COLOURS[1], COLOURS[0]].into_iter().enumerate() {
-            v["paths"][k]["color"] = json!(colour);
-        }
-        add("Plot!exchange", v, &mut panels);
+        ),
+    );
+}
+
+/// `N(t)` with the entrainments and depositions (MODEL.md §15). `N` is the
+/// length of the state's arrays, which a message path cannot take: a
+/// viewer channel counts it (`scene::ExchangeCount`).
+fn exchange_panel() -> Value {
+    let count = |key: &str| {
+        format!(
+            "{TOPIC_MPT_SCENE_EXCHANGE}.entities[:]{{id==\"{EXCHANGE_ENTITY}\"}}.metadata[:]{{key==\"{key}\"}}.value"
+        )
+    };
+    let mut n = vec![series(count("N"), "N")];
+    for (key, label) in [
+        ("N_entrainment", "entrainment"),
+        ("N_deposition", "deposition"),
+    ] {
+        let mut p = points(count(key));
+        p.label = label.to_string();
+        n.push(p);
     }
-    add("SourceInfo!info", json!({}), &mut panels);
-    // the 3-D view across the top; the rest in two rows below it
-    let rest: Vec<Value> = panels[1..].iter().map(|p| json!(p)).collect();
-    let half = rest.len().div_ceil(2);
-    let rows = json!({
-        "direction": "column",
-        "splitPercentage": 50,
-        "first": split("row", &rest[..half]),
-        "second": split("row", &rest[half..]),
-    });
-    json!({
-        "configById": config,
-        "globalVariables": {},
-        "userNodes": {},
-        "playbackConfig": {"speed": 1.0},
-        "layout": {
-            "direction": "column",
-            "splitPercentage": 30,
-            "first": "3D!scene",
-            "second": rows,
-        },
-    })
+    let mut v = plot(
+        &format!(
+            "grains in motion N (line), entrainments and depositions (points, at the N after them), {TOPIC_MPT_SCENE_EXCHANGE}"
+        ),
+        &n,
+        None,
+    );
+    // N blue, entrainments green, depositions red
+    for (k, colour) in [COLOURS[2], COLOURS[1], COLOURS[0]].into_iter().enumerate() {
+        v["paths"][k]["color"] = json!(colour);
+    }
+    v
 }
 
 /// The layout as the shipped files hold it: pretty JSON, one trailing

@@ -145,6 +145,83 @@ struct Walked {
     end: u64,
 }
 
+/// What the walk does after a record.
+enum Walk {
+    /// Go on to the next record.
+    On,
+    /// The data-end record: the data section is walked.
+    DataEnd,
+}
+
+impl Walked {
+    /// Takes the record at `pos` (its opcode and body length) into the walk.
+    fn take<R: Read + Seek>(
+        &mut self,
+        file: &mut RecordFile<R>,
+        pos: u64,
+        opcode: u8,
+        body: u64,
+    ) -> std::io::Result<Verdict<Walk>> {
+        match opcode {
+            op::HEADER => {
+                return Ok(damaged(pos, format!(
+                    "a second header record at byte {pos}: another file starts inside this one (two writers of one path?)"
+                )))
+            }
+            0x00 => {
+                return Ok(damaged(pos, format!(
+                    "zero bytes at byte {pos}, where a record should start (two writers of one path, or a damaged file)"
+                )))
+            }
+            op::CHUNK => {
+                self.chunks.push((pos, RECORD_HEADER + body));
+                self.indexes.push(BTreeMap::new());
+            }
+            op::MESSAGE_INDEX => {
+                // channel id, then a u32 byte length of (time, offset) pairs
+                if body < 6 || (body - 6) % 16 != 0 {
+                    return Ok(damaged(pos, format!(
+                        "message-index record at byte {pos} of {body} bytes: expected 6 + 16 per message"
+                    )));
+                }
+                let Some(index) = self.indexes.last_mut() else {
+                    return Ok(damaged(pos, format!(
+                        "message-index record at byte {pos} before any chunk"
+                    )));
+                };
+                let mut ch = [0u8; 2];
+                file.read_at(pos + RECORD_HEADER, &mut ch)?;
+                let ch = u16::from_le_bytes(ch);
+                if index.insert(ch, pos).is_some() {
+                    let chunk = self.chunks.last().map_or(0, |c| c.0);
+                    return Ok(damaged(pos, format!(
+                        "the message-index records after the chunk at byte {chunk} name channel {ch} twice (again at byte {pos}); they carry no CRC"
+                    )));
+                }
+                *self.counts.entry(ch).or_insert(0) += (body - 6) / 16;
+            }
+            op::METADATA => self.metadata.push((pos, RECORD_HEADER + body)),
+            op::DATA_END => {
+                self.data_end = pos;
+                self.end = pos + RECORD_HEADER + body;
+                return Ok(Ok(Walk::DataEnd));
+            }
+            op::FOOTER => {
+                return Ok(damaged(pos, format!(
+                    "a footer record at byte {pos} with no data-end record before it"
+                )))
+            }
+            op::SCHEMA | op::CHANNEL | op::MESSAGE | op::ATTACHMENT => {}
+            other => {
+                return Ok(damaged(pos, format!(
+                    "record opcode 0x{other:02X} at byte {pos}, which has no place in a log's data section"
+                )))
+            }
+        }
+        Ok(Ok(Walk::On))
+    }
+}
+
 /// Walk the data section from the header to the data-end record.
 fn walk_data<R: Read + Seek>(
     file: &mut RecordFile<R>,
@@ -191,61 +268,10 @@ fn walk_data<R: Read + Seek>(
                 "record 0x{opcode:02X} at byte {pos} claims {body} bytes, more than the limit of {MAX_RECORD_BYTES}"
             ));
         }
-        match opcode {
-            op::HEADER => {
-                return damaged(format!(
-                    "a second header record at byte {pos}: another file starts inside this one (two writers of one path?)"
-                ))
-            }
-            0x00 => {
-                return damaged(format!(
-                    "zero bytes at byte {pos}, where a record should start (two writers of one path, or a damaged file)"
-                ))
-            }
-            op::CHUNK => {
-                w.chunks.push((pos, RECORD_HEADER + body));
-                w.indexes.push(BTreeMap::new());
-            }
-            op::MESSAGE_INDEX => {
-                // channel id, then a u32 byte length of (time, offset) pairs
-                if body < 6 || (body - 6) % 16 != 0 {
-                    return damaged(format!(
-                        "message-index record at byte {pos} of {body} bytes: expected 6 + 16 per message"
-                    ));
-                }
-                let Some(index) = w.indexes.last_mut() else {
-                    return damaged(format!(
-                        "message-index record at byte {pos} before any chunk"
-                    ));
-                };
-                let mut ch = [0u8; 2];
-                file.read_at(pos + RECORD_HEADER, &mut ch)?;
-                let ch = u16::from_le_bytes(ch);
-                if index.insert(ch, pos).is_some() {
-                    let chunk = w.chunks.last().map_or(0, |c| c.0);
-                    return damaged(format!(
-                        "the message-index records after the chunk at byte {chunk} name channel {ch} twice (again at byte {pos}); they carry no CRC"
-                    ));
-                }
-                *w.counts.entry(ch).or_insert(0) += (body - 6) / 16;
-            }
-            op::METADATA => w.metadata.push((pos, RECORD_HEADER + body)),
-            op::DATA_END => {
-                w.data_end = pos;
-                w.end = pos + RECORD_HEADER + body;
-                return Ok(Ok(w));
-            }
-            op::FOOTER => {
-                return damaged(format!(
-                    "a footer record at byte {pos} with no data-end record before it"
-                ))
-            }
-            op::SCHEMA | op::CHANNEL | op::MESSAGE | op::ATTACHMENT => {}
-            other => {
-                return damaged(format!(
-                    "record opcode 0x{other:02X} at byte {pos}, which has no place in a log's data section"
-                ))
-            }
+        match w.take(file, pos, opcode, body)? {
+            Ok(Walk::On) => {}
+            Ok(Walk::DataEnd) => return Ok(Ok(w)),
+            Err(c) => return Ok(Err(c)),
         }
         pos += RECORD_HEADER + body;
     }
@@ -269,11 +295,21 @@ struct Stats {
     channel_counts: BTreeMap<u16, u64>,
 }
 
-/// Read and check what follows the data-end record.
+/// A check's verdict: what it found, or the file's [`Completeness`] when
+/// it is not a complete log.
+type Verdict<T> = Result<T, Completeness>;
+
+fn damaged<T>(at: u64, why: String) -> Verdict<T> {
+    Err(incomplete(Problem::Damaged, at, why))
+}
+
+/// Read and check what follows the data-end record: the summary and the
+/// footer, the summary against the data section, and the metadata records
+/// the summary indexes.
 fn check_summary<R: Read + Seek>(
     file: &mut RecordFile<R>,
     w: &Walked,
-) -> std::io::Result<Result<Finished, Completeness>> {
+) -> std::io::Result<Verdict<Finished>> {
     let len = file.file_len();
     let end = w.end;
     let left = len - end;
@@ -289,18 +325,48 @@ fn check_summary<R: Read + Seek>(
         Ok(s) => s,
         Err((problem, at, why)) => return Ok(Err(incomplete(problem, at, why))),
     };
-    let damaged = |at: u64, why: String| Ok(Err(incomplete(Problem::Damaged, at, why)));
-    // the footer: its fields, then the magic, then nothing
+    let checked = check_footer(&region, end, footer_at, len).and_then(|_| {
+        let stats = sum.stats.as_ref().ok_or_else(|| {
+            incomplete(
+                Problem::Damaged,
+                end,
+                format!("the summary at byte {end} has no Statistics record"),
+            )
+        })?;
+        check_chunks(&sum, stats, w)?;
+        check_counts(stats, w)?;
+        check_metadata_index(&sum, stats, w)?;
+        Ok(stats)
+    });
+    let stats = match checked {
+        Ok(s) => s,
+        Err(c) => return Ok(Err(c)),
+    };
+    let metadata = match read_metadata(file, &sum)? {
+        Ok(m) => m,
+        Err(c) => return Ok(Err(c)),
+    };
+    Ok(Ok(Finished {
+        metadata,
+        channel_counts: stats.channel_counts.clone(),
+        chunks: w.chunks.len() as u64,
+        data_end: w.data_end,
+    }))
+}
+
+/// The footer: its fields, then the magic, then nothing; the summary where
+/// it says, with its CRC.
+fn check_footer(region: &[u8], end: u64, footer_at: u64, len: u64) -> Verdict<()> {
     let f = &region[(footer_at - end) as usize..];
     let summary_start = u64::from_le_bytes(f[9..17].try_into().expect("8 bytes"));
     let summary_crc = u32::from_le_bytes(f[25..29].try_into().expect("4 bytes"));
     let file_end = footer_at + FOOTER_LEN + 8;
     if f.len() < (FOOTER_LEN + 8) as usize || f[FOOTER_LEN as usize..][..8] != MAGIC {
-        return Ok(Err(incomplete(
+        return Err(incomplete(
             Problem::Cut,
             footer_at,
             format!("the footer at byte {footer_at} is not followed by the MCAP magic"),
-        )));
+        ));
     }
     if file_end != len {
         return damaged(
@@ -330,13 +396,12 @@ fn check_summary<R: Read + Seek>(
             );
         }
     }
-    // the summary against the data section
-    let Some(stats) = &sum.stats else {
-        return damaged(
-            end,
-            format!("the summary at byte {end} has no Statistics record"),
-        );
-    };
+    Ok(())
+}
+
+/// The chunk index against the chunks and message-index records walked.
+fn check_chunks(sum: &Summary, stats: &Stats, w: &Walked) -> Verdict<()> {
+    let end = w.end;
     if stats.chunk_count as usize != w.chunks.len() || sum.chunk_index.len() != w.chunks.len() {
         return damaged(
             end,
@@ -369,6 +434,11 @@ fn check_summary<R: Read + Seek>(
             );
         }
     }
+    Ok(())
+}
+
+/// The Statistics record's message counts against the message indexes.
+fn check_counts(stats: &Stats, w: &Walked) -> Verdict<()> {
     let nonzero = |m: &BTreeMap<u16, u64>| -> BTreeMap<u16, u64> {
         m.iter()
             .filter(|(_, n)| **n > 0)
@@ -379,7 +449,7 @@ fn check_summary<R: Read + Seek>(
         || stats.message_count != w.counts.values().sum::<u64>()
     {
         return damaged(
-            end,
+            w.end,
             format!(
                 "the Statistics record counts {} messages ({:?} by channel); the message indexes of the data section give {} ({:?})",
                 stats.message_count,
@@ -389,11 +459,16 @@ fn check_summary<R: Read + Seek>(
             ),
         );
     }
+    Ok(())
+}
+
+/// The metadata index against the metadata records walked.
+fn check_metadata_index(sum: &Summary, stats: &Stats, w: &Walked) -> Verdict<()> {
     let index: BTreeSet<(u64, u64)> = sum.metadata_index.iter().map(|m| (m.0, m.1)).collect();
     let walked: BTreeSet<(u64, u64)> = w.metadata.iter().copied().collect();
     if stats.metadata_count as usize != w.metadata.len() || index != walked {
         return damaged(
-            end,
+            w.end,
             format!(
                 "the summary indexes {} metadata records (Statistics: {}), the data section holds {} at other offsets",
                 index.len(),
@@ -402,6 +477,15 @@ fn check_summary<R: Read + Seek>(
             ),
         );
     }
+    Ok(())
+}
+
+/// The metadata records the summary indexes, each with the name the index
+/// gives it.
+fn read_metadata<R: Read + Seek>(
+    file: &mut RecordFile<R>,
+    sum: &Summary,
+) -> std::io::Result<Verdict<MetadataByName>> {
     let mut metadata = MetadataByName::new();
     let mut buf = Vec::new();
     for (at, length, name) in &sum.metadata_index {
@@ -415,20 +499,15 @@ fn check_summary<R: Read + Seek>(
                 metadata.insert(n, map);
             }
             Ok((n, _)) => {
-                return damaged(
+                return Ok(damaged(
                     *at,
                     format!("the metadata record at byte {at} is `{n}`, the index says `{name}`"),
-                )
+                ))
             }
-            Err(e) => return damaged(*at, format!("metadata record at byte {at}: {e}")),
+            Err(e) => return Ok(damaged(*at, format!("metadata record at byte {at}: {e}"))),
         }
     }
-    Ok(Ok(Finished {
-        metadata,
-        channel_counts: stats.channel_counts.clone(),
-        chunks: w.chunks.len() as u64,
-        data_end: w.data_end,
-    }))
+    Ok(Ok(metadata))
 }
 
 type SummaryError = (Problem, u64, String);

@@ -343,7 +343,12 @@ impl Grains {
         let (s, grain) = (&self.s, self.grain);
         self.indices
             .iter()
-            .map(|i| series(format!("{s}/state.{field}[{i}]"), &format!("{prefix}{grain} {i}")))
+            .map(|i| {
+                series(
+                    format!("{s}/state.{field}[{i}]"),
+                    &format!("{prefix}{grain} {i}"),
+                )
+            })
             .collect()
     }
 }

@@ -8,8 +8,13 @@
 
 use std::process::ExitCode;
 
+mod cli;
+
+// The command line is written against the library's modules as `crate::…`.
+use bedload::{analysis, config, formulas, layouts, log, output, physics, record, sweep};
+
 fn main() -> ExitCode {
-    match bedload::cli::run() {
+    match cli::run() {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {}", chain(&e));

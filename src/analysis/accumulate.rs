@@ -296,7 +296,7 @@ pub struct WindowRow {
 
 /// Per-window accumulators of `T_a`, in time order. Only the open window and
 /// the previous one are held as bins; a closed window keeps its scalars
-/// ([`WindowRow`]) in memory and its per-bin counts and Σu in a [`Spill`]
+/// (`WindowRow`) in memory and its per-bin counts and Σu in a `Spill`
 /// store (one record of `n × 16` bytes per window, read back by
 /// [`Windows::for_each_bins`]), so memory stays flat in the log's length.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,7 +5,7 @@
 //! `log::reader`), never on the simulator. Replay streams the file and
 //! accumulates per-bin sums in memory; the results that grow with the log
 //! (one record per saltation, the bins of every window) go to compact
-//! fixed-size records in [`spill`] stores (memory, then an anonymous
+//! fixed-size records in `spill` stores (memory, then an anonymous
 //! temporary file), and the long tables are written from them in batches,
 //! so the memory does not grow with the log's length. In memory stay only
 //! per-bin sums, 48 bytes of scalars per window, and a few snapshots and
@@ -15,17 +15,17 @@
 //! 2. [`pool::pool`]: several logs → pooled stage results.
 //! 3. [`summary`], [`tables`], [`figures`]: the outputs.
 
-pub mod accumulate;
-pub mod decode;
-pub mod events;
+mod accumulate;
+mod decode;
+mod events;
 pub mod exchange;
 pub mod figures;
 pub mod flow;
 pub mod pool;
-pub mod replay;
-pub mod saltation;
-pub mod spill;
-pub mod spread;
+mod replay;
+mod saltation;
+mod spill;
+mod spread;
 pub mod summary;
 pub(crate) mod table;
 pub mod tables;
@@ -41,7 +41,10 @@ use crate::log::reader::{ReadError, Truncation};
 use crate::log::run::{RunInfo, RunRecordError};
 use crate::log::topics::Stage;
 
-pub use replay::{analyse_log, StageResult};
+pub use accumulate::{Bins, Profile, Windows};
+pub use events::{BedStats, CollisionStats};
+pub use replay::{analyse_log, Snapshot, StageResult, Trajectory};
+pub use saltation::Saltations;
 
 /// Where heights are measured from (all in units of d).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]

@@ -27,7 +27,7 @@ const REC: usize = 48;
 const SORT_LIMIT: u64 = 1 << 16;
 
 /// Complete saltations of one stage (one or several logs, in order), kept as
-/// compact fixed-size records in [`Spill`] stores: memory does not grow with
+/// compact fixed-size records in `Spill` stores: memory does not grow with
 /// the number of saltations. Statistics are exact (the median by an exact
 /// selection, [`Saltations::mean_median_max`]).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -126,7 +126,7 @@ impl Saltations {
         v
     }
     /// Mean, median and maximum of `f` over the saltations (NaN when none),
-    /// as [`mean_median_max`] of all the values. Up to [`SORT_LIMIT`] values
+    /// as `mean_median_max` of all the values. Up to `SORT_LIMIT` values
     /// are collected and sorted; above, the mean is summed in file order and
     /// the median selected exactly, 16 bits of its `total_cmp` key per pass
     /// over the store (8 passes), in fixed memory.

@@ -52,13 +52,9 @@ impl Spill {
     }
 
     /// Records appended.
+    #[cfg(test)]
     pub fn len(&self) -> u64 {
         self.len
-    }
-
-    /// Whether nothing was appended.
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
     }
 
     /// Appends one record.

@@ -31,7 +31,8 @@ impl StopSignal {
         Ok(StopSignal(flag))
     }
 
-    /// A flag no signal sets (for library callers and tests).
+    /// A flag no signal sets (for tests).
+    #[cfg(test)]
     pub fn never() -> StopSignal {
         StopSignal(Arc::new(AtomicUsize::new(0)))
     }

@@ -176,6 +176,9 @@ impl ColumnExtent {
     }
 }
 
+/// The fields a scaled case derives, each with the `[scaled]` key (or
+/// field) it comes from: `bedload config` marks them, and a value set for
+/// one of them is refused.
 pub const SCALED_DERIVED: &[(&str, &str)] = &[
     ("flow.shear_velocity", "scaled.shields"),
     ("flow.depth", "scaled.depth_d"),

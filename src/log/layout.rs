@@ -8,7 +8,7 @@
 //! Info), plus the flow panels of a coupled run (the profile line in the
 //! 3-D view, `U(y)` of the current `/mpt/flow` message, `tau_wall` and
 //! `drag` over time) and the fluctuations of a turbulent one (`uf`, `vf`).
-//! The 3-D camera and grid come from [`Framing`]: the log's `L`, `d` and,
+//! The 3-D camera and grid come from `Framing`: the log's `L`, `d` and,
 //! when the profile is drawn, the flow depth. Panel ids are stable: the
 //! viewer test reads the panels by id.
 

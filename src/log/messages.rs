@@ -162,14 +162,21 @@ pub struct ParticleCollision {
     pub xj: f64,
     /// Centre of `j` at contact, m.
     pub yj: f64,
-    /// Velocities before and after (Eq. 12), m/s.
+    /// Streamwise velocity of `i` before the collision (Eq. 12), m/s.
     pub ui_in: f64,
+    /// Upward velocity of `i` before, m/s.
     pub vi_in: f64,
+    /// Streamwise velocity of `j` before, m/s.
     pub uj_in: f64,
+    /// Upward velocity of `j` before, m/s.
     pub vj_in: f64,
+    /// Streamwise velocity of `i` after (Eq. 12), m/s.
     pub ui_out: f64,
+    /// Upward velocity of `i` after, m/s.
     pub vi_out: f64,
+    /// Streamwise velocity of `j` after, m/s.
     pub uj_out: f64,
+    /// Upward velocity of `j` after, m/s.
     pub vj_out: f64,
 }
 

@@ -12,7 +12,7 @@ pub mod metadata;
 pub mod reader;
 pub mod repair;
 pub mod run;
-pub mod scene;
+pub(crate) mod scene;
 pub mod schemas;
 pub mod summary;
 pub mod topics;

@@ -10,11 +10,15 @@ pub const JSON: &str = "json";
 /// Schema encoding of every channel.
 pub const JSONSCHEMA: &str = "jsonschema";
 
-/// Schema names.
+/// Schema of the per-step particle state.
 pub const SCHEMA_STATE: &str = "bedload.State";
+/// Schema of a bed contact.
 pub const SCHEMA_BED: &str = "bedload.BedCollision";
+/// Schema of a pick-up.
 pub const SCHEMA_PICKUP: &str = "bedload.Pickup";
+/// Schema of a particle–particle collision.
 pub const SCHEMA_COLLISION: &str = "bedload.ParticleCollision";
+/// Schema of the viewer channels (Foxglove's).
 pub const SCHEMA_SCENE: &str = "foxglove.SceneUpdate";
 /// The coupled column (MODEL.md §12).
 pub const SCHEMA_FLOW: &str = "bedload.FlowProfile";
@@ -26,8 +30,9 @@ pub const TOPIC_MPT_SCENE_FLOW: &str = "/mpt/scene/flow";
 /// deposition (MODEL.md §15; `scene::ExchangeCount`).
 pub const TOPIC_MPT_SCENE_EXCHANGE: &str = "/mpt/scene/exchange";
 
-/// Metadata record names.
+/// Metadata record of the run: format, software, seed, preset, config.
 pub const META_RUN: &str = "bedload.run";
+/// Metadata record of the MPT control volume's sizing (MODEL.md §8.2).
 pub const META_SIZING: &str = "bedload.sizing";
 /// How a run ended (an addition to format 1).
 pub const META_END: &str = "bedload.end";

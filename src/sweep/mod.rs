@@ -1,6 +1,6 @@
 //! Sweeps: a plan of cases (lists of `--set` overrides) × seeds, one log per
 //! grid entry, and a manifest of the logs and their key results. An entry
-//! runs on its own (one Slurm array task, [`task`]) or with the others on
+//! runs on its own (one Slurm array task, `task`) or with the others on
 //! the local cores ([`run_local`]); either way a log that is already
 //! complete and of the entry's config is reused, a cut or failed one is
 //! redone. [`merge`] joins the task manifests, checked against the plan.
@@ -14,8 +14,8 @@ use serde::Deserialize;
 use crate::config::{Config, ConfigError};
 
 pub mod manifest;
-pub mod merge;
-pub mod task;
+mod merge;
+mod task;
 
 pub use manifest::{ManifestError, Row, Status};
 pub use merge::{merge, MergeReport};

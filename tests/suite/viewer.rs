@@ -290,7 +290,7 @@ fn exchange_log_in_the_viewer(look: &std::path::Path, dir: &std::path::Path) {
 /// byte, and a log's layout is its variant's.
 #[test]
 fn shipped_layouts_are_the_generated_ones() {
-    use bedload::cli::layout::{shipped_command, shipped_spec, SHIPPED};
+    use bedload::layouts::{shipped_command, shipped_spec, SHIPPED};
     use bedload::log::layout::layout_text;
     let mut names = Vec::new();
     for (stage, variant) in SHIPPED {
@@ -317,7 +317,7 @@ fn shipped_layouts_are_the_generated_ones() {
     assert_eq!(listed, names, "viewer/ holds exactly the shipped layouts");
 
     // a log's layout: its variant, its own L, d and depth
-    use bedload::cli::layout::spec_of_log;
+    use bedload::layouts::spec_of_log;
     use bedload::log::topics::Stage;
     for (preset, coupled, turbulent, exchange) in [
         ("short", false, false, false),

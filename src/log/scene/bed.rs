@@ -228,12 +228,13 @@ pub struct ExchangeCount {
     /// Grains in motion: the frame's step's `N`.
     pub n: usize,
     /// Entrainments (`/mpt/pickup`, cause `entrainment`) since the stage's
-    /// start, and since the previous frame.
+    /// start.
     pub entrained: u64,
+    /// Entrainments since the previous frame.
     pub entrained_since: u64,
-    /// Depositions (`/mpt/bed`, `stopped`) since the stage's start, and
-    /// since the previous frame.
+    /// Depositions (`/mpt/bed`, `stopped`) since the stage's start.
     pub deposited: u64,
+    /// Depositions since the previous frame.
     pub deposited_since: u64,
 }
 

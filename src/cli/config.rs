@@ -5,13 +5,13 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
-use crate::config::Config;
+use crate::config::{Config, PRESETS};
 
 /// Where the config comes from (shared by `record` and `config`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct ConfigSource {
-    /// Built-in preset: `paper` (MODEL.md §9) or `short` (SPT 20 s, MPT 10 s).
-    #[arg(long, default_value = "paper")]
+    /// Built-in preset (the help lists every one, from `config::PRESETS`).
+    #[arg(long, default_value = "paper", help = preset_help(), long_help = preset_long_help())]
     pub preset: String,
     /// TOML file merged over the preset (see `bedload config`).
     #[arg(long, value_name = "FILE")]
@@ -28,6 +28,21 @@ pub struct ConfigSource {
     /// Length L of the MPT control volume, m, overriding the sizing (`sizing.length`).
     #[arg(long, value_name = "L")]
     pub length: Option<f64>,
+}
+
+/// The presets' names, for `--help`.
+fn preset_help() -> String {
+    let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+    format!("Built-in preset: {}", names.join(", "))
+}
+
+/// Each preset with what it is, for `--help`.
+fn preset_long_help() -> String {
+    let mut s = String::from("Built-in preset:");
+    for (name, what) in PRESETS {
+        s.push_str(&format!("\n  {name}: {what}"));
+    }
+    s
 }
 
 impl ConfigSource {

@@ -19,7 +19,7 @@ pub struct LayoutArgs {
     #[arg(value_enum, default_value = "mpt")]
     pub stage: OneStage,
     /// Frame the 3-D view for this log (its L, d and flow depth) and add the
-    /// panels of its variant (coupled, turbulent).
+    /// panels of its model options (coupled, turbulent, exchange).
     #[arg(long)]
     pub log: Option<PathBuf>,
     /// Without --log: the panels of a coupled run (MODEL.md §12; MPT only).

@@ -17,6 +17,9 @@
 use std::fs::{File, OpenOptions};
 use std::path::{Path, PathBuf};
 
+mod guard;
+pub use guard::same_file_as;
+
 /// The suffix of a file being written: `run.mcap` is written as
 /// `run.mcap.partial`.
 pub const PARTIAL_SUFFIX: &str = ".partial";
@@ -31,6 +34,18 @@ pub fn partial_path(target: &Path) -> PathBuf {
 /// Why an output cannot be written.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
+    /// The target is a directory: no file can be renamed over it.
+    #[error("output {0} is a directory: name a file with -o (e.g. {0}/run.mcap); --force does not replace a directory")]
+    IsDirectory(String),
+    /// The target, or the partial file it would be written through, is an
+    /// input of the same command.
+    #[error("output {output} is the input {input} (the same file): writing it would destroy the input; choose another path with -o (--force never replaces an input)")]
+    IsInput {
+        /// The target as given.
+        output: String,
+        /// The input it is.
+        input: String,
+    },
     /// The target exists and replacing it was not allowed.
     #[error("output {0} exists: pass --force to overwrite it, or choose another path with -o")]
     Exists(String),
@@ -92,6 +107,28 @@ impl Output {
     /// Start writing `target`: refused if it exists and `force` is not
     /// given, or if another process is writing it.
     pub fn create(target: &Path, force: bool) -> Result<Output, OutputError> {
+        Output::create_at(target, partial_path(target), force)
+    }
+
+    /// [`Output::create`] for a command that reads `inputs`: refused if
+    /// `target` is one of them (the same file, also through a symlink or a
+    /// hard link), before anything is touched. If the usual partial file
+    /// is an input (`repair run.mcap.partial -o run.mcap`), the output is
+    /// written through another name beside it ([`guard::other_partial`]).
+    pub fn create_from(
+        target: &Path,
+        force: bool,
+        inputs: &[&Path],
+    ) -> Result<Output, OutputError> {
+        guard::not_an_input(target, inputs)?;
+        let partial = guard::partial_not_an_input(target, inputs)?;
+        Output::create_at(target, partial, force)
+    }
+
+    fn create_at(target: &Path, partial: PathBuf, force: bool) -> Result<Output, OutputError> {
+        if target.is_dir() {
+            return Err(OutputError::IsDirectory(target.display().to_string()));
+        }
         if !force && target.exists() {
             return Err(OutputError::Exists(target.display().to_string()));
         }
@@ -114,7 +151,6 @@ impl Output {
                 direct: true,
             });
         }
-        let partial = partial_path(target);
         let io = io_error(&partial);
         let file = loop {
             let f = OpenOptions::new()

@@ -114,7 +114,8 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
         );
     }
     // written as OUTPUT.partial, renamed into place once finished
-    let mut out = Output::create(&args.output, args.force)?;
+    let inputs: Vec<&std::path::Path> = args.source.config.iter().map(|p| p.as_path()).collect();
+    let mut out = Output::create_from(&args.output, args.force, &inputs)?;
     out.keep_on_failure();
     let opts = cfg.log.writer_options();
     let log = LogWriter::new(BufWriter::with_capacity(1 << 20, out.writer()?), &opts)

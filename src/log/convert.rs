@@ -119,7 +119,7 @@ pub enum ConvertError {
     #[error("output {0} exists: pass --force to overwrite it, or choose another path with -o")]
     OutputExists(String),
     /// The output is the input.
-    #[error("output {0} is the input file: convert never overwrites its input")]
+    #[error("output {0} is the input file: convert never overwrites its input; choose another path with -o")]
     OutputIsInput(String),
     /// Writing the output failed.
     #[error("writing {path} failed: {source}")]
@@ -268,10 +268,12 @@ pub fn convert(
     o: &ConvertOptions,
 ) -> Result<ConvertReport, ConvertError> {
     let (from, to) = range_ns(o)?;
-    if let (Ok(a), Ok(b)) = (input.canonicalize(), output.canonicalize()) {
-        if a == b {
-            return Err(ConvertError::OutputIsInput(output.display().to_string()));
-        }
+    if crate::output::same_file_as(input, output) {
+        return Err(ConvertError::OutputIsInput(output.display().to_string()));
+    }
+    if output.is_dir() {
+        let e = OutputError::IsDirectory(output.display().to_string());
+        return Err(ConvertError::Place(e));
     }
     if output.exists() && !o.force {
         return Err(ConvertError::OutputExists(output.display().to_string()));
@@ -287,8 +289,9 @@ pub fn convert(
         path: output.display().to_string(),
         source,
     };
-    let out = Output::create(output, o.force).map_err(|e| match e {
+    let out = Output::create_from(output, o.force, &[input]).map_err(|e| match e {
         OutputError::Exists(p) => ConvertError::OutputExists(p),
+        OutputError::IsInput { output, .. } => ConvertError::OutputIsInput(output),
         e => ConvertError::Place(e),
     })?;
     let file = out.writer().map_err(ConvertError::Place)?;

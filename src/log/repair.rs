@@ -64,8 +64,11 @@ pub enum RepairError {
     /// The output exists and `force` was not given.
     #[error("output {0} exists: pass --force to overwrite it, or choose another path with -o")]
     OutputExists(String),
+    /// The output cannot be placed (a directory).
+    #[error(transparent)]
+    Place(OutputError),
     /// The output is the input.
-    #[error("output {0} is the input file: repair never overwrites its input")]
+    #[error("output {0} is the input file: repair never overwrites its input; choose another path with -o")]
     OutputIsInput(String),
     /// Writing the output failed.
     #[error("writing {path} failed: {source}")]
@@ -423,8 +426,9 @@ pub fn repair(
         }
     }
     let (mut inp, header) = open_input(input, output, opts)?;
-    let out = Output::create(output, opts.force).map_err(|e| match e {
+    let out = Output::create_from(output, opts.force, &[input]).map_err(|e| match e {
         OutputError::Exists(p) => RepairError::OutputExists(p),
+        OutputError::IsInput { output, .. } => RepairError::OutputIsInput(output),
         e => output_error(output, e.into()),
     })?;
     let file = out.writer().map_err(|e| output_error(output, e.into()))?;
@@ -477,10 +481,12 @@ fn open_input(
     let in_err = |e| input_error(&name, e);
     let file = File::open(input).map_err(in_err)?;
     let len = file.metadata().map_err(in_err)?.len();
-    if let (Ok(a), Ok(b)) = (input.canonicalize(), output.canonicalize()) {
-        if a == b {
-            return Err(RepairError::OutputIsInput(output.display().to_string()));
-        }
+    if crate::output::same_file_as(input, output) {
+        return Err(RepairError::OutputIsInput(output.display().to_string()));
+    }
+    if output.is_dir() {
+        let e = OutputError::IsDirectory(output.display().to_string());
+        return Err(RepairError::Place(e));
     }
     if output.exists() && !opts.force {
         return Err(RepairError::OutputExists(output.display().to_string()));

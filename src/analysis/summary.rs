@@ -272,6 +272,15 @@ pub struct LogSummary {
     pub warnings: Vec<String>,
     /// Per stage.
     pub stages: BTreeMap<&'static str, StageSummary>,
+    /// The input's absolute path (symlinks resolved).
+    pub absolute_path: Option<String>,
+    /// The file's modification time, s since the Unix epoch.
+    pub modified_unix_s: Option<f64>,
+    /// For a log of a sweep manifest: the manifest and the row it comes from.
+    pub manifest: Option<serde_json::Value>,
+    /// A complete file of a run that ended early (stopped, failed,
+    /// repaired): where, and why; its results are partial.
+    pub run_ended_early: Option<crate::log::ended::EarlyEnd>,
 }
 
 /// Mean and spread of a scalar across logs.
@@ -387,6 +396,10 @@ fn log_summary(l: &LogResult, o: &Options) -> LogSummary {
                 )
             })
             .collect(),
+        absolute_path: None,
+        modified_unix_s: None,
+        manifest: None,
+        run_ended_early: None,
     }
 }
 

@@ -142,13 +142,22 @@ impl AnalyseArgs {
     }
 }
 
-/// The inputs with every manifest (`*.csv`) replaced by its logs, in
-/// order, each with its group: its case (`by_case`, manifests only) or
-/// `None` (all pooled together).
-pub fn expand_inputs(
-    inputs: &[PathBuf],
-    by_case: bool,
-) -> anyhow::Result<Vec<(PathBuf, Option<String>)>> {
+/// One log to analyse: its group (its case with `--by case`, else `None`:
+/// all pooled together) and, for a log of a manifest, the manifest and row
+/// it comes from.
+#[derive(Debug, Clone)]
+pub struct Input {
+    /// The file.
+    pub path: PathBuf,
+    /// Its group.
+    pub group: Option<String>,
+    /// The manifest and its row, for a log of a manifest.
+    pub manifest: Option<(PathBuf, crate::sweep::resolve::ManifestLog)>,
+}
+
+/// The inputs with every manifest (`*.csv`) replaced by its logs (found
+/// relative to the manifest's folder), in order, each with its group.
+pub fn expand_inputs(inputs: &[PathBuf], by_case: bool) -> anyhow::Result<Vec<Input>> {
     let mut out = Vec::new();
     for p in inputs {
         let is_csv = p
@@ -156,9 +165,13 @@ pub fn expand_inputs(
             .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("csv"));
         if is_csv {
             out.extend(
-                crate::sweep::manifest::ok_logs(p)?
+                crate::sweep::resolve::ok_rows(p)?
                     .into_iter()
-                    .map(|(l, case)| (l, by_case.then_some(case))),
+                    .map(|l| Input {
+                        path: l.path.clone(),
+                        group: by_case.then(|| l.case.clone()),
+                        manifest: Some((p.clone(), l)),
+                    }),
             );
         } else if by_case {
             bail!(
@@ -166,7 +179,11 @@ pub fn expand_inputs(
                 p.display()
             );
         } else {
-            out.push((p.clone(), None));
+            out.push(Input {
+                path: p.clone(),
+                group: None,
+                manifest: None,
+            });
         }
     }
     Ok(out)
@@ -193,11 +210,11 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
     let o = args.options()?;
     let inputs = expand_inputs(&args.logs, args.by == Some(GroupBy::Case))?;
     // groups in order of first appearance: one output folder each
-    let mut groups: Vec<(Option<String>, Vec<PathBuf>)> = Vec::new();
-    for (p, g) in inputs {
-        match groups.iter_mut().find(|(k, _)| *k == g) {
-            Some((_, v)) => v.push(p),
-            None => groups.push((g, vec![p])),
+    let mut groups: Vec<(Option<String>, Vec<Input>)> = Vec::new();
+    for i in inputs {
+        match groups.iter_mut().find(|(k, _)| *k == i.group) {
+            Some((_, v)) => v.push(i),
+            None => groups.push((i.group.clone(), vec![i])),
         }
     }
     let mut partial = false;
@@ -209,7 +226,7 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
         partial |= analyse_group(args, &o, paths, &dir)?;
     }
     if partial {
-        eprintln!("warning: results are partial: at least one log is truncated or not complete (exit code 3)");
+        eprintln!("warning: results are partial: at least one log is truncated, damaged, not complete, or of a run that ended early (exit code 3)");
         return Ok(ExitCode::from(3));
     }
     Ok(ExitCode::SUCCESS)
@@ -219,15 +236,36 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
 fn analyse_group(
     args: &AnalyseArgs,
     o: &Options,
-    inputs: &[PathBuf],
+    inputs: &[Input],
     dir: &Path,
 ) -> anyhow::Result<bool> {
     let o = o.clone();
     let started = std::time::Instant::now();
     let figs = args.plots != PlotFormat::None;
     let mut logs: Vec<analysis::LogResult> = Vec::new();
-    for (k, p) in inputs.iter().enumerate() {
-        let mut r = analyse_one(p, k, &o, figs && k == 0)?;
+    let mut sources = Vec::new();
+    let mut left_out = false;
+    for input in inputs {
+        let (p, k) = (&input.path, logs.len());
+        let mut r = match (analyse_one(p, k, &o, figs && k == 0), &input.manifest) {
+            (Ok(r), _) => r,
+            (Err(e), None) => return Err(e),
+            (Err(e), Some((m, row))) => {
+                // one damaged log of a manifest: the others are analysed
+                eprintln!(
+                    "error: {e:#}\n  left out: row {} of {} (task {}, case {}, seed {}) is failed, not ok; record it again with `bedload sweep PLAN --out {} --task {}` (or the local sweep, which redoes it)",
+                    row.row,
+                    m.display(),
+                    row.task,
+                    row.case,
+                    row.seed,
+                    m.parent().map_or(".".into(), |d| d.display().to_string()),
+                    row.task
+                );
+                left_out = true;
+                continue;
+            }
+        };
         for w in &r.warnings {
             eprintln!("warning: {}: {w}", p.display());
         }
@@ -236,6 +274,14 @@ fn analyse_group(
             r.label = format!("{}#{}", r.label, k + 1);
         }
         logs.push(r);
+        sources.push(input);
+    }
+    if logs.is_empty() {
+        eprintln!(
+            "error: no log of {} could be analysed: nothing written there",
+            dir.display()
+        );
+        return Ok(true);
     }
     let pooled: Vec<pool::Pooled<'_>> = Stage::ALL
         .iter()
@@ -248,7 +294,9 @@ fn analyse_group(
         .any(|l| l.stages.iter().any(|r| r.exchange.is_some()));
     let flow_tables = crate::analysis::flow::write_tables(dir, &logs)?;
     let written = figures::write_all(dir, args.plots, &logs, &pooled, &o)?;
-    let s = summary::build(&logs, &pooled, &o);
+    let mut s = summary::build(&logs, &pooled, &o);
+    super::provenance::complete_summary(&mut s, &logs, &sources);
+    s.partial |= left_out;
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&s)?;
     std::fs::write(&path, json + "\n").with_context(|| format!("writing {}", path.display()))?;

@@ -72,6 +72,14 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::from(3))
         }
         None => {
+            if let Some(e) = crate::log::ended::early_end(&by_name(&metas), &last_data(&r)) {
+                // a complete file, but not a complete run
+                println!(
+                    "status      complete file, incomplete run: {}; `analyse` marks its results partial",
+                    e.describe()
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
             println!(
                 "status      complete (data end{}, summary {})",
                 if r.data_end_seen() {
@@ -88,6 +96,28 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// The metadata records by name (the last of each name).
+fn by_name(metas: &[Metadata]) -> crate::log::complete::MetadataByName {
+    metas
+        .iter()
+        .map(|m| (m.name.clone(), m.map.clone()))
+        .collect()
+}
+
+/// The last data `log_time` of each stage, ns (viewer channels left out).
+fn last_data(r: &LogReader) -> BTreeMap<&'static str, u64> {
+    let mut t: BTreeMap<&'static str, u64> = BTreeMap::new();
+    for ch in r.channels() {
+        if let (Some(s), Some(b)) = (ch.stage, ch.last_log_time) {
+            if ch.kind != topics::TopicKind::Scene {
+                let e = t.entry(s.name()).or_insert(b);
+                *e = (*e).max(b);
+            }
+        }
+    }
+    t
 }
 
 /// The `bedload.run` record, checked; without one, an error saying where

@@ -9,6 +9,7 @@ pub mod config;
 pub mod convert;
 pub mod info;
 pub mod layout;
+mod provenance;
 pub mod record;
 pub mod repair;
 pub mod signals;

@@ -4,6 +4,7 @@
 
 pub mod complete;
 pub mod convert;
+pub mod ended;
 pub mod encoding;
 mod framing;
 pub mod layout;
@@ -16,4 +17,5 @@ pub mod scene;
 pub mod schemas;
 pub mod summary;
 pub mod topics;
+pub mod verify;
 pub mod writer;

@@ -224,50 +224,15 @@ pub fn read(path: &Path) -> Result<Vec<Row>, ManifestError> {
 }
 
 /// The logs of a `bedload sweep` manifest with their case: the `log`
-/// column of the rows whose `status` is `ok`. A log path is taken relative
-/// to the current directory (as the sweep wrote it: `DIR/x.mcap`) and, if
-/// no file is there, relative to the manifest's directory; failing both,
-/// its file name in the manifest's directory (where the sweep wrote it), so
-/// a manifest works from any directory.
+/// column of the rows whose `status` is `ok`, found relative to the
+/// manifest's folder (never the current directory) and checked to be the
+/// rows' logs ([`super::resolve::ok_rows`]), so a manifest means its own
+/// files from any directory.
 pub fn ok_logs(manifest: &Path) -> Result<Vec<(PathBuf, String)>, ManifestError> {
-    let rows = read(manifest)?;
-    let base = manifest.parent().unwrap_or(Path::new(""));
-    let mut logs = Vec::new();
-    for (k, row) in rows.iter().enumerate() {
-        if row.status != Status::Ok {
-            continue;
-        }
-        let p = PathBuf::from(row.log.trim());
-        let alt = base.join(&p);
-        // `bedload sweep --out DIR` writes its logs beside the manifest.
-        let beside = p.file_name().map(|n| base.join(n));
-        let found = if p.is_file() {
-            p
-        } else if alt.is_file() {
-            alt
-        } else if let Some(b) = beside.filter(|b| b.is_file()) {
-            b
-        } else {
-            return Err(ManifestError::Csv {
-                path: manifest.display().to_string(),
-                what: format!(
-                    "row {} (task {}): log {} found neither relative to the current directory nor as {}",
-                    k + 1,
-                    row.task,
-                    p.display(),
-                    alt.display()
-                ),
-            });
-        };
-        logs.push((found, row.case.clone()));
-    }
-    if logs.is_empty() {
-        return Err(ManifestError::Csv {
-            path: manifest.display().to_string(),
-            what: "no row with status ok".into(),
-        });
-    }
-    Ok(logs)
+    Ok(super::resolve::ok_rows(manifest)?
+        .into_iter()
+        .map(|l| (l.path, l.case))
+        .collect())
 }
 
 #[cfg(test)]

@@ -15,7 +15,9 @@ use crate::config::{Config, ConfigError};
 
 pub mod manifest;
 pub mod merge;
+pub mod resolve;
 pub mod task;
+mod unique;
 
 pub use manifest::{ManifestError, Row, Status};
 pub use merge::{merge, MergeReport};
@@ -140,6 +142,7 @@ pub fn load_plan(path: &Path) -> Result<Plan, SweepError> {
             "`seeds` is empty: expected at least one seed".into(),
         ));
     }
+    unique::seeds_once(&plan).map_err(|what| bad(true, what))?;
     if plan.cases.is_empty() {
         return Err(bad(true, "no [[cases]]: expected at least one".into()));
     }
@@ -202,6 +205,10 @@ pub fn entries(plan: &Plan, plan_path: &Path, out: &Path) -> Result<Vec<Entry>, 
             });
         }
     }
+    unique::entries_once(&entries).map_err(|what| SweepError::Plan {
+        path: format!(" {}", plan_path.display()),
+        what,
+    })?;
     Ok(entries)
 }
 

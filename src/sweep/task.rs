@@ -66,6 +66,10 @@ pub fn inspect(entry: &Entry) -> LogCheck {
             "it holds a run of another config (its bedload.run differs from this entry's)".into(),
         );
     }
+    if let Some(why) = crate::log::verify::damage(path) {
+        // damaged inside: never reused, never `ok`
+        return LogCheck::Unfinished(format!("it is damaged: {why}"));
+    }
     let end = match md.get(META_END).map(EndRecord::from_map).transpose() {
         Ok(e) => e.unwrap_or_default(),
         Err(e) => return LogCheck::Unfinished(format!("its bedload.end cannot be read ({e})")),

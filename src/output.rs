@@ -24,6 +24,22 @@ pub use guard::same_file_as;
 /// `run.mcap.partial`.
 pub const PARTIAL_SUFFIX: &str = ".partial";
 
+/// Whether a command reading `inputs` may write `target`: refused if it
+/// is one of them (the same file, also through a symlink or a hard link:
+/// `--force` never replaces an input), if it is a directory, or if it
+/// exists and `force` is not given. The one check, and message, of every
+/// writer; it touches nothing, so a command can make it before it reads.
+pub fn check_target(target: &Path, force: bool, inputs: &[&Path]) -> Result<(), OutputError> {
+    guard::not_an_input(target, inputs)?;
+    if target.is_dir() {
+        return Err(OutputError::IsDirectory(target.display().to_string()));
+    }
+    if !force && target.exists() {
+        return Err(OutputError::Exists(target.display().to_string()));
+    }
+    Ok(())
+}
+
 /// The partial file of `target`.
 pub fn partial_path(target: &Path) -> PathBuf {
     let mut p = target.as_os_str().to_owned();
@@ -120,7 +136,7 @@ impl Output {
         force: bool,
         inputs: &[&Path],
     ) -> Result<Output, OutputError> {
-        guard::not_an_input(target, inputs)?;
+        check_target(target, force, inputs)?;
         let partial = guard::partial_not_an_input(target, inputs)?;
         Output::create_at(target, partial, force)
     }
@@ -221,26 +237,72 @@ impl Output {
 
     /// The file is finished: sync it and rename it over the target (unless
     /// the target appeared meanwhile and `force` was not given).
-    pub fn commit(mut self) -> Result<(), OutputError> {
+    pub fn commit(self) -> Result<(), OutputError> {
+        let target = self.target.clone();
+        self.commit_to(&target).map(|_| ())
+    }
+
+    /// The file is finished but its run ended early (a signal, a time
+    /// limit, a failure). `--force` replaces a complete file only with a
+    /// complete one: if `keep_target` (the target holds a complete run),
+    /// the target stays as it was and this file is renamed to
+    /// [`stopped_path`] beside it (replacing an earlier one there); else it
+    /// is committed as usual. Returns where the file now is.
+    pub fn commit_ended_early(self, keep_target: bool) -> Result<PathBuf, OutputError> {
+        let dest = if keep_target && !self.direct && self.target.is_file() {
+            stopped_path(&self.target)
+        } else {
+            self.target.clone()
+        };
+        self.commit_to(&dest)
+    }
+
+    fn commit_to(mut self, dest: &Path) -> Result<PathBuf, OutputError> {
         let file = self.file.take().expect("open until commit");
         if self.direct {
-            return Ok(());
+            return Ok(self.target.clone());
         }
         let io = io_error(&self.partial);
         let done = (|| {
             file.sync_all().map_err(&io)?;
-            if !self.force && self.target.exists() {
+            if !self.force && dest == self.target && self.target.exists() {
                 return Err(OutputError::Exists(self.target.display().to_string()));
             }
-            std::fs::rename(&self.partial, &self.target).map_err(io_error(&self.target))
+            std::fs::rename(&self.partial, dest).map_err(io_error(dest))
         })();
         if done.is_err() {
             let _ = std::fs::remove_file(&self.partial);
         }
         // the lock goes with the file, after the rename
         drop(file);
-        done
+        done.map(|()| dest.to_path_buf())
     }
+}
+
+/// Where a run that ended early is kept when its target holds a complete
+/// run ([`Output::commit_ended_early`]): `run.mcap` → `run.stopped.mcap`
+/// (`run` → `run.stopped`).
+pub fn stopped_path(target: &Path) -> PathBuf {
+    let stem = target.file_stem().unwrap_or_default().to_string_lossy();
+    let name = match target.extension() {
+        Some(e) => format!("{stem}.stopped.{}", e.to_string_lossy()),
+        None => format!("{stem}.stopped"),
+    };
+    target.with_file_name(name)
+}
+
+/// One line on the file [`Output::commit_ended_early`] left beside
+/// `target`, if there is one.
+pub fn describe_stopped(target: &Path) -> Option<String> {
+    let p = stopped_path(target);
+    p.is_file().then(|| {
+        format!(
+            "{} beside it holds a later run of this output that ended early; {} was kept, as --force replaces a complete run only with a complete one (`bedload info {}` says where it stopped; delete it, or rerun to the end)",
+            p.display(),
+            target.display(),
+            p.display()
+        )
+    })
 }
 
 impl Drop for Output {

@@ -62,6 +62,9 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
     if let Some(state) = describe_partial(path) {
         println!("beside it   {state}");
     }
+    if let Some(state) = crate::output::describe_stopped(path) {
+        println!("beside it   {state}");
+    }
     match r.truncation() {
         Some(tr) if tr.cut => {
             println!("status      TRUNCATED: {}", tr.describe());

@@ -130,10 +130,15 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
         stopped_at: None,
     };
     let wall = Instant::now();
+    let mut written = args.output.clone();
     let summary = match record(&cfg, &args.source.preset, log, &mut progress) {
         Ok((summary, w)) => {
             drop(w);
-            out.commit()?;
+            if summary.completed() {
+                out.commit()?;
+            } else {
+                written = ended_early(out)?;
+            }
             summary
         }
         Err(e @ RecordError::Log(_)) => {
@@ -153,14 +158,15 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
         }
         Err(e) => {
             // a physics error: the file is finished, saying why it stopped
-            out.commit()?;
+            let at = ended_early(out)?;
             return Err(anyhow::Error::from(e).context(format!(
-                "recording into {} failed (the log is finished, its bedload.end says why)",
-                args.output.display()
+                "recording into {} failed (the log {} is finished, its bedload.end says why)",
+                args.output.display(),
+                at.display()
             )));
         }
     };
-    let size = std::fs::metadata(&args.output)
+    let size = std::fs::metadata(&written)
         .map(|m| m.len())
         .unwrap_or(0);
     print_summary(&cfg, &summary, args, size, wall.elapsed());
@@ -170,8 +176,14 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
             progress.stop.name(),
             stage.name().to_uppercase(),
             seconds(t),
-            args.output.display()
+            written.display()
         );
+        if written != args.output {
+            eprintln!(
+                "{} holds a complete run and was kept: --force replaces a complete run only with a complete one",
+                args.output.display()
+            );
+        }
         return Ok(progress.stop.exit_code());
     }
     Ok(ExitCode::SUCCESS)
@@ -354,4 +366,11 @@ fn viewer_hint(s: &RunSummary, output: &std::path::Path) -> String {
 /// A path in single quotes for a POSIX shell (a `'` in it as `'\''`).
 fn quoted(p: &std::path::Path) -> String {
     format!("'{}'", p.display().to_string().replace('\'', "'\\''"))
+}
+
+/// Commit a log whose run ended early: over the target, unless the target
+/// holds a complete run (kept; the log goes beside it). Where it went.
+fn ended_early(out: Output) -> anyhow::Result<std::path::PathBuf> {
+    let keep = crate::log::ended::holds_complete_run(out.target());
+    Ok(out.commit_ended_early(keep)?)
 }

@@ -80,6 +80,11 @@ pub fn run(args: &RepairArgs) -> anyhow::Result<ExitCode> {
     for w in &rep.warnings {
         println!("warning     {w}");
     }
+    // a stopped rerun kept beside the run this input is of
+    let of = args.log.to_str().and_then(|s| s.strip_suffix(crate::output::PARTIAL_SUFFIX));
+    if let Some(s) = crate::output::describe_stopped(of.map_or(args.log.as_path(), std::path::Path::new)) {
+        println!("beside it   {s}");
+    }
     if rep.added_end {
         println!("added       bedload.end (completed = false, repaired_from, input_end)");
     }

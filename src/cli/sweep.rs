@@ -111,6 +111,14 @@ fn task(
         eprintln!("{a}");
     }
     let row = &out.row;
+    if let Some(at) = &out.kept_earlier {
+        eprintln!(
+            "{}: stopped; {} (a complete run) was kept, the stopped rerun's log is {}",
+            describe(entry),
+            entry.log.display(),
+            at.display()
+        );
+    }
     let kept_ok = previous.as_ref().is_some_and(|p| p.status == Status::Ok);
     if row.status != Status::Ok {
         eprintln!(
@@ -138,6 +146,7 @@ fn task(
     written?;
     println!("{}", path.display());
     Ok(match row.status {
+        Status::Ok if out.kept_earlier.is_some() => signal.exit_code(),
         Status::Ok => ExitCode::SUCCESS,
         Status::Interrupted => signal.exit_code(),
         Status::Error => ExitCode::from(1),

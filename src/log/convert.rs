@@ -115,12 +115,6 @@ pub enum ConvertError {
         /// Encoding.
         encoding: String,
     },
-    /// The output exists and `force` was not given.
-    #[error("output {0} exists: pass --force to overwrite it, or choose another path with -o")]
-    OutputExists(String),
-    /// The output is the input.
-    #[error("output {0} is the input file: convert never overwrites its input; choose another path with -o")]
-    OutputIsInput(String),
     /// Writing the output failed.
     #[error("writing {path} failed: {source}")]
     Output {
@@ -268,16 +262,7 @@ pub fn convert(
     o: &ConvertOptions,
 ) -> Result<ConvertReport, ConvertError> {
     let (from, to) = range_ns(o)?;
-    if crate::output::same_file_as(input, output) {
-        return Err(ConvertError::OutputIsInput(output.display().to_string()));
-    }
-    if output.is_dir() {
-        let e = OutputError::IsDirectory(output.display().to_string());
-        return Err(ConvertError::Place(e));
-    }
-    if output.exists() && !o.force {
-        return Err(ConvertError::OutputExists(output.display().to_string()));
-    }
+    crate::output::check_target(output, o.force, &[input]).map_err(ConvertError::Place)?;
     let path = input.display().to_string();
     let in_err = |source| ConvertError::Input {
         path: path.clone(),
@@ -289,11 +274,7 @@ pub fn convert(
         path: output.display().to_string(),
         source,
     };
-    let out = Output::create_from(output, o.force, &[input]).map_err(|e| match e {
-        OutputError::Exists(p) => ConvertError::OutputExists(p),
-        OutputError::IsInput { output, .. } => ConvertError::OutputIsInput(output),
-        e => ConvertError::Place(e),
-    })?;
+    let out = Output::create_from(output, o.force, &[input]).map_err(ConvertError::Place)?;
     let file = out.writer().map_err(ConvertError::Place)?;
     // (a failure drops `out`, which removes the partial output)
     let mut log = LogWriter::new(std::io::BufWriter::with_capacity(1 << 20, file), &o.writer)
@@ -324,10 +305,7 @@ pub fn convert(
         .map_err(|e| out_err(LogError::Io(e.into_error())))?;
     let output_len = f.metadata().map_err(|e| out_err(e.into()))?.len();
     drop(f);
-    out.commit().map_err(|e| match e {
-        OutputError::Exists(p) => ConvertError::OutputExists(p),
-        e => ConvertError::Place(e),
-    })?;
+    out.commit().map_err(ConvertError::Place)?;
     Ok(ConvertReport { output_len, ..rep })
 }
 

@@ -135,3 +135,13 @@ pub fn early_end_of(path: &Path, last_data: &BTreeMap<&'static str, u64>) -> Opt
         Completeness::Incomplete { .. } => None,
     }
 }
+
+/// Whether the file at `path` holds a complete run: a complete file whose
+/// `bedload.end` (if any) says the run completed. What `--force` keeps
+/// when a rerun over it ends early.
+pub fn holds_complete_run(path: &Path) -> bool {
+    match check(path) {
+        Ok(Completeness::Complete(f)) => early_end(&f.metadata, &BTreeMap::new()).is_none(),
+        _ => false,
+    }
+}

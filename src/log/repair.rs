@@ -61,15 +61,10 @@ pub enum RepairError {
         /// What was found.
         why: String,
     },
-    /// The output exists and `force` was not given.
-    #[error("output {0} exists: pass --force to overwrite it, or choose another path with -o")]
-    OutputExists(String),
-    /// The output cannot be placed (a directory).
+    /// The output cannot be placed: it is the input, a directory, or it
+    /// exists and `force` was not given ([`crate::output::check_target`]).
     #[error(transparent)]
     Place(OutputError),
-    /// The output is the input.
-    #[error("output {0} is the input file: repair never overwrites its input; choose another path with -o")]
-    OutputIsInput(String),
     /// Writing the output failed.
     #[error("writing {path} failed: {source}")]
     Output {
@@ -426,11 +421,7 @@ pub fn repair(
         }
     }
     let (mut inp, header) = open_input(input, output, opts)?;
-    let out = Output::create_from(output, opts.force, &[input]).map_err(|e| match e {
-        OutputError::Exists(p) => RepairError::OutputExists(p),
-        OutputError::IsInput { output, .. } => RepairError::OutputIsInput(output),
-        e => output_error(output, e.into()),
-    })?;
+    let out = Output::create_from(output, opts.force, &[input]).map_err(RepairError::Place)?;
     let file = out.writer().map_err(|e| output_error(output, e.into()))?;
     // (a failure drops `out`, which removes the partial output)
     let mut rep = write_repaired(&mut inp, &header, file, output)?;
@@ -438,7 +429,7 @@ pub fn repair(
         rep.warnings.push(w);
     }
     out.commit().map_err(|e| match e {
-        OutputError::Exists(p) => RepairError::OutputExists(p),
+        e @ OutputError::Exists(_) => RepairError::Place(e),
         e => output_error(output, e.into()),
     })?;
     Ok(rep)
@@ -481,16 +472,7 @@ fn open_input(
     let in_err = |e| input_error(&name, e);
     let file = File::open(input).map_err(in_err)?;
     let len = file.metadata().map_err(in_err)?.len();
-    if crate::output::same_file_as(input, output) {
-        return Err(RepairError::OutputIsInput(output.display().to_string()));
-    }
-    if output.is_dir() {
-        let e = OutputError::IsDirectory(output.display().to_string());
-        return Err(RepairError::Place(e));
-    }
-    if output.exists() && !opts.force {
-        return Err(RepairError::OutputExists(output.display().to_string()));
-    }
+    crate::output::check_target(output, opts.force, &[input]).map_err(RepairError::Place)?;
     let mut inp = Input {
         file: RecordFile::new(file, len, 0),
         len,

@@ -241,6 +241,9 @@ pub fn merge(entries: &[Entry], out: &Path) -> Result<MergeReport, SweepError> {
         match row.status {
             Status::Ok => match inspect(entry) {
                 LogCheck::Complete(_) => {
+                    if let Some(s) = crate::output::describe_stopped(&entry.log) {
+                        report.notes.push((entry.index, format!("complete; {s}")));
+                    }
                     if let Some((_, state)) = run_state(entry, out) {
                         report
                             .notes

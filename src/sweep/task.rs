@@ -185,6 +185,9 @@ pub struct EntryOutcome {
     pub busy: bool,
     /// A running marker was written (at the path given to [`run_entry`]).
     pub marked: bool,
+    /// A rerun (`--force`) stopped early over a complete run: the complete
+    /// log was kept (the row is its) and the rerun's log is here.
+    pub kept_earlier: Option<std::path::PathBuf>,
 }
 
 /// Write the running marker of a task: its Slurm job, host, pid and start.
@@ -243,6 +246,7 @@ pub fn run_entry(
         reused: false,
         busy,
         marked: false,
+        kept_earlier: None,
     };
     if !force {
         match inspect(entry) {
@@ -309,16 +313,36 @@ pub fn run_entry(
         .and_then(|log| record(&entry.config, "sweep", log, &mut hooks));
     let wall = (started.elapsed().as_secs_f64() * 1e3).round() / 1e3;
     let partial = out.partial().display().to_string();
+    let mut kept_earlier = None;
     let row = match result {
-        Ok((s, w)) => {
+        Ok((s, w)) if s.completed() => {
             drop(w);
             match out.commit() {
-                Ok(()) => row_from_summary(
-                    entry,
-                    &s,
-                    wall,
-                    hooks.stopped_by.unwrap_or("a stop request"),
-                ),
+                Ok(()) => row_from_summary(entry, &s, wall, ""),
+                Err(e) => bare_row(entry, Status::Error, Some(wall), e.to_string()),
+            }
+        }
+        Ok((s, w)) => {
+            // stopped: a complete run at the log's path stays there
+            drop(w);
+            let by = hooks.stopped_by.unwrap_or("a stop request");
+            let keep = crate::log::ended::holds_complete_run(&entry.log);
+            match out.commit_ended_early(keep) {
+                Ok(at) if at != entry.log => {
+                    let stopped = row_from_summary(entry, &s, wall, by);
+                    let mut row = match inspect(entry) {
+                        LogCheck::Complete(row) => *row,
+                        _ => bare_row(entry, Status::Error, None, String::new()),
+                    };
+                    row.note = format!(
+                        "the earlier complete log was kept; a rerun of it was {}, its log is {}",
+                        stopped.note,
+                        at.display()
+                    );
+                    kept_earlier = Some(at);
+                    row
+                }
+                Ok(_) => row_from_summary(entry, &s, wall, by),
                 Err(e) => bare_row(entry, Status::Error, Some(wall), e.to_string()),
             }
         }
@@ -328,9 +352,16 @@ pub fn run_entry(
             bare_row(entry, Status::Error, Some(wall), note)
         }
         Err(e) => {
-            // a physics error: the file is finished and says why
-            let note = match out.commit() {
-                Ok(()) => e.to_string(),
+            // a physics error: the file is finished and says why (beside a
+            // complete run, which stays)
+            let keep = crate::log::ended::holds_complete_run(&entry.log);
+            let note = match out.commit_ended_early(keep) {
+                Ok(at) if at != entry.log => format!(
+                    "{e}; its log is {}, the earlier complete log {} was kept",
+                    at.display(),
+                    entry.log.display()
+                ),
+                Ok(_) => e.to_string(),
                 Err(c) => format!("{e}; {c}"),
             };
             bare_row(entry, Status::Error, Some(wall), note)
@@ -338,6 +369,7 @@ pub fn run_entry(
     };
     EntryOutcome {
         marked,
+        kept_earlier,
         ..done(row, action, false)
     }
 }

@@ -831,7 +831,8 @@ impl Config {
         self.validate_contacts()?;
         self.validate_stages()?;
         self.validate_exchange()?;
-        self.validate_log()
+        self.validate_log()?;
+        crate::limits::check(self)
     }
 
     /// `exchange.*` (MODEL.md §15).

@@ -7,6 +7,7 @@ pub mod analysis;
 pub mod cli;
 pub mod config;
 pub mod formulas;
+pub mod limits;
 pub mod log;
 pub mod output;
 pub mod physics;

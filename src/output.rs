@@ -297,7 +297,7 @@ pub fn describe_stopped(target: &Path) -> Option<String> {
     let p = stopped_path(target);
     p.is_file().then(|| {
         format!(
-            "{} beside it holds a later run of this output that ended early; {} was kept, as --force replaces a complete run only with a complete one (`bedload info {}` says where it stopped; delete it, or rerun to the end)",
+            "{} holds a later run of this output that ended early; {} was kept, as --force replaces a complete run only with a complete one (`bedload info {}` says where it stopped; delete it, or rerun to the end)",
             p.display(),
             target.display(),
             p.display()

@@ -155,15 +155,18 @@ pub struct Input {
     pub manifest: Option<(PathBuf, crate::sweep::resolve::ManifestLog)>,
 }
 
+/// Whether an input is a sweep manifest (`*.csv`).
+fn is_manifest(p: &Path) -> bool {
+    p.extension()
+        .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("csv"))
+}
+
 /// The inputs with every manifest (`*.csv`) replaced by its logs (found
 /// relative to the manifest's folder), in order, each with its group.
 pub fn expand_inputs(inputs: &[PathBuf], by_case: bool) -> anyhow::Result<Vec<Input>> {
     let mut out = Vec::new();
     for p in inputs {
-        let is_csv = p
-            .extension()
-            .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("csv"));
-        if is_csv {
+        if is_manifest(p) {
             out.extend(
                 crate::sweep::resolve::ok_rows(p)?
                     .into_iter()
@@ -218,6 +221,12 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let mut partial = false;
+    for m in args.logs.iter().filter(|p| is_manifest(p)) {
+        for why in crate::sweep::resolve::not_ok_rows(m) {
+            eprintln!("warning: left out: {why}");
+            partial = true;
+        }
+    }
     for (g, paths) in &groups {
         let dir = match g {
             Some(case) => args.out_dir().join(case),

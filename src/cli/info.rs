@@ -84,7 +84,7 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
                 return Ok(ExitCode::SUCCESS);
             }
             println!(
-                "status      complete (data end{}, summary {})",
+                "status      complete file, complete run (data end{}, summary {})",
                 if r.data_end_seen() {
                     " record present"
                 } else {

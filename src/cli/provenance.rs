@@ -18,9 +18,10 @@ pub fn complete_summary(s: &mut Summary, logs: &[LogResult], inputs: &[&Input]) 
             .canonicalize()
             .ok()
             .map(|p| p.display().to_string());
-        ls.modified_unix_s = std::fs::metadata(&l.path)
-            .and_then(|m| m.modified())
-            .ok()
+        let meta = std::fs::metadata(&l.path).ok();
+        ls.size_bytes = meta.as_ref().map(|m| m.len());
+        ls.modified_unix_s = meta
+            .and_then(|m| m.modified().ok())
             .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
             .map(|d| d.as_secs_f64());
         ls.manifest = input.manifest.as_ref().map(|(m, row)| {

@@ -234,7 +234,12 @@ fn merge(args: &SweepArgs, entries: &[Entry]) -> anyhow::Result<ExitCode> {
         eprintln!("missing: {}: {why}", describe(&entries[*k]));
     }
     for (k, why) in &r.failed {
-        eprintln!("failed:  {}: {why}", describe(&entries[*k]));
+        eprintln!(
+            "failed:  {}: {why}; record it again with `bedload sweep {} --out {} --task {k}`",
+            describe(&entries[*k]),
+            args.plan.display(),
+            args.out.display()
+        );
     }
     for (k, why) in &r.changed {
         eprintln!("changed: {}: {why}", describe(&entries[*k]));

@@ -311,6 +311,7 @@ impl Stepper {
         obs: &mut O,
     ) -> Result<StepReport, StepError<O::Error>> {
         self.free_flight(sys, p, flow);
+        self.bounded_travel(sys, p)?;
         self.classes_of(sys);
         self.search_events(sys, p);
         let mut report = self.resolve_events(sys, p, flow, rng, obs)?;
@@ -350,6 +351,29 @@ impl Stepper {
         self.deposited.clear();
         self.is_deposited.clear();
         self.is_deposited.resize(n, false);
+    }
+
+    /// A grain carried farther in one step than
+    /// [`crate::limits::MAX_STEP_TRAVEL_D`] × 10 diameters stops the run:
+    /// the step's contact search would pass every bed sphere on the way and
+    /// not finish in any useful time (Δt far too long for this flow).
+    fn bounded_travel(&self, sys: &System, p: &Params) -> Result<(), InvariantViolation> {
+        let most = 10.0 * crate::limits::MAX_STEP_TRAVEL_D * p.bed.sphere_diameter();
+        for (g, seg) in sys.grains.iter().zip(&self.segments) {
+            let travel = (seg.end.x - seg.start.x).abs();
+            if travel > most {
+                return Err(InvariantViolation {
+                    step: sys.step,
+                    t: sys.time(),
+                    id: g.id,
+                    what: format!(
+                        "carried {travel:.3e} m in one step, more than {most} m ({} bed diameters): Δt is far too long for this flow",
+                        10.0 * crate::limits::MAX_STEP_TRAVEL_D
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// The classes of the step's grains, kept beside their segments.

@@ -128,3 +128,28 @@ pub fn ok_rows(manifest: &Path) -> Result<Vec<ManifestLog>, ManifestError> {
     }
     Ok(logs)
 }
+
+/// The rows of the manifest at `manifest` that are not `ok`, one line each
+/// (row, task, case, seed, status and note): logs an analysis of the
+/// manifest leaves out, so its results are partial.
+pub fn not_ok_rows(manifest: &Path) -> Vec<String> {
+    let Ok(rows) = read(manifest) else {
+        return Vec::new();
+    };
+    rows.iter()
+        .enumerate()
+        .filter(|(_, r)| r.status != Status::Ok)
+        .map(|(k, r)| {
+            format!(
+                "row {} of {} (task {}, case {}, seed {}) is {}: {}",
+                k + 1,
+                manifest.display(),
+                r.task,
+                r.case,
+                r.seed,
+                r.status.as_str(),
+                r.note
+            )
+        })
+        .collect()
+}

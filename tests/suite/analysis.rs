@@ -1028,8 +1028,8 @@ mod cli {
     }
 
     /// `bedload analyse DIR/manifest.csv` analyses the `ok` logs of a sweep,
-    /// per log and pooled, from the sweep's directory (paths relative to the
-    /// current directory) and from elsewhere (found beside the manifest).
+    /// per log and pooled, from the sweep's directory and from elsewhere
+    /// (its logs are found relative to the manifest's folder either way).
     #[test]
     fn analyse_accepts_a_sweep_manifest() {
         let dir = tmp();

@@ -274,8 +274,6 @@ pub struct LogSummary {
     pub stages: BTreeMap<&'static str, StageSummary>,
     /// The input's absolute path (symlinks resolved).
     pub absolute_path: Option<String>,
-    /// The file's size, bytes.
-    pub size_bytes: Option<u64>,
     /// The file's modification time, s since the Unix epoch.
     pub modified_unix_s: Option<f64>,
     /// For a log of a sweep manifest: the manifest and the row it comes from.
@@ -399,7 +397,6 @@ fn log_summary(l: &LogResult, o: &Options) -> LogSummary {
             })
             .collect(),
         absolute_path: None,
-        size_bytes: None,
         modified_unix_s: None,
         manifest: None,
         run_ended_early: None,

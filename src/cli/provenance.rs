@@ -1,5 +1,5 @@
 //! What `summary.json` records of each input beyond its results: where
-//! the file is (absolute path, size, modification time), the manifest row
+//! the file is (absolute path and modification time; its size is `file_bytes`), the manifest row
 //! it comes from, and whether its run ended early (a complete file of a
 //! stopped, failed or repaired run: results partial, said on stderr).
 
@@ -18,10 +18,9 @@ pub fn complete_summary(s: &mut Summary, logs: &[LogResult], inputs: &[&Input]) 
             .canonicalize()
             .ok()
             .map(|p| p.display().to_string());
-        let meta = std::fs::metadata(&l.path).ok();
-        ls.size_bytes = meta.as_ref().map(|m| m.len());
-        ls.modified_unix_s = meta
-            .and_then(|m| m.modified().ok())
+        ls.modified_unix_s = std::fs::metadata(&l.path)
+            .and_then(|m| m.modified())
+            .ok()
             .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
             .map(|d| d.as_secs_f64());
         ls.manifest = input.manifest.as_ref().map(|(m, row)| {

@@ -13,6 +13,7 @@ mod properties;
 mod record_log;
 mod robustness;
 mod scaled;
+mod second_try;
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 mod slurm;
 mod startup;

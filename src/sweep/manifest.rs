@@ -314,7 +314,7 @@ mod tests {
     }
 
     #[test]
-    fn manifest_rows_ok_only_relative_to_cwd_or_manifest() {
+    fn manifest_rows_ok_only_relative_to_the_manifest() {
         let dir = tempfile::tempdir().unwrap();
         let sub = dir.path().join("sweep");
         std::fs::create_dir(&sub).unwrap();

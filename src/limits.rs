@@ -209,7 +209,10 @@ mod tests {
         };
         assert_eq!(field(&["time.dt=1e-8"]), "time.dt");
         assert_eq!(field(&["mpt.duration=1e300"]), "mpt.duration");
-        assert_eq!(field(&["exchange.max_particles=1"]), "exchange.max_particles");
+        assert_eq!(
+            field(&["exchange.max_particles=1"]),
+            "exchange.max_particles"
+        );
         // the sized N of the paper is far above the lower bound's 2
         assert!(n_lower_bound(&Config::paper()) >= 2);
     }

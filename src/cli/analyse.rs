@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context};
 
+use super::provenance::Input;
 use crate::analysis::figures::{self, PlotFormat};
 use crate::analysis::{self, pool, summary, tables, HeightOrigin, Options};
 use crate::log::run::RunRecordError;
@@ -140,19 +141,6 @@ impl AnalyseArgs {
             }
         }
     }
-}
-
-/// One log to analyse: its group (its case with `--by case`, else `None`:
-/// all pooled together) and, for a log of a manifest, the manifest and row
-/// it comes from.
-#[derive(Debug, Clone)]
-pub struct Input {
-    /// The file.
-    pub path: PathBuf,
-    /// Its group.
-    pub group: Option<String>,
-    /// The manifest and its row, for a log of a manifest.
-    pub manifest: Option<(PathBuf, crate::sweep::resolve::ManifestLog)>,
 }
 
 /// Whether an input is a sweep manifest (`*.csv`).

@@ -5,19 +5,28 @@
 
 use std::collections::BTreeMap;
 
-use super::analyse::Input;
 use crate::analysis::{summary::Summary, LogResult};
 use crate::log::ended::early_end_of;
+use std::path::PathBuf;
+
+/// One log to analyse: its group (its case with `--by case`, else `None`:
+/// all pooled together) and, for a log of a manifest, the manifest and row
+/// it comes from.
+#[derive(Debug, Clone)]
+pub struct Input {
+    /// The file.
+    pub path: PathBuf,
+    /// Its group.
+    pub group: Option<String>,
+    /// The manifest and its row, for a log of a manifest.
+    pub manifest: Option<(PathBuf, crate::sweep::resolve::ManifestLog)>,
+}
 
 /// Fill in the provenance of `s.logs` (one per `logs`, from `inputs`),
 /// and mark the logs of runs that ended early partial, with a warning.
 pub fn complete_summary(s: &mut Summary, logs: &[LogResult], inputs: &[&Input]) {
     for ((ls, l), input) in s.logs.iter_mut().zip(logs).zip(inputs) {
-        ls.absolute_path = l
-            .path
-            .canonicalize()
-            .ok()
-            .map(|p| p.display().to_string());
+        ls.absolute_path = l.path.canonicalize().ok().map(|p| p.display().to_string());
         ls.modified_unix_s = std::fs::metadata(&l.path)
             .and_then(|m| m.modified())
             .ok()

@@ -166,9 +166,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
             )));
         }
     };
-    let size = std::fs::metadata(&written)
-        .map(|m| m.len())
-        .unwrap_or(0);
+    let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
     print_summary(&cfg, &summary, args, size, wall.elapsed());
     if let Some((stage, t)) = progress.stopped_at {
         eprintln!(

@@ -81,8 +81,13 @@ pub fn run(args: &RepairArgs) -> anyhow::Result<ExitCode> {
         println!("warning     {w}");
     }
     // a stopped rerun kept beside the run this input is of
-    let of = args.log.to_str().and_then(|s| s.strip_suffix(crate::output::PARTIAL_SUFFIX));
-    if let Some(s) = crate::output::describe_stopped(of.map_or(args.log.as_path(), std::path::Path::new)) {
+    let of = args
+        .log
+        .to_str()
+        .and_then(|s| s.strip_suffix(crate::output::PARTIAL_SUFFIX));
+    if let Some(s) =
+        crate::output::describe_stopped(of.map_or(args.log.as_path(), std::path::Path::new))
+    {
         println!("beside it   {s}");
     }
     if rep.added_end {

@@ -136,8 +136,6 @@ impl ScaledConfig {
     }
 }
 
-/// The fields a scaled case derives ([`Config::apply_scaling`]): setting one
-/// of them beside `[scaled]` is an error naming it.
 /// How a grain rebounds from the bed (MODEL.md §4; `bed.rebound`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -4,8 +4,8 @@
 
 pub mod complete;
 pub mod convert;
-pub mod ended;
 pub mod encoding;
+pub mod ended;
 mod framing;
 pub mod layout;
 pub mod messages;

@@ -4,7 +4,7 @@
 //! back as written). `bedload analyse` reads it by column name, so columns
 //! may be added at the end.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -223,21 +223,10 @@ pub fn read(path: &Path) -> Result<Vec<Row>, ManifestError> {
         .collect()
 }
 
-/// The logs of a `bedload sweep` manifest with their case: the `log`
-/// column of the rows whose `status` is `ok`, found relative to the
-/// manifest's folder (never the current directory) and checked to be the
-/// rows' logs ([`super::resolve::ok_rows`]), so a manifest means its own
-/// files from any directory.
-pub fn ok_logs(manifest: &Path) -> Result<Vec<(PathBuf, String)>, ManifestError> {
-    Ok(super::resolve::ok_rows(manifest)?
-        .into_iter()
-        .map(|l| (l.path, l.case))
-        .collect())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sweep::resolve::ok_logs;
 
     fn row(task: usize, case: &str, status: Status, note: &str) -> Row {
         Row {

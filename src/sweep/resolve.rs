@@ -153,3 +153,15 @@ pub fn not_ok_rows(manifest: &Path) -> Vec<String> {
         })
         .collect()
 }
+
+/// The logs of a `bedload sweep` manifest with their case: the `log`
+/// column of the rows whose `status` is `ok`, found relative to the
+/// manifest's folder (never the current directory) and checked to be the
+/// rows' logs ([`ok_rows`]), so a manifest means its own
+/// files from any directory.
+pub fn ok_logs(manifest: &Path) -> Result<Vec<(PathBuf, String)>, ManifestError> {
+    Ok(ok_rows(manifest)?
+        .into_iter()
+        .map(|l| (l.path, l.case))
+        .collect())
+}

@@ -42,7 +42,10 @@ fn spawn(dir: &Path, args: &[&str]) -> Child {
 fn signal_when(child: Child, path: &Path, bytes: u64, signal: &str) -> Output {
     let start = Instant::now();
     while std::fs::metadata(path).map_or(0, |m| m.len()) < bytes {
-        assert!(start.elapsed() < Duration::from_secs(60), "{path:?} never grew");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "{path:?} never grew"
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
     let st = Command::new("kill")
@@ -57,7 +60,14 @@ fn signal_when(child: Child, path: &Path, bytes: u64, signal: &str) -> Output {
 fn killed_run(dir: &Path) -> Vec<u8> {
     let c = spawn(
         dir,
-        &["record", "--quiet", "--set", "spt.duration=100000", "-o", "r.mcap"],
+        &[
+            "record",
+            "--quiet",
+            "--set",
+            "spt.duration=100000",
+            "-o",
+            "r.mcap",
+        ],
     );
     signal_when(c, &dir.join("r.mcap.partial"), 2 << 20, "-KILL");
     std::fs::read(dir.join("r.mcap.partial")).unwrap()
@@ -136,7 +146,10 @@ fn a_stopped_force_rerun_keeps_the_complete_log() {
     let o = signal_when(c, &d.join("r.mcap.partial"), 1 << 20, "-TERM");
     let t = text(&o);
     assert_eq!(o.status.code(), Some(143), "{t}");
-    assert!(t.contains("r.mcap holds a complete run and was kept"), "{t}");
+    assert!(
+        t.contains("r.mcap holds a complete run and was kept"),
+        "{t}"
+    );
     assert_eq!(std::fs::read(d.join("r.mcap")).unwrap(), complete);
     let stopped = d.join("r.stopped.mcap");
     assert!(stopped.is_file(), "{t}");
@@ -146,9 +159,14 @@ fn a_stopped_force_rerun_keeps_the_complete_log() {
         "{info}"
     );
     let info = ok(&run_in(d, &["info", "r.stopped.mcap"]));
-    assert!(info.contains("stopped at t = ") && info.contains(" of 100000 s"), "{info}");
+    assert!(
+        info.contains("stopped at t = ") && info.contains(" of 100000 s"),
+        "{info}"
+    );
     // a rerun that completes replaces the complete log, as --force says
-    let mut args = vec!["record", "--quiet", "--force", "-o", "r.mcap", "--set", "seed=9"];
+    let mut args = vec![
+        "record", "--quiet", "--force", "-o", "r.mcap", "--set", "seed=9",
+    ];
     args.extend_from_slice(&short);
     ok(&run_in(d, &args));
     assert_ne!(std::fs::read(d.join("r.mcap")).unwrap(), complete);
@@ -167,7 +185,15 @@ fn a_stopped_force_rerun_of_a_task_keeps_the_complete_log() {
          overrides = [\"spt.duration=400\", \"mpt.duration=1\"]\n",
     )
     .unwrap();
-    let task = ["sweep", "plan.toml", "--out", "sw", "--quiet", "--task", "0"];
+    let task = [
+        "sweep",
+        "plan.toml",
+        "--out",
+        "sw",
+        "--quiet",
+        "--task",
+        "0",
+    ];
     ok(&run_in(d, &task));
     let log = d.join("sw/base-seed1.mcap");
     let complete = std::fs::read(&log).unwrap();
@@ -186,7 +212,10 @@ fn a_stopped_force_rerun_of_a_task_keeps_the_complete_log() {
     let m = run_in(d, &["sweep", "plan.toml", "--out", "sw", "--merge"]);
     let mt = text(&m);
     assert!(m.status.success(), "{mt}");
-    assert!(mt.contains("base-seed1.stopped.mcap holds a later run"), "{mt}");
+    assert!(
+        mt.contains("base-seed1.stopped.mcap holds a later run"),
+        "{mt}"
+    );
 }
 
 const PLAN: &str = "preset = \"short\"\nseeds = [1, 2]\n[[cases]]\nname = \"base\"\n\
@@ -209,13 +238,28 @@ fn a_manifest_means_its_own_files() {
         .unwrap();
         ok(&run_in(
             &d.join(run),
-            &["sweep", "plan.toml", "--out", "sw", "--quiet", "--jobs", "1"],
+            &[
+                "sweep",
+                "plan.toml",
+                "--out",
+                "sw",
+                "--quiet",
+                "--jobs",
+                "1",
+            ],
         ));
     }
     let run2 = d.join("run2");
     let o = run_in(
         &run2,
-        &["analyse", "../run1/sw/manifest.csv", "--plots", "none", "-o", "x"],
+        &[
+            "analyse",
+            "../run1/sw/manifest.csv",
+            "--plots",
+            "none",
+            "-o",
+            "x",
+        ],
     );
     ok(&o);
     let s = summary_json(&run2.join("x/summary.json"));
@@ -238,7 +282,14 @@ fn a_manifest_means_its_own_files() {
     .unwrap();
     let o = run_in(
         &run2,
-        &["analyse", "../run1/sw/manifest.csv", "--plots", "none", "-o", "y"],
+        &[
+            "analyse",
+            "../run1/sw/manifest.csv",
+            "--plots",
+            "none",
+            "-o",
+            "y",
+        ],
     );
     let t = text(&o);
     assert_eq!(o.status.code(), Some(1), "{t}");
@@ -282,23 +333,63 @@ fn a_damaged_log_is_failed_everywhere() {
     let d = dir.path();
     std::fs::write(d.join("plan.toml"), PLAN).unwrap();
     // local sweep, then a flipped byte
-    ok(&run_in(d, &["sweep", "plan.toml", "--out", "all", "--quiet", "--jobs", "1"]));
+    ok(&run_in(
+        d,
+        &[
+            "sweep",
+            "plan.toml",
+            "--out",
+            "all",
+            "--quiet",
+            "--jobs",
+            "1",
+        ],
+    ));
     flip(&d.join("all/base-seed1.mcap"));
     let o = run_in(
         d,
-        &["analyse", "all/manifest.csv", "--by", "case", "--plots", "none", "-o", "res"],
+        &[
+            "analyse",
+            "all/manifest.csv",
+            "--by",
+            "case",
+            "--plots",
+            "none",
+            "-o",
+            "res",
+        ],
     );
     let t = text(&o);
     assert_eq!(o.status.code(), Some(3), "{t}");
-    assert!(t.contains("left out: row 1") && t.contains("--task 0"), "{t}");
+    assert!(
+        t.contains("left out: row 1") && t.contains("--task 0"),
+        "{t}"
+    );
     let s = summary_json(&d.join("res/base/summary.json"));
     assert_eq!(s["partial"], true);
     assert_eq!(s["logs"].as_array().unwrap().len(), 1);
-    let again = ok(&run_in(d, &["sweep", "plan.toml", "--out", "all", "--jobs", "1", "--quiet"]));
-    assert!(again.contains("base-seed1.mcap: recorded again: it is damaged"), "{again}");
+    let again = ok(&run_in(
+        d,
+        &[
+            "sweep",
+            "plan.toml",
+            "--out",
+            "all",
+            "--jobs",
+            "1",
+            "--quiet",
+        ],
+    ));
+    assert!(
+        again.contains("base-seed1.mcap: recorded again: it is damaged"),
+        "{again}"
+    );
     // tasks, merged
     for k in ["0", "1"] {
-        ok(&run_in(d, &["sweep", "plan.toml", "--out", "t", "--quiet", "--task", k]));
+        ok(&run_in(
+            d,
+            &["sweep", "plan.toml", "--out", "t", "--quiet", "--task", k],
+        ));
     }
     flip(&d.join("t/base-seed1.mcap"));
     let m = run_in(d, &["sweep", "plan.toml", "--out", "t", "--merge"]);
@@ -313,10 +404,20 @@ fn a_damaged_log_is_failed_everywhere() {
     let manifest = std::fs::read_to_string(d.join("t/manifest.csv")).unwrap();
     assert!(manifest.contains(",t/base-seed1.mcap,error,"), "{manifest}");
     // the merged manifest's analysis names the row it leaves out
-    let o = run_in(d, &["analyse", "t/manifest.csv", "--plots", "none", "-o", "r2"]);
+    let o = run_in(
+        d,
+        &["analyse", "t/manifest.csv", "--plots", "none", "-o", "r2"],
+    );
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
-    assert!(text(&o).contains("left out: row 1 of t/manifest.csv"), "{}", text(&o));
-    let again = ok(&run_in(d, &["sweep", "plan.toml", "--out", "t", "--task", "0"]));
+    assert!(
+        text(&o).contains("left out: row 1 of t/manifest.csv"),
+        "{}",
+        text(&o)
+    );
+    let again = ok(&run_in(
+        d,
+        &["sweep", "plan.toml", "--out", "t", "--task", "0"],
+    ));
     assert!(again.contains("recorded again: it is damaged"), "{again}");
 }
 
@@ -328,7 +429,10 @@ fn plans_with_duplicate_entries_are_refused_naming_both() {
     let dir = TempDir::new().unwrap();
     let d = dir.path();
     let plans = [
-        (PLAN.replace("[1, 2]", "[1, 1]"), "seeds[1] = 1 repeats seeds[0]"),
+        (
+            PLAN.replace("[1, 2]", "[1, 1]"),
+            "seeds[1] = 1 repeats seeds[0]",
+        ),
         (
             "preset = \"short\"\nseeds = [1]\n[[cases]]\nname = \"a\"\n\
              overrides = [\"spt.duration=2\", \"mpt.duration=1\"]\n[[cases]]\nname = \"b\"\n\
@@ -339,7 +443,12 @@ fn plans_with_duplicate_entries_are_refused_naming_both() {
     ];
     for (plan, says) in plans {
         std::fs::write(d.join("plan.toml"), &plan).unwrap();
-        for mode in [&["--quiet"][..], &["--task", "0"], &["--merge"], &["--count"]] {
+        for mode in [
+            &["--quiet"][..],
+            &["--task", "0"],
+            &["--merge"],
+            &["--count"],
+        ] {
             let mut args = vec!["sweep", "plan.toml", "--out", "o"];
             args.extend_from_slice(mode);
             let o = run_in(d, &args);
@@ -361,7 +470,14 @@ fn stopped_and_repaired_runs_say_so() {
     let d = dir.path();
     let c = spawn(
         d,
-        &["record", "--quiet", "--set", "spt.duration=100000", "-o", "s.mcap"],
+        &[
+            "record",
+            "--quiet",
+            "--set",
+            "spt.duration=100000",
+            "-o",
+            "s.mcap",
+        ],
     );
     let o = signal_when(c, &d.join("s.mcap.partial"), 1 << 20, "-TERM");
     assert_eq!(o.status.code(), Some(143), "{}", text(&o));
@@ -419,11 +535,22 @@ fn limits_refuse_up_front_naming_the_field() {
     }
     let o = run_in(
         d,
-        &["record", "--preset", "scaled", "--set", "scaled.shields=1e5", "-o", "x.mcap"],
+        &[
+            "record",
+            "--preset",
+            "scaled",
+            "--set",
+            "scaled.shields=1e5",
+            "-o",
+            "x.mcap",
+        ],
     );
     let t = text(&o);
     assert_eq!(o.status.code(), Some(1), "{t}");
-    assert!(t.contains("`scaled.shields`") && t.contains("per step"), "{t}");
+    assert!(
+        t.contains("`scaled.shields`") && t.contains("per step"),
+        "{t}"
+    );
     assert!(!d.join("x.mcap.partial").exists());
 }
 
@@ -437,8 +564,8 @@ fn a_step_that_cannot_finish_is_an_error() {
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
         let opts = cfg.log.writer_options();
-        let log = bedload::log::writer::LogWriter::new(std::io::Cursor::new(Vec::new()), &opts)
-            .unwrap();
+        let log =
+            bedload::log::writer::LogWriter::new(std::io::Cursor::new(Vec::new()), &opts).unwrap();
         let r = bedload::record::record(&cfg, "paper", log, &mut ());
         let _ = tx.send(r.map(|_| ()).map_err(|e| e.to_string()));
     });
@@ -446,7 +573,10 @@ fn a_step_that_cannot_finish_is_an_error() {
         .recv_timeout(Duration::from_secs(120))
         .expect("the run ends");
     let e = r.unwrap_err();
-    assert!(e.contains("in one step") && e.contains("too long for this flow"), "{e}");
+    assert!(
+        e.contains("in one step") && e.contains("too long for this flow"),
+        "{e}"
+    );
 }
 
 /// 8. `-o` naming a directory is refused before the run, with or without
@@ -458,7 +588,14 @@ fn an_output_directory_is_refused_before_the_run() {
     std::fs::create_dir(d.join("out")).unwrap();
     std::fs::write(d.join("out/keep"), b"x").unwrap();
     for force in [false, true] {
-        let mut args = vec!["record", "--quiet", "--set", "spt.duration=100000", "-o", "out"];
+        let mut args = vec![
+            "record",
+            "--quiet",
+            "--set",
+            "spt.duration=100000",
+            "-o",
+            "out",
+        ];
         if force {
             args.push("--force");
         }

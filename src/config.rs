@@ -16,6 +16,8 @@ use crate::physics::params::{BroadPhase, MotionCoefficients, Params, ReboundMode
 use crate::physics::sequence::{CouplingPlan, RunPlan};
 use crate::physics::stages::SizingRule;
 
+pub mod reference;
+
 /// Every parameter of MODEL.md. Each field's doc gives its meaning and
 /// unit, [`FIELD_DOCS`] the text `bedload config` prints (with the MODEL.md
 /// section); the values are the presets' alone ([`Config::paper`]).

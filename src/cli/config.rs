@@ -70,10 +70,19 @@ pub struct ConfigArgs {
     /// Config source.
     #[command(flatten)]
     pub source: ConfigSource,
+    /// Print the config reference instead (every field: unit, value per
+    /// preset, MODEL.md section, what validation refuses), as Markdown:
+    /// the text of docs/config.md.
+    #[arg(long, conflicts_with_all = ["config", "overrides", "seed", "particles", "length"])]
+    pub reference: bool,
 }
 
 /// Print the resolved config.
 pub fn run(args: &ConfigArgs) -> anyhow::Result<ExitCode> {
+    if args.reference {
+        print!("{}", crate::config::reference::markdown());
+        return Ok(ExitCode::SUCCESS);
+    }
     let cfg = args.source.resolve()?;
     print!("{}", cfg.to_commented_toml());
     Ok(ExitCode::SUCCESS)

@@ -160,8 +160,8 @@ pub fn markdown() -> String {
     out.push_str(
         "\nThe column *default* gives the `paper` preset's value; *other presets* lists \
          each preset whose value differs. In the `scaled` preset the fields it derives \
-         from `[scaled]` and `particle.diameter` are marked *derived*: they cannot be set \
-         beside `[scaled]`.\n",
+         from `[scaled]` and `particle.diameter` are listed and marked *derived*: they \
+         cannot be set beside `[scaled]`.\n",
     );
     let mut section = "\u{0}";
     for (path, doc) in FIELD_DOCS {
@@ -188,11 +188,12 @@ pub fn markdown() -> String {
             .iter()
             .filter_map(|(name, table)| {
                 let v = value_at(table, path);
-                if v == default {
+                let derived_here = derived && *name == "scaled";
+                if v == default && !derived_here {
                     return None;
                 }
                 let v = v.map_or("unset".to_string(), |v| format!("`{v}`"));
-                let mark = if derived && *name == "scaled" {
+                let mark = if derived_here {
                     " (derived)"
                 } else {
                     ""

@@ -5,6 +5,7 @@ mod combined;
 mod common;
 mod complete;
 mod convert;
+mod docs;
 mod exchange;
 mod exchange_log;
 mod interop;

@@ -1,6 +1,6 @@
-//! Issues 14 and 20: the README's cluster recipe on a real single-node
+//! The guide's cluster recipe (docs/sweeps.md) on a real single-node
 //! Slurm 22.05, provisioned from Debian's packages by `tests/slurm/setup`
-//! (as root). The `sbatch --wrap` commands are the README's own, read from
+//! (as root). The `sbatch --wrap` commands are the guide's own, read from
 //! it (`exec bedload …`, so that Slurm signals and waits for bedload
 //! itself), with the built binary first on `PATH`. A plan of 2 cases × 2
 //! seeds runs as a job array with the merge as an `afterany` job; task 1 is
@@ -93,15 +93,15 @@ fn slurm_script(name: &str) -> PathBuf {
     repo_file(&format!("tests/slurm/{name}"))
 }
 
-/// The README's `--wrap '…'` command of the cluster recipe (section
-/// *Sweeps, and clusters*; other sections show it for other plans) that
-/// contains `what` (`--task`, `--merge`): the test submits exactly what
-/// users read.
+/// The guide's `--wrap '…'` command of the cluster recipe (docs/sweeps.md,
+/// section *Sweeps, and clusters*; other sections show it for other plans)
+/// that contains `what` (`--task`, `--merge`): the test submits exactly
+/// what users read.
 fn readme_wrap(what: &str) -> String {
-    let readme = std::fs::read_to_string(repo_file("README.md")).unwrap();
+    let readme = std::fs::read_to_string(repo_file("docs/sweeps.md")).unwrap();
     let start = readme
         .find("\n## Sweeps, and clusters\n")
-        .expect("the README has a section `## Sweeps, and clusters`");
+        .expect("docs/sweeps.md has a section `## Sweeps, and clusters`");
     let section = &readme[start + 1..];
     let section = &section[..section.find("\n## ").unwrap_or(section.len())];
     let wraps: Vec<String> = section
@@ -116,10 +116,10 @@ fn readme_wrap(what: &str) -> String {
         .collect();
     let first = wraps
         .first()
-        .unwrap_or_else(|| panic!("the README has no `--wrap '…{what}…'` command"));
+        .unwrap_or_else(|| panic!("docs/sweeps.md has no `--wrap '…{what}…'` command"));
     assert!(
         wraps.iter().all(|w| w == first),
-        "the README's --wrap commands with {what} differ: {wraps:?}"
+        "the guide's --wrap commands with {what} differ: {wraps:?}"
     );
     assert!(first.starts_with("exec bedload "), "{first}");
     first.clone()
@@ -272,7 +272,7 @@ fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
     let local = run_in(dir, &["sweep", "plan.toml", "--out", "local", "--quiet"]);
     assert!(local.status.success(), "local sweep: {}", text(&local));
 
-    // the README's recipe: the array, then the merge as an afterany job
+    // the guide's recipe: the array, then the merge as an afterany job
     let n = run_in(dir, &["sweep", "plan.toml", "--out", "sweep", "--count"]);
     assert_eq!(String::from_utf8_lossy(&n.stdout).trim(), "4");
     let job = sbatch(

@@ -2,6 +2,7 @@
 //! to round-off, no two grains overlap by more than 1e-9 d after a step, and
 //! no centre ever goes below the crest level d/2.
 
+use bedload::plan::Plan;
 use std::convert::Infallible;
 
 use bedload::config::Config;
@@ -63,6 +64,7 @@ fn crowd(cells: &[(f64, f64, f64, f64)], offset: f64, length: f64) -> System {
                     v,
                 },
                 xu: x,
+                class: 0,
             }
         })
         .collect();
@@ -134,7 +136,7 @@ proptest! {
         let (p, flow) = (cfg.params(), cfg.flow());
         let (nx, ny) = (-tilt.sin(), tilt.cos());
         let (x0, y0) = (offset, height * D);
-        let grain = |id, x, y, u, v| Grain { id, kin: Kinematics { x, y, u, v }, xu: x };
+        let grain = |id, x, y, u, v| Grain { id, kin: Kinematics { x, y, u, v }, xu: x, class: 0 };
         let mut sys = System {
             step: 0,
             dt: cfg.time.dt,

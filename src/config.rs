@@ -55,7 +55,7 @@ pub struct Config {
     pub scaled: Option<ScaledConfig>,
 }
 
-/// A case by grain size and Shields number (issue 19): everything else is
+/// A case by grain size and Shields number: everything else is
 /// the paper's case in units of `d` and of `t_g = sqrt(d/((s − 1)·g))`, so
 /// every case has the paper's resolution and number of steps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -464,7 +464,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("flow.zero_level", "Depth of the log-law zero level y0 below the crests, in units of d (MODEL §2; the paper does not state it)."),
     ("flow.energy_slope", "Energy slope I_e (Table 1). Used for the consistency checks (and for particle.slope if you set it)."),
     ("flow.bulk_velocity", "Bulk mean velocity U_m, m/s (Table 1). Used for the consistency checks."),
-    ("flow.coupling", "Interphase momentum transfer in the MPT stage: \"none\" (clear water, the paper) or \"two-way\" (the grains' drag slows a 1-D mixing-length fluid column, MODEL §12; its cost is in the README, Benchmarks). SPT and the sizing stay in clear water."),
+    ("flow.coupling", "Interphase momentum transfer in the MPT stage: \"none\" (clear water, the paper) or \"two-way\" (the grains' drag slows a 1-D mixing-length fluid column, MODEL §12; its cost is in docs/performance.md). SPT and the sizing stay in clear water."),
     ("flow.cells_per_d", "Cells of the coupled column per grain diameter d (dimensionless, ≥ 2, at most 100,000 cells in the column). MODEL §12."),
     ("flow.fluid_every", "Steps between updates of the coupled column (Δt_f = fluid_every·Δt), a whole number ≥ 1. MODEL §12."),
     ("flow.turbulence", "Turbulent fluctuations seen by the grains, both stages: \"none\" (the paper; draws nothing) or \"langevin\" (Nezu & Nakagawa intensities, Reynolds-stress correlation, Lagrangian time scale; MODEL §13). Changes ū_p and so the sizing."),
@@ -492,7 +492,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("sizing.n_particles", "Number of grains N, overriding the sizing (--particles). At least 2. Unset: sized."),
     ("sizing.length", "Length L of the control volume, m, a whole number of d, at least 2 d (--length). Unset: sized."),
     ("mpt.duration", "Simulated duration of the multiple-particle (MPT) stage, s."),
-    ("log.encoding", "Message encoding of the data channels (state, events, flow): \"msgpack\" (MessagePack maps) or \"json\" (JSON objects), same field names and JSON Schemas. Foxglove and Lichtblick decode only json (README, Looking at a log in a viewer); `bedload convert` re-encodes a recorded log."),
+    ("log.encoding", "Message encoding of the data channels (state, events, flow): \"msgpack\" (MessagePack maps) or \"json\" (JSON objects), same field names and JSON Schemas. Foxglove and Lichtblick decode only json (docs/viewers.md); `bedload convert` re-encodes a recorded log."),
     ("log.scene", "Write the Foxglove SceneUpdate channels for viewers."),
     ("log.scene_every", "One scene frame every this many steps (5: 100 frames per simulated second at Δt = 0.002 s)."),
     ("log.scene_labels", "Draw each grain's id as a text label above it in the viewer frames. Off, the id is still the entity id (`grain/ID`) and its metadata, shown by the viewer for a selected grain; labels add 75 % to the frames' uncompressed bytes and about 10 % to the recording time of the paper run."),
@@ -500,7 +500,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("log.chunk_span", "Longest span of simulated time one chunk holds, s: a chunk closes at log.chunk_size or when the next message is this much later than its first, never on the wall clock (same seed and config, same bytes). A killed run loses at most its open chunks and the one or two closed ones not yet written."),
     ("log.flow_every", "One /mpt/flow message (the coupled column) every this many steps, a multiple of flow.fluid_every (LOG-FORMAT.md)."),
     ("log.compression_level", "zstd compression level: -7 to -1 (zstd's fast levels) or 1 to 19. The state data is nearly incompressible and the viewer frames compress 20× at any level; level 1 makes the paper log 7 % smaller but records it 1.2× slower than -3."),
-    ("scaled.shields", "A case stated by d and the Shields number θ alone (preset `scaled`; absent otherwise): u* = sqrt(θ·(s−1)·g·d) and the sizing's τ* = θ, k_s = d, and the depth, nominal length, Δt and durations below in units of d and t_g = sqrt(d/((s−1)·g)), so every d has the paper's resolution and number of steps. The fields it derives (flow.shear_velocity, flow.depth, flow.roughness_height, flow.energy_slope, flow.bulk_velocity, sizing.tau_star, sizing.nominal_length, time.dt, spt.duration, mpt.duration) cannot be set beside it. Must exceed the sizing formula's threshold (0.047 for MPM). README, Validation atlas."),
+    ("scaled.shields", "A case stated by d and the Shields number θ alone (preset `scaled`; absent otherwise): u* = sqrt(θ·(s−1)·g·d) and the sizing's τ* = θ, k_s = d, and the depth, nominal length, Δt and durations below in units of d and t_g = sqrt(d/((s−1)·g)), so every d has the paper's resolution and number of steps. The fields it derives (flow.shear_velocity, flow.depth, flow.roughness_height, flow.energy_slope, flow.bulk_velocity, sizing.tau_star, sizing.nominal_length, time.dt, spt.duration, mpt.duration) cannot be set beside it. Must exceed the sizing formula's threshold (0.047 for MPM). docs/validation.md."),
     ("scaled.depth_d", "Flow depth h/d of a scaled case (paper: 15.125), at least 2."),
     ("scaled.nominal_length_d", "Nominal length L0/d of a scaled case's control volume (paper: 50), at least 2."),
     ("scaled.dt_tg", "Time step Δt/t_g of a scaled case (paper: 0.1253), in (0, 0.5]; Δt must also stay below the grain's Stokes response time (s + C_M)·d²/(18ν)."),
@@ -624,7 +624,7 @@ impl Config {
     }
 
     /// Derive a scaled case's fields from `[scaled]` and `particle.diameter`
-    /// (issue 19; nothing without `[scaled]`): `u* = sqrt(θ·(s − 1)·g·d)`,
+    /// (nothing without `[scaled]`): `u* = sqrt(θ·(s − 1)·g·d)`,
     /// `τ* = θ`, `k_s = d`, `h`, `L0` in d, `Δt` and the durations in
     /// `t_g`, and the Table 1 consistency inputs of uniform flow
     /// (`I_e = u*²/(g·h)`, `U_m` the log law's depth mean).
@@ -651,7 +651,7 @@ impl Config {
         self.flow.bulk_velocity = self.flow().depth_mean_velocity();
     }
 
-    /// `scaled.*` (issue 19), before the fields are derived from it.
+    /// `scaled.*`, before the fields are derived from it.
     fn validate_scaled(&self) -> Result<(), ConfigError> {
         let Some(sc) = &self.scaled else {
             return Ok(());
@@ -825,7 +825,7 @@ impl Config {
         Ok(config)
     }
 
-    /// Range checks of every field (MODEL.md; issue 2).
+    /// Range checks of every field (MODEL.md).
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.validate_scaled()?;
         self.validate_grains_and_fluid()?;

@@ -275,13 +275,13 @@ pub fn shields_of_stress(stress_per_density: f64, density_ratio: f64, gravity: f
 }
 
 /// Shear velocity of a Shields number, `u* = sqrt(θ·(s − 1)·g·d)`, m/s: the
-/// inverse of [`shields_number`] (a case stated by `d` and `θ`, issue 19).
+/// inverse of [`shields_number`] (a case stated by `d` and `θ`).
 pub fn shear_velocity_of_shields(theta: f64, density_ratio: f64, gravity: f64, d: f64) -> f64 {
     (theta * (density_ratio - 1.0) * gravity * d).sqrt()
 }
 
 /// The grain's gravitational time scale `t_g = sqrt(d/((s − 1)·g))`, s: the
-/// unit of the scaled cases' time step and durations (issue 19).
+/// unit of the scaled cases' time step and durations.
 pub fn grain_time_scale(density_ratio: f64, gravity: f64, d: f64) -> f64 {
     (d / ((density_ratio - 1.0) * gravity)).sqrt()
 }

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Reproduce the paper's case and test its conclusions (issue 6).
+"""Reproduce the paper's case and test its conclusions.
 
 Runs only `bedload` commands (`sweep`, `analyse`); Python (standard library
 only) orchestrates them and writes REPORT.md from the analyser's tables and
@@ -45,8 +45,8 @@ CASES = [
     ("geometric", ["bed.rebound=geometric"], "geometric bed rebound (true tangent plane)"),
     ("tau-star-0.214", ["sizing.tau_star=0.2143"], "sizing with τ* = 0.214 implied by u* (more grains)"),
 ]
-# The four model variants of issue 13 (MODEL.md §12–§13) and the two
-# exchange variants of issue 18 (§15: the bed sets N), each the paper preset
+# The four model variants (MODEL.md §12–§13) and the two
+# exchange variants (§15: the bed sets N), each the paper preset
 # plus the options named; analysed with --skip VARIANT_SKIP (the coupled
 # column's spin-up, MODEL.md §12; N's relaxation from the sizing, §15), the
 # paper variant too, so that all six are averaged over the same span.
@@ -61,7 +61,8 @@ VARIANTS = [
 EXCHANGE = ["exchange", "exchange-coupled"]
 VARIANT_SKIP = 20.0
 VARIANT_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
-# The issue's independent implementation of §15 (issue 18; MODEL.md §15):
+# An independent implementation of MODEL.md §15 as written, whose values
+# came with the exchange model's specification:
 # paper case, seeds 1–3, 100 s of MPT analysed after 20 s. Compared with,
 # never tuned to.
 INDEPENDENT = {
@@ -228,11 +229,11 @@ def svg_plot(path: Path, series: list[tuple[str, str, list[tuple[float, float]]]
 
 
 def build_variants(vdir: Path, seeds: list[int]) -> str:
-    """The six model variants side by side (issues 13 and 18), with the paper's conclusions re-checked."""
+    """The six model variants side by side, with the paper's conclusions re-checked."""
     summ = {n: json.loads((vdir / n / "summary.json").read_text()) for n, _, _ in VARIANTS}
     prof = {n: (profile(vdir / n, "spt"), profile(vdir / n, "mpt")) for n, _, _ in VARIANTS}
     nv = len(VARIANTS)
-    L = [f"## The model variants side by side (issues 13 and 18)\n",
+    L = [f"## The model variants side by side\n",
          f"Each variant is the paper preset plus the options named (MODEL.md §12: the two-way coupled fluid column in "
          f"MPT; §13: Langevin turbulent fluctuations in both stages; §15: entrainment and deposition, the bed sets N in "
          f"MPT), {len(seeds)} seeds each, analysed with `--skip {VARIANT_SKIP:g}` (the coupled column's spin-up and N's "
@@ -360,8 +361,8 @@ def pm_list(xs: list[float], nd: int = 3) -> str:
 
 
 def build_exchange(vdir: Path, seeds: list[int]) -> str:
-    """The exchange variants (issue 18, MODEL.md §15–§16): N, q* against three formulas, lives, θ_f against θ_c
-    (Bagnold), beside the fixed-N variants, and against the issue's independent implementation."""
+    """The exchange variants (MODEL.md §15–§16): N, q* against three formulas, lives, θ_f against θ_c
+    (Bagnold), beside the fixed-N variants, and against an independent implementation."""
     names = ["paper", "coupled"] + EXCHANGE
     label = {n: lab for n, _, lab in VARIANTS}
     colour = {n: VARIANT_COLORS[k] for k, (n, _, _) in enumerate(VARIANTS)}
@@ -403,7 +404,7 @@ def build_exchange(vdir: Path, seeds: list[int]) -> str:
             return stat(n, lambda l: mpt(l)["flow"]["tau_wall_share"] * theta, 4)
         return theta, 0.0, f"{theta:.4f} (clear water)"
 
-    L = ["## Entrainment and deposition: the bed sets the number of grains (issue 18, MODEL.md §15–§16)\n",
+    L = ["## Entrainment and deposition: the bed sets the number of grains (MODEL.md §15–§16)\n",
          f"The exchange variants are the paper preset with `bed.exchange = \"rate\"`: a grain that stops is deposited, "
          f"and grains are entrained from the bed at Nakagawa & Tsujimoto's pick-up rate "
          f"(F0 = {cfg['exchange']['f0']}, k_p = {k_p}, θ_c = {theta_c}, m = {cfg['exchange']['m']:g}), driven in clear "
@@ -531,12 +532,12 @@ def build_exchange(vdir: Path, seeds: list[int]) -> str:
         if (vdir / f).exists():
             L.append(f"![{cap}](output/variants/{f})\n")
 
-    # comparison with the issue's independent implementation
-    L.append("### Against the issue's independent implementation\n")
-    L.append(f"Issue 18 quotes an independent implementation of §15 as written (paper case, seeds 1–3, 100 s of MPT "
+    # comparison with an independent implementation
+    L.append("### Against an independent implementation\n")
+    L.append(f"An independent implementation of §15 as written, whose values came with the exchange model's specification, gives the values below (paper case, seeds 1–3, 100 s of MPT "
              f"analysed after 20 s). Ours are seeds 1–{len(seeds)} over the same span (the first three beside them); the "
              f"difference is given in units of our between-seed standard deviation (sd). The independent values are "
-             "quoted to two figures and carry their own seed spread, which the issue does not give. Not tuned.\n")
+             "quoted to two figures and carry their own seed spread, which the specification does not give. Not tuned.\n")
     L.append(f"| variant | quantity | independent (seeds 1–3) | ours, seeds 1–{len(seeds)} | ours, seeds 1–3 | difference / sd | verdict |")
     L.append("|---|---|---|---|---|---|---|")
     getters = {

@@ -193,11 +193,7 @@ pub fn markdown() -> String {
                     return None;
                 }
                 let v = v.map_or("unset".to_string(), |v| format!("`{v}`"));
-                let mark = if derived_here {
-                    " (derived)"
-                } else {
-                    ""
-                };
+                let mark = if derived_here { " (derived)" } else { "" };
                 Some(format!("`{name}`: {v}{mark}"))
             })
             .collect();

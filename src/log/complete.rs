@@ -1,4 +1,4 @@
-//! The one reading of "complete" (issue 20): `info`, `analyse`, `convert`
+//! The one reading of "complete": `info`, `analyse`, `convert`
 //! (through [`super::reader::LogReader`]), `sweep --merge` and a sweep
 //! task's reuse of a log all decide it here.
 //!

@@ -5,7 +5,7 @@
 //! byte length (MCAP specification, "Records"). The `mcap` crate's writer
 //! streams each message into zstd in seven small writes; writing the paper
 //! run's messages through it alone takes twice the simulation's time (see
-//! README, *Benchmarks*), so the recorder frames its own chunks and
+//! docs/performance.md, *What the log costs*), so the recorder frames its own chunks and
 //! compresses each one whole. The crate still writes `repair`'s output and
 //! reads our logs in the tests.
 

@@ -913,7 +913,7 @@ mod tests {
         w.finish().unwrap().into_inner()
     }
 
-    /// Issue 14: chunks close on size and on log-time span, never on the
+    /// Chunks close on size and on log-time span, never on the
     /// wall clock: a writer paused for longer than the old 1-s wall-clock
     /// interval writes the same bytes, and each chunk (data or scene) spans
     /// less than `chunk_span` of log time.

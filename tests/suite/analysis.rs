@@ -930,7 +930,7 @@ mod cli {
         std::env::var("BEDLOAD_PYTHON").unwrap_or_else(|_| "python3".into())
     }
 
-    /// issue 4: the documented Python example (`analysis/load_log.py`,
+    /// The documented Python example (`analysis/load_log.py`,
     /// polars, one row per particle sample) gives the Rust analyser's MPT
     /// existence probability on the same recorded log: counts exactly, `p`
     /// to 1e-12 per bin. Needs the pinned Python packages (`tests/run.sh`

@@ -1,5 +1,5 @@
-//! The cell-list broad phase finds exactly the events of all-pairs checking
-//! (issue 5): same seed, same event stream, message for message.
+//! The cell-list broad phase finds exactly the events of all-pairs checking:
+//! same seed, same event stream, message for message.
 
 use bedload::physics::params::BroadPhase;
 use mcap::MessageStream;

@@ -293,7 +293,7 @@ fn ctrl_c_finishes_the_file() {
     signal_finishes_the_file("INT", 130);
 }
 
-/// Issue 14: `scancel`, a scheduler's time limit, `docker stop` and `kill`
+/// `scancel`, a scheduler's time limit, `docker stop` and `kill`
 /// send SIGTERM; a closed terminal SIGHUP.
 #[test]
 fn sigterm_and_sighup_finish_the_file_like_ctrl_c() {

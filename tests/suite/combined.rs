@@ -1,4 +1,4 @@
-//! The combined model of issue 13 (MODEL.md §12–§13): the reference values of
+//! The combined model (MODEL.md §12–§13): the reference values of
 //! `tests/data/combined.json` (a copy of `shared/vectors/combined.json`,
 //! computed by an independent implementation), the coupled column against
 //! clear water, the sum rule and the stress partition of real runs, the

@@ -1,4 +1,4 @@
-//! Issue 20: nothing claims complete that is not. One reading of
+//! Nothing claims complete that is not. One reading of
 //! "complete" shared by `info`, `analyse`, `sweep --merge` and a task's
 //! reuse of its log; logs written beside their target and renamed into
 //! place, one writer at a time; merge rows that tell the truth; changed
@@ -39,7 +39,7 @@ fn merge(d: &Path) -> Output {
     run_in(d, &["sweep", "plan.toml", "--out", "s", "--merge"])
 }
 
-/// Point 1 of the issue: two copies of one task wrote one file (each
+/// Two copies of one task wrote one file (each
 /// opening it with truncation). The second copy, stopped early, finished
 /// its file first; the first wrote on at its own offset, leaving zeros
 /// between. `info`, `analyse`, the merge and the task's reuse must all call
@@ -193,7 +193,7 @@ fn find(hay: &[u8], needle: &[u8], from: usize) -> usize {
         .expect("found")
 }
 
-/// The other silent loss of the issue: the channel ids of the
+/// Another silent loss: the channel ids of the
 /// message-index records after a data chunk rewritten to a scene
 /// channel's (they carry no CRC), so a reader that skips viewer chunks by
 /// them would drop the chunk. `analyse` and `info` say the file is not
@@ -365,7 +365,7 @@ fn merge_rows_are_true_and_running_tasks_are_named() {
     assert_eq!(rows[0].status, bedload::sweep::Status::Error, "{rows:?}");
 }
 
-/// Point 4 of the issue: a case whose overrides changed under the same
+/// A case whose overrides changed under the same
 /// name is reported by the merge as changed, with the command that records
 /// it again, and that command works.
 #[test]

@@ -1,4 +1,4 @@
-//! Data encodings (`log.encoding`) and `bedload convert` (issue 11): the same
+//! Data encodings (`log.encoding`) and `bedload convert`: the same
 //! run in msgpack and in json analyses to the same statistics; convert writes
 //! a valid log whose messages are what the recorder writes in that encoding,
 //! and whose analysis over the kept range is the original's; bad input is

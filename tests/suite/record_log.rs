@@ -277,7 +277,7 @@ fn viewer_frames_have_chunks_of_their_own() {
 /// messages, in the same order, on a whole log and on one cut in the middle
 /// of a chunk, and reports the same cut. It skips scene chunks only in the
 /// whole (complete) log, whose message indexes the CRC-protected chunk
-/// index vouches for; in the cut one it reads every chunk (issue 20).
+/// index vouches for; in the cut one it reads every chunk.
 #[test]
 fn skipping_scene_chunks_yields_the_same_data() {
     use bedload::log::reader::{Item, LogReader};

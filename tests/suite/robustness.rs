@@ -1,4 +1,4 @@
-//! Robustness (issue 4): a recorder killed outright leaves a file whose
+//! Robustness: a recorder killed outright leaves a file whose
 //! every closed chunk `analyse` and `info` read, flagged truncated, losing at
 //! most its open chunks and the one or two closed ones not yet written
 //! (chunks close at 1 MiB and 10 s of simulated time: a few milliseconds of

@@ -1,4 +1,4 @@
-//! Cases stated by `d` and the Shields number (preset `scaled`, issue 19).
+//! Cases stated by `d` and the Shields number (preset `scaled`).
 
 use bedload::config::{Config, ConfigError};
 use bedload::formulas::{grain_time_scale, shear_velocity_of_shields, shields_number};

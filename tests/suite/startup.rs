@@ -1,4 +1,4 @@
-//! Issue 20 ("interruptible, bounded start-up"): the phases between the SPT
+//! An interruptible, bounded start-up: the phases between the SPT
 //! stage and the first MPT step — sizing, the placement of the grains, the
 //! clear-water state of a coupled column — end promptly or honour SIGTERM,
 //! SIGINT and SIGHUP as the steps do, and the file is finished.

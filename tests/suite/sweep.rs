@@ -121,7 +121,7 @@ fn merge(dir: &std::path::Path, plan: &str) -> std::process::Output {
     run_in(dir, &["sweep", plan, "--out", "s", "--merge"])
 }
 
-/// Issue 14: tasks are idempotent (a complete log of the entry's config is
+/// Tasks are idempotent (a complete log of the entry's config is
 /// reused and said so, a cut one is redone without --force, a good task
 /// manifest is never replaced by an error row, whose error goes to stderr),
 /// and the merge checks the task manifests against the plan (missing ones
@@ -237,7 +237,7 @@ fn tasks_are_idempotent_and_the_merge_checks_the_plan() {
     }
 }
 
-/// Issue 14: a task stopped by SIGTERM (what `scancel` and a time limit
+/// A task stopped by SIGTERM (what `scancel` and a time limit
 /// send) finishes its log, writes its task manifest (status interrupted,
 /// with the simulated time reached), says so on stderr and exits 143.
 #[test]

@@ -1,4 +1,4 @@
-//! The real viewer (issues 11 and 21): a short coupled and turbulent log
+//! The real viewer: a short coupled and turbulent log
 //! (the `combined` preset) with json data channels, opened with the shipped
 //! layout `viewer/bedload-mpt-combined.json` in Lichtblick 1.10.8 (the
 //! open-source Foxglove Studio fork) in headless Chromium by

@@ -403,3 +403,46 @@ fn the_checkers_read_fences_slugs_and_links_as_github_does() {
         None
     );
 }
+
+/// The commands of a shell block: its lines without comments and blanks.
+fn commands(body: &str) -> Vec<String> {
+    body.lines()
+        .map(|l| l.split_once(" #").map_or(l, |(c, _)| c).trim())
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(str::to_string)
+        .collect()
+}
+
+/// The README's set-up is two commands, the recording of the paper's case
+/// and the test command, and CI runs exactly that test command, last.
+#[test]
+fn the_readme_sets_up_in_two_commands_and_ci_runs_its_test_command() {
+    let readme = std::fs::read_to_string(repo_file("README.md")).unwrap();
+    let start = readme
+        .find("\n## Set-up: two commands\n")
+        .expect("the README has a section `## Set-up: two commands`");
+    let section = &readme[start + 1..];
+    let section = &section[..section[1..].find("\n## ").map_or(section.len(), |e| e + 1)];
+    let block = fenced_blocks(section)
+        .into_iter()
+        .find(|b| b.info.starts_with("sh"))
+        .expect("the set-up section has a shell block");
+    let setup = commands(&block.body);
+    assert_eq!(
+        setup,
+        ["cargo run --release -- record", "bash tests/run.sh"],
+        "the README's two set-up commands"
+    );
+    let ci = std::fs::read_to_string(repo_file(".ci/run")).unwrap();
+    let ci = commands(&ci);
+    assert_eq!(
+        ci.last().map(String::as_str),
+        Some(setup[1].as_str()),
+        ".ci/run must end with the README's test command"
+    );
+    assert_eq!(
+        ci.iter().filter(|c| c.contains("tests/run.sh")).count(),
+        1,
+        ".ci/run runs the test command once: {ci:?}"
+    );
+}

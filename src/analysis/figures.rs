@@ -125,17 +125,30 @@ fn stage_color(s: Stage) -> RGBColor {
     }
 }
 
+/// Draws a figure in memory and writes it through an [`Output`]
+/// (crate::output::Output): a figure file appears whole or not at all.
 macro_rules! render {
     ($fmt:expr, $path:expr, $size:expr, $f:expr) => {{
         let path: &Path = $path;
+        let size: (u32, u32) = $size;
         let r: R = match $fmt {
             PlotFormat::Png => {
-                let root = BitMapBackend::new(path, $size).into_drawing_area();
-                ($f)(&root).and_then(|_| root.present().s())
+                let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+                let drawn = {
+                    let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+                    ($f)(&root).and_then(|_| root.present().s())
+                };
+                drawn
+                    .and_then(|_| encode_png(&rgb, size))
+                    .and_then(|png| crate::output::write_whole(path, &png).s())
             }
             PlotFormat::Svg => {
-                let root = SVGBackend::new(path, $size).into_drawing_area();
-                ($f)(&root).and_then(|_| root.present().s())
+                let mut svg = String::new();
+                let drawn = {
+                    let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+                    ($f)(&root).and_then(|_| root.present().s())
+                };
+                drawn.and_then(|_| crate::output::write_whole(path, svg.as_bytes()).s())
             }
             PlotFormat::None => Ok(()),
         };
@@ -144,6 +157,20 @@ macro_rules! render {
             what: e,
         })
     }};
+}
+
+/// An 8-bit RGB image as PNG bytes.
+fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut wr = enc.write_header().s()?;
+        wr.write_image_data(rgb).s()?;
+        wr.finish().s()?;
+    }
+    Ok(out)
 }
 
 /// Splits off a caption strip at the bottom, draws it, returns the plot area.
@@ -916,7 +943,9 @@ fn flow_figures(
         .filter(|(_, r)| r.count >= MIN_COUNT)
         .collect();
     if !turb.is_empty() {
-        let u_star = logs.iter().find_map(|l| l.flow_params.map(|p| p.u_star));
+        let u_star = logs
+            .iter()
+            .find_map(|l| l.flow_params.map(|p| p.run.u_star));
         render!(
             sink.fmt,
             &sink.path("turbulence_profile"),
@@ -1174,7 +1203,7 @@ fn exchange_logs(
 ) -> Vec<(
     &str,
     &StageResult,
-    &crate::analysis::exchange::ExchangeStats,
+    &crate::analysis::exchange::ExchangeResult,
     crate::analysis::exchange::ExchangeSummary,
 )> {
     logs.iter()
@@ -1276,7 +1305,7 @@ fn exchange_figures(
 type ExLog<'a> = (
     &'a str,
     &'a StageResult,
-    &'a crate::analysis::exchange::ExchangeStats,
+    &'a crate::analysis::exchange::ExchangeResult,
     crate::analysis::exchange::ExchangeSummary,
 );
 

@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 
 use crate::analysis::figures::{self, PlotFormat};
 use crate::analysis::{self, pool, summary, tables, HeightOrigin, Options};
-use crate::log::run::RunError;
+use crate::log::run::RunRecordError;
 use crate::log::topics::Stage;
 
 /// Which stages to analyse.
@@ -251,7 +251,8 @@ fn analyse_group(
     let s = summary::build(&logs, &pooled, &o);
     let path = dir.join("summary.json");
     let json = serde_json::to_string_pretty(&s)?;
-    std::fs::write(&path, json + "\n").with_context(|| format!("writing {}", path.display()))?;
+    crate::output::write_whole(&path, (json + "\n").as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
     for l in &s.logs {
         for (stage, st) in &l.stages {
             print_stage(&l.label, stage, st, l.partial);
@@ -279,7 +280,9 @@ fn analyse_one(
         .map_err(|e| {
             let bad_run = matches!(
                 &e,
-                analysis::AnalysisError::Run(RunError::UnknownFormat(_) | RunError::BadConfig(_))
+                analysis::AnalysisError::Run(
+                    RunRecordError::UnknownFormat(_) | RunRecordError::BadConfig(_)
+                )
             );
             let e = anyhow::Error::from(e);
             if bad_run {

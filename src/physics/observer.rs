@@ -4,7 +4,6 @@
 //! physics to the log; the physics itself knows nothing of files or formats.
 
 use super::coupling::FlowUpdate;
-use super::exchange::ExchangeStep;
 use super::system::System;
 
 /// A contact with the bed (MODEL.md §4).
@@ -92,19 +91,44 @@ pub struct PickupEvent {
     pub entrainment: bool,
 }
 
+/// What the exchange did in one step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ExchangeStep {
+    /// The fluid Shields number `θ_f` the step's entrainment used.
+    pub theta_f: f64,
+    /// Grains deposited.
+    pub deposited: u32,
+    /// Grains entrained.
+    pub entrained: u32,
+    /// Candidates not made: the bed there was covered.
+    pub blocked: u32,
+    /// Candidates not made: `N` was at the cap.
+    pub capped: u32,
+}
+
 /// Receives the events of a stage in time order, and each end-of-step state.
+/// Every method has a default that ignores what it is given, so an observer
+/// writes only the ones it uses.
 pub trait Observer {
     /// What the observer can fail with (e.g. an I/O error of the log).
     type Error;
     /// A bed contact.
-    fn bed_contact(&mut self, e: &BedContact) -> Result<(), Self::Error>;
+    fn bed_contact(&mut self, _e: &BedContact) -> Result<(), Self::Error> {
+        Ok(())
+    }
     /// A particle–particle collision.
-    fn particle_collision(&mut self, e: &ParticleContact) -> Result<(), Self::Error>;
+    fn particle_collision(&mut self, _e: &ParticleContact) -> Result<(), Self::Error> {
+        Ok(())
+    }
     /// A pick-up.
-    fn pickup(&mut self, e: &PickupEvent) -> Result<(), Self::Error>;
+    fn pickup(&mut self, _e: &PickupEvent) -> Result<(), Self::Error> {
+        Ok(())
+    }
     /// The state at the end of a step (and the initial state, step 0), with
     /// the count of grains that took part in more than one event in the step.
-    fn state(&mut self, sys: &System, multi: u32) -> Result<(), Self::Error>;
+    fn state(&mut self, _sys: &System, _multi: u32) -> Result<(), Self::Error> {
+        Ok(())
+    }
     /// The turbulent fluctuations `(u', v')` (m/s, id order) of the step
     /// whose state comes next (MODEL.md §13; only with turbulence on).
     fn fluctuations(&mut self, _seen: &[[f64; 2]]) -> Result<(), Self::Error> {
@@ -132,18 +156,6 @@ pub trait Observer {
 /// An observer that ignores everything (benchmarks, sizing runs).
 impl Observer for () {
     type Error = std::convert::Infallible;
-    fn bed_contact(&mut self, _: &BedContact) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn particle_collision(&mut self, _: &ParticleContact) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn pickup(&mut self, _: &PickupEvent) -> Result<(), Self::Error> {
-        Ok(())
-    }
-    fn state(&mut self, _: &System, _: u32) -> Result<(), Self::Error> {
-        Ok(())
-    }
 }
 
 /// An observer for unit tests: every event and the count of end states.

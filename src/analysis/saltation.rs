@@ -126,7 +126,7 @@ impl Saltations {
         v
     }
     /// Mean, median and maximum of `f` over the saltations (NaN when none),
-    /// as [`mean_median_max`] of all the values. Up to [`SORT_LIMIT`] values
+    /// as [`mean_median_max`] of all the values. Up to `SORT_LIMIT` (2^16) values
     /// are collected and sorted; above, the mean is summed in file order and
     /// the median selected exactly, 16 bits of its `total_cmp` key per pass
     /// over the store (8 passes), in fixed memory.

@@ -22,7 +22,7 @@
 //!
 //! The tables whose length grows with the log's (`saltations`, `windows`,
 //! `window_profiles`) are streamed: built and written in batches of
-//! [`BATCH_ROWS`](crate::analysis::table::BATCH_ROWS) rows from the replay's compact stores, so the analyser's
+//! `table::BATCH_ROWS` rows from the replay's compact stores, so the analyser's
 //! memory does not grow with the log.
 
 use std::path::Path;

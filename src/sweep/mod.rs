@@ -3,7 +3,7 @@
 //! runs on its own (one Slurm array task, [`task`]) or with the others on
 //! the local cores ([`run_local`]); either way a log that is already
 //! complete and of the entry's config is reused, a cut or failed one is
-//! redone. [`merge`] joins the task manifests, checked against the plan.
+//! redone. [`merge()`] joins the task manifests, checked against the plan.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};

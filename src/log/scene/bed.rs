@@ -4,7 +4,7 @@
 use super::*;
 
 /// What the 3-D panel of a stage shows: a window of the domain, from the
-/// side (x to the right, z up), used by the layouts ([`super::layout`]) for
+/// side (x to the right, z up), used by the layouts ([`crate::log::layout`]) for
 /// the camera and the grid, and by the bed scene for its notes.
 ///
 /// The window is the whole domain up to [`Framing::MAX_WINDOW_D`] grain

@@ -45,7 +45,7 @@ fn label_height(y: f64, d: f64) -> f64 {
     y + 0.75 * d
 }
 
-/// One frame of moving grains (see [`grain_entity`]).
+/// One frame of moving grains, one entity per grain (`grain_entity`).
 pub fn grains_scene(
     t: Time,
     d: f64,

@@ -125,6 +125,23 @@ fn readme_wrap(what: &str) -> String {
     first.clone()
 }
 
+/// The Slurm test's recipe is where it reads it, without Slurm: the guide's
+/// section holds the array's and the merge's `--wrap` commands, each run as
+/// `exec bedload sweep …`, on the plan and output the section's local
+/// sweep uses.
+#[test]
+fn the_guides_cluster_recipe_is_where_the_slurm_test_reads_it() {
+    let task = readme_wrap("--task");
+    let merge = readme_wrap("--merge");
+    assert!(task.contains("--task $SLURM_ARRAY_TASK_ID"), "{task}");
+    for w in [&task, &merge] {
+        assert!(
+            w.starts_with("exec bedload sweep plan.toml --out sweep "),
+            "{w}"
+        );
+    }
+}
+
 fn slurm_up() -> bool {
     Command::new("timeout")
         .args(["10", "scontrol", "ping"])

@@ -4,7 +4,7 @@
 use super::*;
 
 impl Config {
-    /// Range checks of every field (MODEL.md; issue 2).
+    /// Range checks of every field (MODEL.md).
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.validate_scaled()?;
         self.validate_grains_and_fluid()?;
@@ -283,7 +283,7 @@ impl Config {
         Ok(())
     }
 
-    /// `scaled.*` (issue 19), before the fields are derived from it.
+    /// `scaled.*`, before the fields are derived from it.
     pub(super) fn validate_scaled(&self) -> Result<(), ConfigError> {
         let Some(sc) = &self.scaled else {
             return Ok(());

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use crate::config::Config;
-use crate::log::convert::{convert, ConvertOptions};
+use crate::log::convert::{convert, estimate, ConvertOptions};
 use crate::log::encoding::Encoding;
 use crate::log::topics::Stage;
 
@@ -45,6 +45,12 @@ pub struct ConvertArgs {
     /// `/mpt/state,/mpt/bed`.
     #[arg(long, value_delimiter = ',', num_args = 1..)]
     pub topics: Option<Vec<String>>,
+    /// Keep every K-th message of each state channel and of each grains'
+    /// scene (the first one in the range included); events, flow profiles
+    /// and the other scene channels are kept whole. The stride is recorded
+    /// in the `bedload.convert` metadata and written in the bed scene's note.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub every: u64,
     /// Drop the scene (viewer) channels.
     #[arg(long)]
     pub no_scene: bool,
@@ -66,9 +72,27 @@ pub fn run(args: &ConvertArgs) -> anyhow::Result<ExitCode> {
         to: args.to,
         topics: args.topics.clone(),
         scene: !args.no_scene,
+        every: args.every,
         force: args.force,
         writer,
     };
+    crate::output::check_target(&args.output, o.force, &[&args.log])?;
+    let est = estimate(&args.log, &o)?;
+    println!(
+        "estimate {:.1} MB{}",
+        est.bytes as f64 / 1e6,
+        if est.exact {
+            String::new()
+        } else {
+            format!(
+                " (from the first {:.3} s, scaled to the {:.3} s kept)",
+                est.sampled_s, est.kept_s
+            )
+        }
+    );
+    if let Some(advice) = est.advice(&o) {
+        eprintln!("warning: {advice}; converting all the same");
+    }
     let rep = convert(&args.log, &args.output, &o)?;
     println!(
         "input   {}: {} messages",

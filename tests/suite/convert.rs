@@ -484,3 +484,158 @@ fn record_names_the_command_that_opens_its_log_in_a_viewer() {
     );
     assert!(sub.join("it's.mpt.json.mcap").is_file() && sub.join("it's.mpt.layout.json").is_file());
 }
+
+/// Grain entity ids drawn after each frame of a grains' scene channel,
+/// frames applied in order (deletions, then entities).
+fn drawn_after_each_frame(bytes: &[u8], topic: &str) -> Vec<(u64, Vec<String>)> {
+    let mut live = std::collections::BTreeSet::new();
+    let mut out = Vec::new();
+    for msg in mcap::MessageStream::new(bytes).unwrap() {
+        let msg = msg.unwrap();
+        if msg.channel.topic != topic {
+            continue;
+        }
+        let v: Value = serde_json::from_slice(&msg.data).unwrap();
+        for d in v["deletions"].as_array().unwrap() {
+            live.remove(d["id"].as_str().unwrap());
+        }
+        for e in v["entities"].as_array().unwrap() {
+            live.insert(e["id"].as_str().unwrap().to_string());
+        }
+        out.push((msg.log_time, live.iter().cloned().collect()));
+    }
+    out
+}
+
+fn convert_record(bytes: &[u8]) -> BTreeMap<String, String> {
+    let s = mcap::Summary::read(bytes).unwrap().unwrap();
+    let idx = s
+        .metadata_indexes
+        .iter()
+        .find(|m| m.name == "bedload.convert")
+        .unwrap();
+    mcap::read::metadata(bytes, idx).unwrap().metadata
+}
+
+fn bed_note(bytes: &[u8]) -> String {
+    let msg = mcap::MessageStream::new(bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .find(|m| m.channel.topic == "/mpt/scene/bed")
+        .unwrap();
+    let v: Value = serde_json::from_slice(&msg.data).unwrap();
+    let note = v["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["id"] == "note")
+        .unwrap()
+        .clone();
+    note["texts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["text"].as_str().unwrap().to_string())
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn convert_every_thins_states_and_grain_frames_and_says_so() {
+    let mut cfg = with(&short_config(2.0, 6.0, 4), &["log.encoding=json"]);
+    cfg.bed.exchange = bedload::config::ExchangeMode::Rate;
+    let (_, js) = record_to_bytes(&cfg);
+    let dir = TempDir::new().unwrap();
+    let p = |n: &str| dir.path().join(n);
+    std::fs::write(p("in.mcap"), &js).unwrap();
+    let out = convert_ok(dir.path(), &["in.mcap", "--every", "3", "-o", "t.mcap"]);
+    let thin = std::fs::read(p("t.mcap")).unwrap();
+    // a log this small is estimated by converting it: the estimate is its size
+    let est = out
+        .lines()
+        .find_map(|l| l.strip_prefix("estimate "))
+        .expect("an estimate line");
+    let mb = format!("{:.1} MB", thin.len() as f64 / 1e6);
+    assert!(est.starts_with(&mb), "{est} vs {mb}");
+    let (a, b) = (data_messages(&js), data_messages(&thin));
+    for (topic, msgs) in &a {
+        let kept = &b[topic];
+        if topic.ends_with("/state") || topic.ends_with("/scene/particles") {
+            let want: Vec<_> = msgs.iter().step_by(3).cloned().collect();
+            if topic.ends_with("/state") {
+                assert!(*kept == want, "{topic}: every third message");
+            } else {
+                let times = |m: &[(u64, Vec<u8>)]| m.iter().map(|m| m.0).collect::<Vec<_>>();
+                assert_eq!(times(kept), times(&want), "{topic}");
+            }
+            assert!(msgs.len() > 6, "{topic}: {} messages", msgs.len());
+        } else if !topic.ends_with("/scene/bed") {
+            assert!(kept == msgs, "{topic}: kept whole");
+        }
+    }
+    // the thinned grain frames draw, at each, the grains the full log draws
+    for stage in ["spt", "mpt"] {
+        let topic = format!("/{stage}/scene/particles");
+        let full = drawn_after_each_frame(&js, &topic);
+        let thinned = drawn_after_each_frame(&thin, &topic);
+        let want: Vec<_> = full.into_iter().step_by(3).collect();
+        assert_eq!(thinned, want, "{topic}");
+    }
+    assert!(
+        js.windows(b"\"type\":0".len()).any(|w| w == b"\"type\":0"),
+        "the exchange run deletes grains"
+    );
+    // the stride: in the metadata and in the note; a second thinning multiplies it
+    assert_eq!(convert_record(&thin)["every"], "3");
+    assert!(bed_note(&thin).contains("--every 3"), "{}", bed_note(&thin));
+    assert!(!bed_note(&js).contains("Thinned"));
+    convert_ok(dir.path(), &["t.mcap", "--every", "2", "-o", "t6.mcap"]);
+    let t6 = std::fs::read(p("t6.mcap")).unwrap();
+    assert!(bed_note(&t6).contains("--every 6"), "{}", bed_note(&t6));
+    let n = |b: &[u8]| data_messages(b)["/mpt/state"].len();
+    assert_eq!(n(&t6), n(&js).div_ceil(6));
+
+    // --every 0 is refused, naming the option
+    let o = run_in(
+        dir.path(),
+        &["convert", "in.mcap", "--every", "0", "-o", "z.mcap"],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--every 0"));
+    assert!(!p("z.mcap").exists());
+}
+
+#[test]
+fn a_sampled_size_estimate_is_near_the_output() {
+    let mut cfg = with(&short_config(2.0, 8.0, 4), &[]);
+    cfg.sizing.n_particles = Some(60);
+    let (_, mp) = record_to_bytes(&cfg);
+    let dir = TempDir::new().unwrap();
+    let p = |n: &str| dir.path().join(n);
+    std::fs::write(p("in.mcap"), &mp).unwrap();
+    let writer = Config::preset("paper").unwrap().log.writer_options();
+    for (every, from) in [(1, None), (4, Some(3.0))] {
+        let o = bedload::log::convert::ConvertOptions {
+            encoding: bedload::log::encoding::Encoding::Json,
+            stage: None,
+            from,
+            to: None,
+            topics: None,
+            scene: true,
+            every,
+            force: true,
+            writer: writer.clone(),
+        };
+        let est =
+            bedload::log::convert::estimate_from(&p("in.mcap"), &o, mp.len() as u64 / 2).unwrap();
+        assert!(!est.exact);
+        let rep = bedload::log::convert::convert(&p("in.mcap"), &p("out.mcap"), &o).unwrap();
+        let ratio = est.bytes as f64 / rep.output_len as f64;
+        assert!(
+            (0.5..2.0).contains(&ratio),
+            "every {every}, from {from:?}: estimate {} vs {} bytes",
+            est.bytes,
+            rep.output_len
+        );
+    }
+}

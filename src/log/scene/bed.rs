@@ -281,6 +281,19 @@ impl ExchangeCount {
         entity(t, EXCHANGE_ENTITY.into(), metadata, Vec::new(), vec![text])
     }
 
+    /// The count as it stood at the previous frame (`n` its `N`), with no
+    /// events since: written just before this frame's at the same time, so
+    /// that `N(t)` is drawn as a step.
+    pub fn before(&self) -> ExchangeCount {
+        ExchangeCount {
+            n: self.n,
+            entrained: self.entrained - self.entrained_since,
+            entrained_since: 0,
+            deposited: self.deposited - self.deposited_since,
+            deposited_since: 0,
+        }
+    }
+
     /// The scene of the viewer channel: the entity alone.
     pub fn scene(&self, t: Time, place: NotePlace) -> SceneUpdate {
         SceneUpdate {
@@ -304,9 +317,16 @@ const NOTE_COLOR: Color = Color {
 /// The bed scene of `convert`'s output: its note rewritten for the output's
 /// data `encoding`, without the other stage when only one is kept; the
 /// scene is written again from its metadata, so that it is byte for byte
-/// the recorder's in that encoding. `None` when `data` is not a bed scene
-/// with a note (it is then copied as it is).
-pub fn renote_bed_scene(data: &[u8], encoding: &'static str, alone: bool) -> Option<Vec<u8>> {
+/// the recorder's in that encoding. With `every` > 1 (`convert --every`),
+/// the note says that the state and grain frames are thinned, by the
+/// product of this stride and any earlier one. `None` when `data` is not a
+/// bed scene with a note (it is then copied as it is).
+pub fn renote_bed_scene(
+    data: &[u8],
+    encoding: &'static str,
+    alone: bool,
+    every: u64,
+) -> Option<Vec<u8>> {
     let v: serde_json::Value = serde_json::from_slice(data).ok()?;
     let entities = v.get("entities")?.as_array()?;
     let find = |id: &str| {
@@ -362,7 +382,42 @@ pub fn renote_bed_scene(data: &[u8], encoding: &'static str, alone: bool) -> Opt
     if (d as f32) != (place.d as f32) {
         return None;
     }
-    serde_json::to_vec(&bed_scene(t, place.d, n_bed, length, &note_v, place)).ok()
+    let before: u64 = match note_meta.get(THINNED_KEY) {
+        Some(k) => k.parse().ok()?,
+        None => 1,
+    };
+    let mut scene = bed_scene(t, place.d, n_bed, length, &note_v, place);
+    let every = before.checked_mul(every.max(1))?;
+    if every > 1 {
+        let note = scene.entities.iter_mut().find(|e| e.id == "note")?;
+        let mut k = note.texts.len();
+        if k >= ExchangeCount::LINE {
+            k += 1;
+        }
+        note.texts.push(Text {
+            pose: place.line(k),
+            billboard: true,
+            font_size: 14.0,
+            scale_invariant: true,
+            color: NOTE_COLOR,
+            text: thinned_line(every),
+        });
+        note.metadata.push(KeyValue {
+            key: THINNED_KEY,
+            value: every.to_string(),
+        });
+    }
+    serde_json::to_vec(&scene).ok()
+}
+
+/// The key of the note's metadata holding the stride of `convert --every`.
+pub const THINNED_KEY: &str = "every";
+
+/// The note's line for a log thinned by `convert --every`.
+pub fn thinned_line(every: u64) -> String {
+    format!(
+        "Thinned by bedload convert --every {every}: every {every}th state message and grain frame kept (events and flow profiles whole)"
+    )
 }
 
 /// The bed: `n_bed` spheres of diameter `d` centred at `(k·d, 0, 0)`, and

@@ -287,7 +287,7 @@ mod tests {
             assert!(*x > 0.0 && *x < 0.2 && *z < top && *z > 0.0605, "{x} {z}");
         }
         // converted to json, one stage: one line, at the same place
-        let json_alone = renote_bed_scene(&bed, "json", true).unwrap();
+        let json_alone = renote_bed_scene(&bed, "json", true, 1).unwrap();
         let renoted = note_texts(&json_alone);
         assert_eq!(renoted.len(), 1);
         assert_eq!(renoted[0].0, "MPT stage: t = 0 to 100 s");
@@ -298,7 +298,7 @@ mod tests {
         let w: serde_json::Value = serde_json::from_slice(&bed).unwrap();
         assert_eq!(v["entities"][0], w["entities"][0]);
         // back to msgpack: the recorder's scene for one stage, byte for byte
-        let back = renote_bed_scene(&json_alone, "msgpack", false).unwrap();
+        let back = renote_bed_scene(&json_alone, "msgpack", false, 1).unwrap();
         let alone = StageNote {
             other: None,
             ..note.clone()
@@ -309,7 +309,7 @@ mod tests {
         let plain =
             serde_json::to_vec(&grains_scene(t, 0.004, false, [(1, 0.1, 0.01)].into_iter()))
                 .unwrap();
-        assert_eq!(renote_bed_scene(&plain, "json", true), None);
+        assert_eq!(renote_bed_scene(&plain, "json", true, 1), None);
         // a stage that is the longer one: no end mark
         let spt = StageNote {
             stage: "spt",

@@ -272,7 +272,7 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
     }
 
     fn pickup(&mut self, e: &PickupEvent) -> Result<(), LogError> {
-        self.pickups += u64::from(!e.entrainment);
+        self.pickups += 1;
         if let (Some((c, _, _)), true) = (&mut self.count, e.entrainment) {
             c.entrained += 1;
             c.entrained_since += 1;
@@ -399,6 +399,11 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
                 self.log
                     .write_encoded(ch, t, |out| frames.write(out, stamp, gone, grains))?;
                 if let Some((c, place, ch)) = &mut self.count {
+                    if sys.step > 0 && c.entrained_since + c.deposited_since > 0 {
+                        // N(t) as a step: the previous N at this time first
+                        self.log
+                            .write_json(*ch, t, &c.before().scene(stamp, *place))?;
+                    }
                     c.n = sys.grains.len();
                     self.log.write_json(*ch, t, &c.scene(stamp, *place))?;
                     c.entrained_since = 0;

@@ -240,13 +240,17 @@ fn print_sizing(cfg: &Config, z: &crate::physics::stages::Sizing) {
 /// steps with more than one event per grain.
 fn print_stage_counts(cfg: &Config, name: &str, c: &StageCounts) {
     println!(
-        "{name}:     {} steps, t = {} s{}; {} bed contacts ({} stops, {} pick-ups), {} particle collisions, {} steps with multiple events, {} event-cap hits, {} segment corrections",
+        "{name}:     {} steps, t = {} s{}; {} bed contacts ({} stops), {} pick-ups{}, {} particle collisions, {} steps with multiple events, {} event-cap hits, {} segment corrections",
         c.totals.steps,
         seconds(c.t_end),
         if c.completed { "" } else { " (stopped early)" },
         c.totals.bed_contacts,
         c.stops,
         c.pickups,
+        match &c.exchange {
+            Some(x) => format!(" ({} entrainments)", x.totals.entrained),
+            None => String::new(),
+        },
         c.totals.collisions,
         c.totals.multi_steps,
         c.totals.cap_hits,

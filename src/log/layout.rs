@@ -117,7 +117,8 @@ fn plot(title: &str, series: &[Series], window: Option<f64>) -> Value {
         "showXAxisLabels": true,
         "showYAxisLabels": true,
         "showLegend": true,
-        "legendDisplay": "top",
+        // floating in a corner of the plot, not a band above it
+        "legendDisplay": "floating",
         "showPlotValuesInLegend": true,
         "isSynced": true,
         "xAxisVal": "timestamp",
@@ -136,9 +137,15 @@ fn current_xy(title: &str, x: &str, y: &str, line: bool) -> Value {
     v["paths"][0]["showLine"] = json!(line);
     v["xAxisVal"] = json!("currentCustom");
     v["xAxisPath"] = json!({"value": x, "enabled": true});
-    v["legendDisplay"] = json!("top");
     v["sidebarDimension"] = json!(0);
     v
+}
+
+/// Fix a plot's axis to `lo..hi` (`"X"` or `"Y"`), where the quantity has a
+/// natural range, so that it does not follow the data during playback.
+fn fix_axis(v: &mut Value, axis: &str, lo: f64, hi: f64) {
+    v[format!("min{axis}Value")] = json!(lo);
+    v[format!("max{axis}Value")] = json!(hi);
 }
 
 fn three_d(spec: &LayoutSpec) -> Value {
@@ -249,13 +256,15 @@ pub fn layout(spec: &LayoutSpec) -> Value {
     let g = Grains::of(spec);
     let mut p = Panels::default();
     p.add("3D!scene", three_d(spec));
-    grain_panels(&g, &mut p);
+    grain_panels(spec, &g, &mut p);
     event_panels(spec, &mut p);
     if spec.turbulent {
-        p.add("Plot!fluctuations", fluctuations_panel(&g));
+        let (u, v) = fluctuations_panels(&g);
+        p.add("Plot!fluctuations", u);
+        p.add("Plot!fluctuations_v", v);
     }
     if spec.coupled {
-        coupled_panels(&mut p);
+        coupled_panels(spec, &mut p);
     }
     if spec.exchange {
         p.add("Plot!exchange", exchange_panel());
@@ -321,13 +330,13 @@ impl Grains {
             Stage::Spt => &[0],
             Stage::Mpt => &[0, 1, 2],
         };
-        let (which, grain) = if spec.exchange {
-            (
+        let (which, grain) = match (spec.stage, spec.exchange) {
+            (Stage::Spt, _) => ("the grain", "grain"),
+            (Stage::Mpt, true) => (
                 "the grains at indices 0-2 (by id; they change as grains leave)",
                 "index",
-            )
-        } else {
-            ("grains 0-2", "grain")
+            ),
+            (Stage::Mpt, false) => ("grains 0-2", "grain"),
         };
         Grains {
             s: format!("/{}", spec.stage.name()),
@@ -354,22 +363,27 @@ impl Grains {
 }
 
 /// Every grain now, and the heights and velocities of the grains followed.
-fn grain_panels(g: &Grains, p: &mut Panels) {
+fn grain_panels(spec: &LayoutSpec, g: &Grains, p: &mut Panels) {
     let (s, which) = (&g.s, g.which);
-    p.add(
-        "Plot!grains",
-        current_xy(
-            &format!("every grain now: height y (m) against x (m), 0 to L, {s}/state"),
-            &format!("{s}/state.x[:]"),
-            &format!("{s}/state.y[:]"),
-            false,
+    let mut now = current_xy(
+        &format!(
+            "every grain now: height y (m, 0 to h = {} m) against x (m, 0 to L = {} m), {s}/state",
+            round3(spec.depth),
+            round3(spec.length)
         ),
+        &format!("{s}/state.x[:]"),
+        &format!("{s}/state.y[:]"),
+        false,
     );
+    now["paths"][0]["label"] = json!("y (m) at x (m)");
+    fix_axis(&mut now, "X", 0.0, spec.length);
+    fix_axis(&mut now, "Y", 0.0, spec.depth);
+    p.add("Plot!grains", now);
     p.add(
         "Plot!heights",
         plot(
             &format!("heights y (m) of {which}, last {HOP_WINDOW_S} s, {s}/state"),
-            &g.series("y", ""),
+            &g.series("y", "y (m) "),
             Some(HOP_WINDOW_S),
         ),
     );
@@ -377,7 +391,7 @@ fn grain_panels(g: &Grains, p: &mut Panels) {
         "Plot!velocities",
         plot(
             &format!("velocities u (m/s) of {which}, last {HOP_WINDOW_S} s, {s}/state"),
-            &g.series("u", ""),
+            &g.series("u", "u (m/s) "),
             Some(HOP_WINDOW_S),
         ),
     );
@@ -386,70 +400,75 @@ fn grain_panels(g: &Grains, p: &mut Panels) {
 /// The events' heights and the bed contacts' velocities out.
 fn event_panels(spec: &LayoutSpec, p: &mut Panels) {
     let s = format!("/{}", spec.stage.name());
-    let mut heights = vec![points(format!("{s}/bed.y"))];
+    let labelled = |path: String, label: &str| Series {
+        label: label.to_string(),
+        ..points(path)
+    };
+    let mut heights = vec![labelled(format!("{s}/bed.y"), "bed contact y (m)")];
     let mut which = "bed contacts";
     if spec.stage == Stage::Mpt {
-        heights.push(points(format!("{s}/collision.yi")));
-        which = "bed contacts (bed.y), particle collisions (collision.yi)";
+        heights.push(labelled(
+            format!("{s}/collision.yi"),
+            "particle collision yi (m)",
+        ));
+        which = "bed contacts, particle collisions";
     }
-    p.add(
-        "Plot!event_heights",
-        plot(
-            &format!("event heights (m): {which}; last {EVENT_WINDOW_S} s"),
-            &heights,
-            Some(EVENT_WINDOW_S),
-        ),
+    let mut h = plot(
+        &format!("event heights y (m, 0 to h): {which}; last {EVENT_WINDOW_S} s"),
+        &heights,
+        Some(EVENT_WINDOW_S),
     );
+    fix_axis(&mut h, "Y", 0.0, spec.depth);
+    p.add("Plot!event_heights", h);
     p.add(
         "Plot!event_velocities",
         plot(
             &format!("bed contacts: velocities out (m/s); last {EVENT_WINDOW_S} s"),
             &[
-                points(format!("{s}/bed.u_out")),
-                points(format!("{s}/bed.v_out")),
+                labelled(format!("{s}/bed.u_out"), "u_out (m/s)"),
+                labelled(format!("{s}/bed.v_out"), "v_out (m/s)"),
             ],
             Some(EVENT_WINDOW_S),
         ),
     );
 }
 
-/// The fluctuations `u'` of the grains followed and `v'` of the first
-/// (MODEL.md §13).
-fn fluctuations_panel(g: &Grains) -> Value {
-    let (s, grain) = (&g.s, g.grain);
-    let mut fl = g.series("uf", "u' ");
-    fl.extend(
-        g.indices
-            .iter()
-            .take(1)
-            .map(|i| series(format!("{s}/state.vf[{i}]"), &format!("v' {grain} {i}"))),
-    );
-    plot(
-        &format!("fluctuations seen u', v' (m/s), last {HOP_WINDOW_S} s, {s}/state"),
-        &fl,
-        Some(HOP_WINDOW_S),
-    )
+/// The fluctuations `u'` and `v'` of the grains followed, in two plots
+/// (MODEL.md §13: their scales differ).
+fn fluctuations_panels(g: &Grains) -> (Value, Value) {
+    let (s, which) = (&g.s, g.which);
+    let panel = |field: &str, name: &str| {
+        plot(
+            &format!("fluctuation seen {name} (m/s) of {which}, last {HOP_WINDOW_S} s, {s}/state"),
+            &g.series(field, &format!("{name} (m/s) ")),
+            Some(HOP_WINDOW_S),
+        )
+    };
+    (panel("uf", "u'"), panel("vf", "v'"))
 }
 
 /// The coupled column's mean flow now and its stress partition (MODEL.md
 /// §12).
-fn coupled_panels(p: &mut Panels) {
-    p.add(
-        "Plot!profile",
-        current_xy(
-            &format!("mean flow now: height y (m) against U (m/s), {TOPIC_MPT_FLOW}"),
-            &format!("{TOPIC_MPT_FLOW}.u[:]"),
-            &format!("{TOPIC_MPT_FLOW}.y[:]"),
-            true,
+fn coupled_panels(spec: &LayoutSpec, p: &mut Panels) {
+    let mut profile = current_xy(
+        &format!(
+            "mean flow now: height y (m, 0 to h = {} m) against U (m/s), {TOPIC_MPT_FLOW}",
+            round3(spec.depth)
         ),
+        &format!("{TOPIC_MPT_FLOW}.u[:]"),
+        &format!("{TOPIC_MPT_FLOW}.y[:]"),
+        true,
     );
+    profile["paths"][0]["label"] = json!("y (m) at U (m/s)");
+    fix_axis(&mut profile, "Y", 0.0, spec.depth);
+    p.add("Plot!profile", profile);
     p.add(
         "Plot!stress",
         plot(
             &format!("stress partition (Pa): tau_wall, drag, {TOPIC_MPT_FLOW}"),
             &[
-                series(format!("{TOPIC_MPT_FLOW}.tau_wall"), ""),
-                series(format!("{TOPIC_MPT_FLOW}.drag"), ""),
+                series(format!("{TOPIC_MPT_FLOW}.tau_wall"), "tau_wall (Pa)"),
+                series(format!("{TOPIC_MPT_FLOW}.drag"), "drag (Pa)"),
             ],
             None,
         ),
@@ -465,7 +484,7 @@ fn exchange_panel() -> Value {
             "{TOPIC_MPT_SCENE_EXCHANGE}.entities[:]{{id==\"{EXCHANGE_ENTITY}\"}}.metadata[:]{{key==\"{key}\"}}.value"
         )
     };
-    let mut n = vec![series(count("N"), "N")];
+    let mut n = vec![series(count("N"), "N (grains)")];
     for (key, label) in [
         ("N_entrainment", "entrainment"),
         ("N_deposition", "deposition"),
@@ -476,14 +495,19 @@ fn exchange_panel() -> Value {
     }
     let mut v = plot(
         &format!(
-            "grains in motion N (line), entrainments and depositions (points, at the N after them), {TOPIC_MPT_SCENE_EXCHANGE}"
+            "grains in motion N (steps), entrainments and depositions (marks, at the N after them), {TOPIC_MPT_SCENE_EXCHANGE}"
         ),
         &n,
         None,
     );
-    // N blue, entrainments green, depositions red
-    for (k, colour) in [COLOURS[2], COLOURS[1], COLOURS[0]].into_iter().enumerate() {
+    // N blue and thin; entrainments green, depositions black: marks of
+    // 6 px (Lichtblick draws points of 1.2 × the line size)
+    for (k, (colour, size)) in [(COLOURS[2], 1.0), ("#1a9e3a", 5.0), ("#000000", 5.0)]
+        .into_iter()
+        .enumerate()
+    {
         v["paths"][k]["color"] = json!(colour);
+        v["paths"][k]["lineSize"] = json!(size);
     }
     v
 }
@@ -590,5 +614,48 @@ mod tests {
                 assert_eq!(tree.matches(&format!("\"{id}\"")).count(), 1, "{id}");
             }
         }
+    }
+
+    #[test]
+    fn natural_ranges_are_fixed_units_labelled_and_the_spt_names_its_grain() {
+        let both = layout(&spec(Stage::Mpt, 0.188, true, true));
+        let c = &both["configById"];
+        let grains = &c["Plot!grains"];
+        assert_eq!(
+            (grains["minXValue"].as_f64(), grains["maxXValue"].as_f64()),
+            (Some(0.0), Some(0.188))
+        );
+        assert_eq!(grains["maxYValue"].as_f64(), Some(0.0605));
+        assert_eq!(c["Plot!profile"]["maxYValue"].as_f64(), Some(0.0605));
+        assert_eq!(c["Plot!event_heights"]["minYValue"].as_f64(), Some(0.0));
+        // u' and v' apart, each labelled with its unit
+        let u = c["Plot!fluctuations"]["paths"].to_string();
+        let v = c["Plot!fluctuations_v"]["paths"].to_string();
+        assert!(u.contains("state.uf[2]") && !u.contains("state.vf"), "{u}");
+        assert!(v.contains("state.vf[2]") && !v.contains("state.uf"), "{v}");
+        assert!(v.contains("v' (m/s) grain 0"), "{v}");
+        // every series of every plot has a label with a unit in brackets
+        // (N and the event marks: counts, named)
+        for (id, panel) in c.as_object().unwrap() {
+            for p in panel["paths"].as_array().into_iter().flatten() {
+                let label = p["label"].as_str().unwrap_or_else(|| panic!("{id}: {p}"));
+                assert!(label.contains(" ("), "{id}: {label}");
+            }
+            if panel.get("legendDisplay").is_some() {
+                assert_eq!(panel["legendDisplay"], "floating", "{id}");
+            }
+        }
+        let spt = layout(&spec(Stage::Spt, 0.2, false, false)).to_string();
+        assert!(
+            !spt.contains("grains 0-2") && spt.contains("of the grain"),
+            "{spt}"
+        );
+        // N(t): marks larger than the line
+        let ex = layout(&LayoutSpec {
+            exchange: true,
+            ..spec(Stage::Mpt, 0.188, false, false)
+        });
+        let n = &ex["configById"]["Plot!exchange"]["paths"];
+        assert!(n[1]["lineSize"].as_f64() > n[0]["lineSize"].as_f64());
     }
 }

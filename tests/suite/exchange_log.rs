@@ -59,6 +59,13 @@ fn an_exchange_log_follows_the_grains_the_bed_sets() {
     assert!(summary.completed());
     let stage = metadata(&bytes, "bedload.stage.mpt");
     assert_eq!(stage["exchange"], "rate");
+    // the summary counts every pick-up the log holds, entrainments included
+    let pickups = mpt_messages(&bytes)
+        .iter()
+        .filter(|(t, _)| t == "/mpt/pickup")
+        .count() as u64;
+    assert!(pickups > 0);
+    assert_eq!(summary.mpt.as_ref().unwrap().pickups, pickups);
     let lambda = num(&stage, "lambda");
     // MODEL §15: 14.12 /s at n_b = 47, 14.42 /s at n_b = 48
     assert!(

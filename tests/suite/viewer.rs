@@ -176,15 +176,16 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
     }
     let (state, bed) = (state.expect("a state"), bed.expect("a bed contact"));
     let (coll, flow) = (coll.expect("a collision"), flow.expect("a flow profile"));
-    let checks: [(&str, &str, f64); 8] = [
-        ("Plot!heights", "grain 2", state.y[2]),
-        ("Plot!velocities", "grain 0", state.u[0]),
-        ("Plot!fluctuations", "u' grain 1", state.uf[1]),
-        ("Plot!event_heights", "/mpt/bed.y", bed.y),
-        ("Plot!event_heights", "/mpt/collision.yi", coll.yi),
-        ("Plot!event_velocities", "/mpt/bed.v_out", bed.v_out),
-        ("Plot!stress", "/mpt/flow.tau_wall", flow.tau_wall),
-        ("Plot!stress", "/mpt/flow.drag", flow.drag),
+    let checks: [(&str, &str, f64); 9] = [
+        ("Plot!heights", "y (m) grain 2", state.y[2]),
+        ("Plot!velocities", "u (m/s) grain 0", state.u[0]),
+        ("Plot!fluctuations", "u' (m/s) grain 1", state.uf[1]),
+        ("Plot!fluctuations_v", "v' (m/s) grain 0", state.vf[0]),
+        ("Plot!event_heights", "bed contact y (m)", bed.y),
+        ("Plot!event_heights", "particle collision yi (m)", coll.yi),
+        ("Plot!event_velocities", "v_out (m/s)", bed.v_out),
+        ("Plot!stress", "tau_wall (Pa)", flow.tau_wall),
+        ("Plot!stress", "drag (Pa)", flow.drag),
     ];
     for (id, label, want) in checks {
         let panel = report["panels"][id]
@@ -279,10 +280,10 @@ fn exchange_log_in_the_viewer(look: &std::path::Path, dir: &std::path::Path) {
     let panel = report["panels"]["Plot!exchange"]
         .as_str()
         .unwrap_or_else(|| panic!("no N(t) panel: {text}"));
-    let shown = legend_value(panel, "N").unwrap_or_else(|| panic!("no N in {panel:?}"));
+    let shown = legend_value(panel, "N (grains)").unwrap_or_else(|| panic!("no N in {panel:?}"));
     assert_eq!(shown, n, "N(t) panel at 5 s: {panel:?}");
     let heights = report["panels"]["Plot!heights"].as_str().unwrap_or("");
-    let y0 = legend_value(heights, "index 0").unwrap_or_else(|| panic!("{heights:?}"));
+    let y0 = legend_value(heights, "y (m) index 0").unwrap_or_else(|| panic!("{heights:?}"));
     assert_eq!(y0.to_bits(), state.y[0].to_bits(), "{heights:?}");
 }
 
@@ -372,6 +373,9 @@ fn the_exchange_viewer_channel_counts_what_the_data_channels_hold() {
     let (mut n, mut entrained, mut deposited) = (None, 0u64, 0u64);
     let (mut since_e, mut since_d) = (0u64, 0u64);
     let (mut frames, mut counts, mut marks) = (0, 0, [0, 0]);
+    // N(t) as a step: before a frame's count with events since the last,
+    // the last frame's count again at the frame's time (the step's foot)
+    let (mut last_n, mut feet, mut footed) = (None::<u64>, 0, false);
     // in time order, a frame's count after the data of its instant (the
     // writer may chunk the viewer channels apart from the data)
     let mut all: Vec<_> = mcap::MessageStream::new(&bytes)
@@ -418,6 +422,21 @@ fn the_exchange_viewer_channel_counts_what_the_data_channels_hold() {
                     .collect();
                 let n = n.expect("a state before the frame");
                 let t = m.log_time;
+                if since_e + since_d > 0 && meta["entrained_since"] + meta["deposited_since"] == 0 {
+                    assert!(!footed, "t = {t} ns: one foot per step");
+                    assert_eq!(Some(meta["N"]), last_n, "t = {t} ns: the foot");
+                    assert_eq!(meta["entrained"], entrained - since_e, "t = {t} ns");
+                    assert_eq!(meta["deposited"], deposited - since_d, "t = {t} ns");
+                    assert!(
+                        !meta.contains_key("N_entrainment") && !meta.contains_key("N_deposition")
+                    );
+                    (feet, footed) = (feet + 1, true);
+                    continue;
+                }
+                if since_e + since_d > 0 && last_n.is_some() {
+                    assert!(footed, "t = {t} ns: a step without its foot");
+                }
+                (last_n, footed) = (Some(n), false);
                 assert_eq!(meta["N"], n, "t = {t} ns");
                 assert_eq!(meta["entrained"], entrained, "t = {t} ns");
                 assert_eq!(meta["deposited"], deposited, "t = {t} ns");
@@ -437,7 +456,12 @@ fn the_exchange_viewer_channel_counts_what_the_data_channels_hold() {
             _ => {}
         }
     }
-    assert_eq!(counts, frames, "one count per particle frame");
+    assert_eq!(
+        counts,
+        frames + feet,
+        "one count per particle frame and step"
+    );
+    assert!(feet > 0, "no steps drawn");
     assert!(frames > 100, "{frames} frames");
     assert!(
         marks[0] > 0 && marks[1] > 0 && entrained > 0 && deposited > 0,

@@ -60,6 +60,7 @@ pub mod analysis;
 pub mod config;
 pub mod formulas;
 pub mod layouts;
+pub mod limits;
 pub mod log;
 pub mod output;
 pub mod physics;

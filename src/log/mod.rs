@@ -5,6 +5,7 @@
 pub mod complete;
 pub mod convert;
 pub mod encoding;
+pub mod ended;
 mod framing;
 pub mod layout;
 pub mod messages;
@@ -16,4 +17,5 @@ pub(crate) mod scene;
 pub mod schemas;
 pub mod summary;
 pub mod topics;
+pub mod verify;
 pub mod writer;

@@ -130,7 +130,7 @@ impl Output {
     /// `target` is one of them (the same file, also through a symlink or a
     /// hard link), before anything is touched. If the usual partial file
     /// is an input (`repair run.mcap.partial -o run.mcap`), the output is
-    /// written through another name beside it ([`guard::other_partial`]).
+    /// written through another name beside it (`guard::other_partial`).
     pub fn create_from(
         target: &Path,
         force: bool,

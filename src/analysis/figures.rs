@@ -418,7 +418,7 @@ fn snapshots_figure<DB: DrawingBackend>(
     y_label: &str,
 ) -> R {
     let area = with_caption(root, caption)?;
-    let d = r.d;
+    let d = r.run.d;
     let (l, ytop) = snapshot_extent(r);
     let (area, title_area) = {
         let (_, h) = area.dim_in_pixel();
@@ -491,7 +491,7 @@ fn snapshots_figure<DB: DrawingBackend>(
 /// Length of the control volume and top of the panels, in d (heights above
 /// the bed-sphere centres).
 fn snapshot_extent(r: &StageResult) -> (f64, f64) {
-    let d = r.d;
+    let d = r.run.d;
     let l = r.length.as_ref().map(|x| x.0 / d).unwrap_or_else(|| {
         r.snapshots
             .iter()
@@ -638,7 +638,12 @@ fn convergence_figure<DB: DrawingBackend>(
             let pts: Vec<(f64, f64)> = window_l1(r)
                 .into_iter()
                 .filter(|p| p.1.is_finite())
-                .map(|(w, v)| ((r.k0 - 1) as f64 * r.dt + (w as f64 + 1.0) * spw * r.dt, v))
+                .map(|(w, v)| {
+                    (
+                        (r.k0 - 1) as f64 * r.run.dt + (w as f64 + 1.0) * spw * r.run.dt,
+                        v,
+                    )
+                })
                 .collect();
             for p in &pts {
                 tmax = tmax.max(p.0);
@@ -1029,7 +1034,7 @@ fn snapshot_and_trajectory_figures(
             &sink.path("fig09_trajectories"),
             (1200u32, 600u32),
             |root: &_| {
-                trajectories_figure(root, &chosen, r.d, offset, &l.label, &caption, axis)
+                trajectories_figure(root, &chosen, r.run.d, offset, &l.label, &caption, axis)
             }
         )?;
     }
@@ -1212,7 +1217,7 @@ fn exchange_logs(
         .filter_map(|l| {
             let r = l.stage(Stage::Mpt)?;
             let x = r.exchange.as_ref()?;
-            let s = crate::analysis::exchange::summary(x, r.dt, r.length.as_ref().map(|l| l.0));
+            let s = crate::analysis::exchange::summary(x, r.run.dt, r.length.as_ref().map(|l| l.0));
             Some((l.label.as_str(), r, x, s))
         })
         .collect()
@@ -1252,7 +1257,7 @@ fn exchange_figures(
     for (name, title, xd, yd, f) in hists {
         let vals: Vec<Vec<f64>> = ex
             .iter()
-            .map(|(_, r, x, _)| x.lives.iter().map(|l| f(l, r.d)).collect())
+            .map(|(_, r, x, _)| x.lives.iter().map(|l| f(l, r.run.d)).collect())
             .collect();
         let hi = vals
             .iter()
@@ -1334,7 +1339,7 @@ fn exchange_series_figure<DB: DrawingBackend>(
             "mean q (m²/s)",
             &|w, r| {
                 let l = r.length.as_ref().map_or(f64::NAN, |l| l.0);
-                crate::formulas::transport_rate(r.d, w.sum_u / w.steps as f64, l)
+                crate::formulas::transport_rate(r.run.d, w.sum_u / w.steps as f64, l)
             },
         ),
     ];
@@ -1347,7 +1352,7 @@ fn exchange_series_figure<DB: DrawingBackend>(
                     .iter()
                     .filter(|w| w.steps > 0)
                     .map(|w| {
-                        let t = ((r.k0 - 1) + w.index * spw + w.steps) as f64 * r.dt;
+                        let t = ((r.k0 - 1) + w.index * spw + w.steps) as f64 * r.run.dt;
                         (t, val(w, r))
                     })
                     .filter(|p| p.1.is_finite())

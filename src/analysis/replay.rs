@@ -93,10 +93,8 @@ pub struct StageResult {
     pub snapshots: Vec<Snapshot>,
     /// Fig. 9 paths of every grain (up to 64) over the span (MPT only).
     pub trajectories: Vec<Trajectory>,
-    /// `Δt`, s.
-    pub dt: f64,
-    /// `d`, m.
-    pub d: f64,
+    /// The run's `d`, `Δt` and `u*` (the analyser's one record of them).
+    pub run: RunParams,
     /// First analysed step, `k0 = ⌊skip/Δt⌋ + 1`.
     pub k0: u64,
     /// The coupled column after `--skip` (MODEL.md §14; coupled runs).
@@ -125,8 +123,11 @@ impl StageResult {
     /// Transport rate `q = N·A3·d²·mean(u)/L`, m²/s.
     pub fn q(&self) -> Option<f64> {
         let (l, _) = self.length.as_ref()?;
-        let q =
-            crate::formulas::transport_rate(self.d, self.n_mean() * self.profile.mean_u_all(), *l);
+        let q = crate::formulas::transport_rate(
+            self.run.d,
+            self.n_mean() * self.profile.mean_u_all(),
+            *l,
+        );
         q.is_finite().then_some(q)
     }
 }
@@ -201,8 +202,7 @@ impl StageAcc {
                 step_gaps: 0,
                 snapshots: Vec::new(),
                 trajectories: Vec::new(),
-                dt: p.dt,
-                d: p.d,
+                run: *p,
                 k0,
                 flow: None,
                 turbulence: None,
@@ -308,7 +308,7 @@ impl StageAcc {
         self.r.t_last = s.t;
         self.r.steps += 1;
         self.r.max_particles = self.r.max_particles.max(s.id.len());
-        self.r.particle_seconds += s.id.len() as f64 * self.r.dt;
+        self.r.particle_seconds += s.id.len() as f64 * self.r.run.dt;
         if s.multi > 0 {
             self.r.coll.steps_multi += 1;
             self.r.coll.max_multi = self.r.coll.max_multi.max(s.multi);
@@ -427,10 +427,13 @@ impl StageAcc {
         self.tracker.done.check().map_err(spill_err)?;
         if self.r.length.is_none() && self.wrap_l.is_finite() {
             // Round to whole bed spacings (L = n_b·d).
-            let nb = f64::from(crate::formulas::bed_count(self.wrap_l, self.r.d));
-            self.r.length = Some((nb * self.r.d, "inferred from the first wrap of x".into()));
+            let nb = f64::from(crate::formulas::bed_count(self.wrap_l, self.r.run.d));
+            self.r.length = Some((
+                nb * self.r.run.d,
+                "inferred from the first wrap of x".into(),
+            ));
         }
-        self.r.duration = self.r.steps as f64 * self.r.dt;
+        self.r.duration = self.r.steps as f64 * self.r.run.dt;
         self.r.exchange = self.exchange.map(ExchangeAcc::finish);
         self.r.saltations = self.tracker.done;
         self.r.log_index = log_index;
@@ -652,7 +655,7 @@ impl<'o> Replay<'o> {
             let n_bed = self.stage_meta.get(s.name()).and_then(|r| r.n_bed);
             let mut r = a.finish(log_index)?;
             if let Some(ex) = &mut r.exchange {
-                let d = r.d;
+                let d = r.run.d;
                 ex.n_bed = n_bed.or_else(|| {
                     r.length
                         .as_ref()

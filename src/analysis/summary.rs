@@ -232,10 +232,9 @@ pub fn stage_summary(
             .turbulence
             .as_ref()
             .map(crate::analysis::flow::turbulence_summary),
-        exchange: r
-            .exchange
-            .as_ref()
-            .map(|x| crate::analysis::exchange::summary(x, r.dt, r.length.as_ref().map(|l| l.0))),
+        exchange: r.exchange.as_ref().map(|x| {
+            crate::analysis::exchange::summary(x, r.run.dt, r.length.as_ref().map(|l| l.0))
+        }),
     }
 }
 

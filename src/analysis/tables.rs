@@ -171,19 +171,18 @@ fn write_exchange(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
     for (label, r, x) in ex {
         let stage = r.stage.name();
         let spw = r.windows.steps_per_window;
-        let qk = r
-            .length
-            .as_ref()
-            .map_or(f64::NAN, |l| crate::formulas::transport_rate(r.d, 1.0, l.0));
+        let qk = r.length.as_ref().map_or(f64::NAN, |l| {
+            crate::formulas::transport_rate(r.run.d, 1.0, l.0)
+        });
         for win in &x.windows {
-            let t0 = ((r.k0 - 1) + win.index * spw) as f64 * r.dt;
+            let t0 = ((r.k0 - 1) + win.index * spw) as f64 * r.run.dt;
             let k = win.steps as f64;
             w.push(row![
                 stage = stage,
                 log = label,
                 window = win.index,
                 t_start_s = t0,
-                t_end_s = t0 + k * r.dt,
+                t_end_s = t0 + k * r.run.dt,
                 steps = win.steps,
                 mean_n = win.sum_n as f64 / k,
                 q_m2_s = qk * win.sum_u / k,
@@ -211,7 +210,7 @@ fn write_exchange(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
                 t_entrained_s = life.t_entrained,
                 t_deposited_s = life.t_deposited,
                 residence_s = life.residence(),
-                step_length_d = life.step_length / r.d,
+                step_length_d = life.step_length / r.run.d,
                 bed_contacts = u64::from(life.contacts),
                 shorter_than_one_saltation = life.short(),
             ])?;
@@ -485,12 +484,12 @@ fn push_window(
     l1_cumulative: f64,
 ) -> Result<(), AnalysisError> {
     let spw = r.windows.steps_per_window;
-    let t0 = ((r.k0 - 1) + x.index * spw) as f64 * r.dt;
+    let t0 = ((r.k0 - 1) + x.index * spw) as f64 * r.run.dt;
     let mu = mean(x.sum_u, x.total);
     // q = (samples per step)·A3·d²·ū / L
     let q = match &r.length {
         Some((len, _)) => {
-            crate::formulas::transport_rate(r.d, (x.total as f64 / x.steps as f64) * mu, *len)
+            crate::formulas::transport_rate(r.run.d, (x.total as f64 / x.steps as f64) * mu, *len)
         }
         None => f64::NAN,
     };
@@ -499,7 +498,7 @@ fn push_window(
         log = log,
         window = x.index,
         t_start_s = t0,
-        t_end_s = t0 + x.steps as f64 * r.dt,
+        t_end_s = t0 + x.steps as f64 * r.run.dt,
         steps = x.steps,
         complete = x.steps == spw,
         samples = x.total,

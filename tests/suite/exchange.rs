@@ -440,7 +440,7 @@ fn a_recorded_exchange_run_satisfies_both_identities() {
     let r = analyse_log(&p, 0, &opts(5.0), false).unwrap();
     let st = r.stage(Stage::Mpt).unwrap();
     let ex = st.exchange.as_ref().expect("an exchange log");
-    let s = summary(ex, st.dt, st.length.as_ref().map(|x| x.0));
+    let s = summary(ex, st.run.dt, st.length.as_ref().map(|x| x.0));
     assert_eq!(s.unexplained_grains, 0);
     assert!(s.lives_complete > 50, "{}", s.lives_complete);
     assert!(s.lives_cut_start > 0 && s.lives_cut_end > 0);

@@ -36,9 +36,10 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use crate::config::Config;
+use crate::log::metadata::RunRecord;
 use crate::log::metadata::{MetaError, SizingRecord, StageRecord};
 use crate::log::reader::{ReadError, Truncation};
-use crate::log::run::{RunInfo, RunRecordError};
+use crate::log::run::RunRecordError;
 use crate::log::topics::Stage;
 
 pub use accumulate::{Bins, Profile, Windows};
@@ -276,7 +277,7 @@ pub struct LogResult {
     /// Header `library`.
     pub library: Option<String>,
     /// `bedload.run`.
-    pub run: RunInfo,
+    pub run: RunRecord,
     /// The parameters read from the config.
     pub params: RunParams,
     /// The parameters of MODEL.md §12–§14 (absent in older logs).

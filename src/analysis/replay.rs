@@ -514,7 +514,7 @@ struct Replay<'o> {
     bins: Bins,
     wanted: Vec<Stage>,
     figures: bool,
-    run: Option<crate::log::run::RunInfo>,
+    run: Option<crate::log::metadata::RunRecord>,
     params: Option<RunParams>,
     flow_params: Option<FlowParams>,
     ex_params: Option<ExchangeParams>,

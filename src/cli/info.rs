@@ -14,9 +14,10 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use crate::config::Config;
+use crate::log::metadata::RunRecord;
 use crate::log::metadata::{MetaRecord, SizingRecord, StageRecord};
 use crate::log::reader::{Item, LogReader, Metadata};
-use crate::log::run::{check_run, RunInfo, RunRecordError};
+use crate::log::run::{check_run, RunRecordError};
 use crate::log::topics;
 use crate::output::describe_partial;
 
@@ -125,7 +126,7 @@ fn last_data(r: &LogReader) -> BTreeMap<&'static str, u64> {
 
 /// The `bedload.run` record, checked; without one, an error saying where
 /// the file is cut or what it is instead (another program's MCAP file).
-fn checked_run(r: &LogReader, metas: &[Metadata]) -> anyhow::Result<RunInfo> {
+fn checked_run(r: &LogReader, metas: &[Metadata]) -> anyhow::Result<RunRecord> {
     let run_meta = metas.iter().find(|m| m.name == topics::META_RUN);
     match (run_meta, r.truncation()) {
         (None, Some(t)) => Err(anyhow::Error::from(RunRecordError::NotBedload(format!(
@@ -149,11 +150,11 @@ fn checked_run(r: &LogReader, metas: &[Metadata]) -> anyhow::Result<RunInfo> {
 }
 
 /// Format, software, seed, preset and the key config values.
-fn print_run(run: &RunInfo) {
-    println!("format      {}", run.format);
-    println!("software    {}", run.software);
-    println!("seed        {}", run.seed);
-    println!("preset      {}", run.preset);
+fn print_run(run: &RunRecord) {
+    println!("format      {}", RunRecord::text(&run.format));
+    println!("software    {}", RunRecord::text(&run.software));
+    println!("seed        {}", RunRecord::text(&run.seed));
+    println!("preset      {}", RunRecord::text(&run.preset));
     let c: Config = match run.typed_config() {
         Ok(c) => c,
         Err(e) => {

@@ -27,52 +27,51 @@ pub enum RunRecordError {
     Meta(#[from] MetaError),
 }
 
-/// The `bedload.run` metadata, checked.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunInfo {
-    /// `format`.
-    pub format: String,
-    /// `software`.
-    pub software: String,
-    /// `seed`.
-    pub seed: String,
-    /// `preset`.
-    pub preset: String,
-    /// `config`, parsed.
-    pub config: serde_json::Value,
-}
-
-/// Checks the map of a `bedload.run` record (or its absence, `None`).
-pub fn check_run(meta: Option<&BTreeMap<String, String>>) -> Result<RunInfo, RunRecordError> {
+/// Checks the map of a `bedload.run` record (or its absence, `None`): its
+/// format is this build's and its config is JSON. The record is returned
+/// as read; [`RunRecord::config_json`] and [`RunRecord::typed_config`] read
+/// its config.
+pub fn check_run(meta: Option<&BTreeMap<String, String>>) -> Result<RunRecord, RunRecordError> {
     let m = meta.ok_or_else(|| RunRecordError::NotBedload(String::new()))?;
     let r = RunRecord::from_map(m)?;
-    let format = r.format.unwrap_or_default();
+    let format = r.format.as_deref().unwrap_or_default();
     if format != topics::FORMAT_VERSION {
         return Err(RunRecordError::UnknownFormat(if format.is_empty() {
             "(none)".to_string()
         } else {
-            format
+            format.to_string()
         }));
     }
-    let config = serde_json::from_str(r.config.as_deref().unwrap_or(""))
-        .map_err(|e| RunRecordError::BadConfig(e.to_string()))?;
-    Ok(RunInfo {
-        format,
-        software: r.software.unwrap_or_default(),
-        seed: r.seed.unwrap_or_default(),
-        preset: r.preset.unwrap_or_default(),
-        config,
-    })
+    r.config_value()?;
+    Ok(r)
 }
 
-impl RunInfo {
+impl RunRecord {
+    /// `config`, parsed (an error if it is not JSON).
+    fn config_value(&self) -> Result<serde_json::Value, RunRecordError> {
+        serde_json::from_str(self.config.as_deref().unwrap_or(""))
+            .map_err(|e| RunRecordError::BadConfig(e.to_string()))
+    }
+
+    /// `config` as JSON (`null` if it is not JSON, which [`check_run`]
+    /// refuses).
+    pub fn config_json(&self) -> serde_json::Value {
+        self.config_value().unwrap_or(serde_json::Value::Null)
+    }
+
     /// The logged config read through its own serde type (the crate's
     /// `Config`), an error naming the field that does not fit.
     pub fn typed_config<T: serde::de::DeserializeOwned>(&self) -> Result<T, RunRecordError> {
-        serde_path_to_error::deserialize(&self.config).map_err(|e| {
+        let v = self.config_value()?;
+        serde_path_to_error::deserialize(&v).map_err(|e| {
             let path = e.path().to_string();
             RunRecordError::ConfigType(format!("{path}: {}", e.into_inner()))
         })
+    }
+
+    /// A text key of the record, empty when absent.
+    pub fn text(key: &Option<String>) -> &str {
+        key.as_deref().unwrap_or_default()
     }
 }
 
@@ -151,6 +150,9 @@ mod tests {
         m.insert("config".into(), "{\"seed\": 3}".into());
         m.insert("seed".into(), "3".into());
         let r = check_run(Some(&m)).unwrap();
-        assert_eq!((r.seed.as_str(), r.config["seed"].as_u64()), ("3", Some(3)));
+        assert_eq!(
+            (RunRecord::text(&r.seed), r.config_json()["seed"].as_u64()),
+            ("3", Some(3))
+        );
     }
 }

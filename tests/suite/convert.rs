@@ -120,7 +120,7 @@ fn msgpack_and_json_logs_of_one_run_analyse_alike() {
         for (stage, v) in &sa {
             assert_close(v, &sb[stage], 1e-12, stage);
         }
-        assert_eq!(rb.run.config["log"]["encoding"], "json");
+        assert_eq!(rb.run.config_json()["log"]["encoding"], "json");
     }
 }
 

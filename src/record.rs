@@ -394,7 +394,10 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
                 }
                 self.framed.clear();
                 self.framed.extend(sys.grains.iter().map(|g| g.id));
-                let grains = sys.grains.iter().map(|g| (g.id, g.kin.x, g.kin.y));
+                let grains = sys
+                    .grains
+                    .iter()
+                    .map(|g| (g.id, g.kin.x, g.kin.y, g.kin.u.hypot(g.kin.v)));
                 let (frames, gone) = (&self.frames, &self.gone);
                 self.log
                     .write_encoded(ch, t, |out| frames.write(out, stamp, gone, grains))?;

@@ -14,7 +14,7 @@
 
 use serde_json::{json, Value};
 
-use super::scene::{Framing, EXCHANGE_ENTITY};
+use super::scene::{speed_legend, Framing, EXCHANGE_ENTITY};
 use super::topics::{Stage, TOPIC_MPT_FLOW, TOPIC_MPT_SCENE_EXCHANGE, TOPIC_MPT_SCENE_FLOW};
 
 /// Width of the following window of the heights, velocities and
@@ -223,8 +223,9 @@ fn three_d(spec: &LayoutSpec) -> Value {
         },
         "topics": topics,
         "foxglovePanelTitle": format!(
-            "{}: grains (orange), bed (grey){flow}, from the side; grid {} m; {shown}{count}",
+            "{}: grains, bed (grey){flow}, from the side; {}; grid {} m; {shown}{count}",
             s.to_uppercase(),
+            speed_legend(),
             f.grid_step
         ),
     })

@@ -199,22 +199,24 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
             "{id} {label}: shown {shown}, logged {want}"
         );
     }
-    // the two x-y plots of the current message: their series are listed
+    // the two x-y plots of the current message: their series are listed,
+    // labelled with their units
     for (id, path) in [
-        ("Plot!grains", "/mpt/state.y[:]"),
-        ("Plot!profile", "/mpt/flow.y[:]"),
+        ("Plot!grains", "y (m) at x (m)"),
+        ("Plot!profile", "y (m) at U (m/s)"),
     ] {
         let panel = report["panels"][id].as_str().unwrap_or("");
         assert!(panel.contains(path), "{id}: {panel:?}");
     }
 
-    // 4. the 3-D panel draws the grains (orange: GRAIN_COLOR, lit) and the
+    // 4. the 3-D panel draws the grains (yellow to red-orange by speed:
+    //    `scene::speed_color`, lit; every shade passes this test) and the
     //    mean flow line (blue: FLOW_COLOR) with its label; the bed and the
     //    grid are grey, the background white
     let shot = out_dir.join("panel-3D_scene.png");
     let grains = pixels_where(&shot, |r, g, b| r > g + 40 && g > b + 20);
     let line = pixels_where(&shot, |r, g, b| b > r + 80 && b > g + 40);
-    assert!(grains > 300, "{grains} orange pixels in {}", shot.display());
+    assert!(grains > 300, "{grains} grain pixels in {}", shot.display());
     assert!(line > 300, "{line} blue pixels in {}", shot.display());
 
     // 5. an exchange log (MODEL.md §15) with its shipped layout: the N(t)

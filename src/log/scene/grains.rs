@@ -1,14 +1,60 @@
 //! The grains' scene: one sphere per grain (with its id, when labelled),
-//! written per frame without re-allocating.
+//! coloured by its speed on a fixed scale ([`speed_color`]), written per
+//! frame without re-allocating.
 
 use std::fmt::Write as _;
 
 use super::*;
 
+/// Top of the grains' colour scale, m/s: a grain at this speed or faster is
+/// [`FAST_COLOR`], at rest [`SLOW_COLOR`] (a fixed scale, so that a colour
+/// means one speed in every log and at every time; saltating grains of the
+/// paper's case move at about 1 m/s).
+pub const SPEED_SCALE: f64 = 2.0;
+/// Colour of a grain at rest: yellow.
+pub const SLOW_COLOR: Color = Color {
+    r: 0.98,
+    g: 0.78,
+    b: 0.25,
+    a: 1.0,
+};
+/// Colour of a grain at [`SPEED_SCALE`] or faster: red-orange.
+pub const FAST_COLOR: Color = Color {
+    r: 0.80,
+    g: 0.20,
+    b: 0.05,
+    a: 1.0,
+};
+
+/// The colour of a grain moving at `speed` (m/s): linear from
+/// [`SLOW_COLOR`] at 0 to [`FAST_COLOR`] at [`SPEED_SCALE`] (a speed that is
+/// not a number: slow).
+pub fn speed_color(speed: f64) -> Color {
+    let f = if speed.is_nan() {
+        0.0
+    } else {
+        (speed / SPEED_SCALE).clamp(0.0, 1.0) as f32
+    };
+    let mix = |a: f32, b: f32| a + (b - a) * f;
+    Color {
+        r: mix(SLOW_COLOR.r, FAST_COLOR.r),
+        g: mix(SLOW_COLOR.g, FAST_COLOR.g),
+        b: mix(SLOW_COLOR.b, FAST_COLOR.b),
+        a: 1.0,
+    }
+}
+
+/// The legend line of the colour scale (in the bed scene's note).
+pub fn speed_legend() -> String {
+    format!(
+        "grain colour: speed 0 m/s (yellow) to {SPEED_SCALE} m/s and above (red-orange), linear"
+    )
+}
+
 /// The entity of one moving grain: `grain/ID` with its id in the metadata, a
-/// sphere at `(x, 0, y)` and, with `labels`, its id as a text label just
-/// above it.
-fn grain_entity(t: Time, d: f64, labels: bool, id: u32, x: f64, y: f64) -> Entity {
+/// sphere at `(x, 0, y)` coloured by its `speed` (m/s) and, with `labels`,
+/// its id as a text label just above it.
+fn grain_entity(t: Time, d: f64, labels: bool, id: u32, x: f64, y: f64, speed: f64) -> Entity {
     let mut e = entity(
         t,
         format!("grain/{id}"),
@@ -23,7 +69,7 @@ fn grain_entity(t: Time, d: f64, labels: bool, id: u32, x: f64, y: f64) -> Entit
                 y: d as f32,
                 z: d as f32,
             },
-            color: GRAIN_COLOR,
+            color: speed_color(speed),
         }],
         vec![Text {
             pose: Pose::at(x, 0.0, label_height(y, d)),
@@ -45,17 +91,20 @@ fn label_height(y: f64, d: f64) -> f64 {
     y + 0.75 * d
 }
 
+/// A grain of a frame: id, x, y (m) and speed (m/s).
+pub type FrameGrain = (u32, f64, f64, f64);
+
 /// One frame of moving grains, one entity per grain (`grain_entity`).
 pub fn grains_scene(
     t: Time,
     d: f64,
     labels: bool,
-    grains: impl Iterator<Item = (u32, f64, f64)>,
+    grains: impl Iterator<Item = FrameGrain>,
 ) -> SceneUpdate {
     SceneUpdate {
         deletions: [],
         entities: grains
-            .map(|(id, x, y)| grain_entity(t, d, labels, id, x, y))
+            .map(|(id, x, y, s)| grain_entity(t, d, labels, id, x, y, s))
             .collect(),
     }
 }
@@ -70,6 +119,9 @@ enum Slot {
     SphereZ,
     LabelX,
     LabelZ,
+    Red,
+    Green,
+    Blue,
 }
 
 /// Writes [`grains_scene`] frames as JSON, byte for byte what `serde_json`
@@ -98,11 +150,14 @@ impl GrainFrames {
         const SEC: u64 = 7_303_030_303_031;
         const NSEC: u32 = 707_070_707;
         const ID: u32 = 3_717_171_717;
-        const FLOATS: [(f32, Slot); 4] = [
+        const FLOATS: [(f32, Slot); 7] = [
             (1_212_121.0, Slot::SphereX),
             (1_313_131.0, Slot::SphereZ),
             (1_414_141.0, Slot::LabelX),
             (1_515_151.0, Slot::LabelZ),
+            (1_616_161.0, Slot::Red),
+            (1_717_171.0, Slot::Green),
+            (1_818_181.0, Slot::Blue),
         ];
         let mut e = grain_entity(
             Time {
@@ -114,9 +169,13 @@ impl GrainFrames {
             ID,
             0.0,
             0.0,
+            0.0,
         );
         e.spheres[0].pose.position.x = FLOATS[0].0;
         e.spheres[0].pose.position.z = FLOATS[1].0;
+        e.spheres[0].color.r = FLOATS[4].0;
+        e.spheres[0].color.g = FLOATS[5].0;
+        e.spheres[0].color.b = FLOATS[6].0;
         if let Some(text) = e.texts.first_mut() {
             text.pose.position.x = FLOATS[2].0;
             text.pose.position.z = FLOATS[3].0;
@@ -136,8 +195,8 @@ impl GrainFrames {
         }
         marks.sort_by_key(|m| m.0);
         let mut pieces = Vec::new();
-        // sec, nsec, the id (entity id, metadata, label), the positions
-        if marks.len() != if labels { 9 } else { 6 } {
+        // sec, nsec, the id (entity id, metadata, label), the positions, the colour
+        if marks.len() != if labels { 12 } else { 9 } {
             marks.clear();
         }
         let mut from = 0;
@@ -171,7 +230,7 @@ impl GrainFrames {
         out: &mut Vec<u8>,
         t: Time,
         gone: &[u32],
-        grains: impl Iterator<Item = (u32, f64, f64)>,
+        grains: impl Iterator<Item = FrameGrain>,
     ) {
         let d = self.diameter;
         let start = out.len();
@@ -199,12 +258,7 @@ impl GrainFrames {
     }
 
     /// The frame's entities by the template.
-    fn write_entities(
-        &self,
-        out: &mut Vec<u8>,
-        t: Time,
-        grains: impl Iterator<Item = (u32, f64, f64)>,
-    ) {
+    fn write_entities(&self, out: &mut Vec<u8>, t: Time, grains: impl Iterator<Item = FrameGrain>) {
         let d = self.diameter;
         out.extend_from_slice(self.head.as_bytes());
         // integers as serde_json writes them (itoa), each formatted once
@@ -214,13 +268,14 @@ impl GrainFrames {
             itoa::Buffer::new(),
         );
         let (sec, nsec) = (sec.format(t.sec).as_bytes(), nsec.format(t.nsec).as_bytes());
-        for (k, (id, x, y)) in grains.enumerate() {
+        for (k, (id, x, y, speed)) in grains.enumerate() {
             if k > 0 {
                 out.push(b',');
             }
             let id = idb.format(id).as_bytes();
             let (sx, sz) = (x as f32, y as f32);
             let (lx, lz) = (x as f32, label_height(y, d) as f32);
+            let c = speed_color(speed);
             for (piece, slot) in &self.pieces {
                 out.extend_from_slice(piece.as_bytes());
                 let float = match slot {
@@ -241,6 +296,9 @@ impl GrainFrames {
                     Some(Slot::SphereZ) => sz,
                     Some(Slot::LabelX) => lx,
                     Some(Slot::LabelZ) => lz,
+                    Some(Slot::Red) => c.r,
+                    Some(Slot::Green) => c.g,
+                    Some(Slot::Blue) => c.b,
                 };
                 // writing a number into a Vec cannot fail
                 let _ = serde_json::to_writer(&mut *out, &float);
@@ -269,7 +327,7 @@ mod tests {
         let f = GrainFrames::new(0.004, false);
         let t = Time { sec: 3, nsec: 5 };
         let mut out = Vec::new();
-        f.write(&mut out, t, &[2, 9], [(4u32, 0.1, 0.006)].into_iter());
+        f.write(&mut out, t, &[2, 9], [(4u32, 0.1, 0.006, 1.0)].into_iter());
         let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
         let del = v["deletions"].as_array().unwrap();
         assert_eq!(del.len(), 2);
@@ -284,12 +342,12 @@ mod tests {
         assert_eq!(v["entities"][0]["id"], "grain/4");
         // without grains gone, the frame is the plain one
         let (mut a, mut b) = (Vec::new(), Vec::new());
-        f.write(&mut a, t, &[], [(4u32, 0.1, 0.006)].into_iter());
-        f.write_entities(&mut b, t, [(4u32, 0.1, 0.006)].into_iter());
+        f.write(&mut a, t, &[], [(4u32, 0.1, 0.006, 1.0)].into_iter());
+        f.write_entities(&mut b, t, [(4u32, 0.1, 0.006, 1.0)].into_iter());
         assert_eq!(a, b);
     }
 
-    fn both(d: f64, labels: bool, t: Time, grains: &[(u32, f64, f64)]) -> (String, String) {
+    fn both(d: f64, labels: bool, t: Time, grains: &[FrameGrain]) -> (String, String) {
         let scene = grains_scene(t, d, labels, grains.iter().copied());
         let serde = serde_json::to_string(&scene).unwrap();
         let mut fast = Vec::new();
@@ -299,7 +357,7 @@ mod tests {
 
     #[test]
     fn grain_frames_are_byte_for_byte_serde_json() {
-        type Case = (f64, Time, Vec<(u32, f64, f64)>);
+        type Case = (f64, Time, Vec<FrameGrain>);
         let cases: [Case; 5] = [
             (0.004, Time { sec: 0, nsec: 0 }, vec![]),
             (
@@ -308,7 +366,7 @@ mod tests {
                     sec: 1,
                     nsec: 10_000_000,
                 },
-                vec![(0, 0.0786, 0.0179)],
+                vec![(0, 0.0786, 0.0179, 0.93)],
             ),
             (
                 0.004,
@@ -322,6 +380,7 @@ mod tests {
                             k * 7 + 1,
                             0.1 + f64::from(k) * 0.0123456789,
                             0.002 + f64::from(k) * 1e-4,
+                            f64::from(k) * 0.061,
                         )
                     })
                     .collect(),
@@ -332,12 +391,18 @@ mod tests {
                     sec: u64::MAX / 2,
                     nsec: 999_999_999,
                 },
-                vec![(u32::MAX, 2686.123456, 1e-9), (5, -0.0, 1e30)],
+                vec![
+                    (u32::MAX, 2686.123456, 1e-9, -1.0),
+                    (5, -0.0, 1e30, f64::INFINITY),
+                ],
             ),
             (
                 0.004,
                 Time { sec: 7, nsec: 5 },
-                vec![(3, f64::NAN, f64::INFINITY), (4, 1e-45, 3.4e38)],
+                vec![
+                    (3, f64::NAN, f64::INFINITY, f64::NAN),
+                    (4, 1e-45, 3.4e38, 1e-300),
+                ],
             ),
         ];
         for ((d, t, grains), labels) in cases.iter().flat_map(|c| [(c, true), (c, false)]) {
@@ -358,6 +423,31 @@ mod tests {
         }
     }
 
+    #[test]
+    fn grains_are_coloured_by_speed_on_the_fixed_scale() {
+        let c = |s: f64| speed_color(s);
+        assert_eq!((c(0.0).r, c(0.0).g), (SLOW_COLOR.r, SLOW_COLOR.g));
+        assert!((c(SPEED_SCALE).g - FAST_COLOR.g).abs() < 1e-6);
+        assert!((c(9.0).b - FAST_COLOR.b).abs() < 1e-6);
+        assert!(c(0.5).g > c(1.0).g && c(1.0).g > c(1.5).g);
+        assert_eq!(c(f64::NAN).g, SLOW_COLOR.g);
+        let mut out = Vec::new();
+        GrainFrames::new(0.004, false).write(
+            &mut out,
+            Time { sec: 0, nsec: 0 },
+            &[],
+            [(1, 0.1, 0.01, 0.0), (2, 0.1, 0.01, 1.0)].into_iter(),
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+        let g = |k: usize| {
+            v["entities"][k]["spheres"][0]["color"]["g"]
+                .as_f64()
+                .unwrap()
+        };
+        assert!(g(0) > g(1) + 0.2, "{} {}", g(0), g(1));
+        assert!(speed_legend().contains("2 m/s"));
+    }
+
     proptest::proptest! {
         #[test]
         fn grain_frames_match_serde_json_for_any_values(
@@ -365,7 +455,7 @@ mod tests {
             sec in 0u64..100_000,
             nsec in 0u32..1_000_000_000,
             labels in proptest::bool::ANY,
-            grains in proptest::collection::vec((proptest::num::u32::ANY, -1e4..1e4f64, 0.0..1.0f64), 0..12),
+            grains in proptest::collection::vec((proptest::num::u32::ANY, -1e4..1e4f64, 0.0..1.0f64, 0.0..5.0f64), 0..12),
         ) {
             let (serde, fast) = both(d, labels, Time { sec, nsec }, &grains);
             proptest::prop_assert_eq!(fast, serde);

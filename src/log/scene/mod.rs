@@ -183,14 +183,7 @@ pub struct SceneUpdate {
     pub entities: Vec<Entity>,
 }
 
-/// Moving grains: orange. Bed spheres: grey.
-pub const GRAIN_COLOR: Color = Color {
-    r: 0.93,
-    g: 0.55,
-    b: 0.14,
-    a: 1.0,
-};
-/// Bed colour.
+/// Bed spheres: grey (moving grains: by their speed, `speed_color`).
 pub const BED_COLOR: Color = Color {
     r: 0.55,
     g: 0.55,
@@ -306,9 +299,13 @@ mod tests {
         let want = serde_json::to_vec(&bed_scene(t, 0.004, 50, 0.2, &alone, place)).unwrap();
         assert!(back == want);
         // a scene without a note is left alone
-        let plain =
-            serde_json::to_vec(&grains_scene(t, 0.004, false, [(1, 0.1, 0.01)].into_iter()))
-                .unwrap();
+        let plain = serde_json::to_vec(&grains_scene(
+            t,
+            0.004,
+            false,
+            [(1, 0.1, 0.01, 0.5)].into_iter(),
+        ))
+        .unwrap();
         assert_eq!(renote_bed_scene(&plain, "json", true, 1), None);
         // a stage that is the longer one: no end mark
         let spt = StageNote {

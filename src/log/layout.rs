@@ -543,7 +543,7 @@ mod tests {
         let short = spec(Stage::Mpt, 0.2, false, false).framing();
         assert_eq!(short.width, 0.2);
         let long = spec(Stage::Mpt, 54.0, false, false).framing();
-        assert!((long.width - 1.2).abs() < 1e-12, "{}", long.width);
+        assert!((long.width - 0.4).abs() < 1e-12, "{}", long.width);
         // the camera sees the window: its width at the assumed aspect
         for f in [short, long] {
             let half_w = 0.5 * Framing::ASPECT * f.height;

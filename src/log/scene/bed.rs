@@ -8,8 +8,9 @@ use super::*;
 /// the camera and the grid, and by the bed scene for its notes.
 ///
 /// The window is the whole domain up to [`Framing::MAX_WINDOW_D`] grain
-/// diameters (1.2 m at d = 4 mm, where a grain is still about 6 pixels wide
-/// across a 1,900-pixel panel), else the first that much of it; its height
+/// diameters (0.4 m at d = 4 mm: a grain about 15 pixels wide across a
+/// 1,700-pixel panel, and the saltation layer a third of its height, so
+/// that hops can be followed), else the first that much of it; its height
 /// reaches `top` (the flow depth of a coupled run, whose profile is drawn,
 /// or [`Framing::LAYER_TOP_D`] diameters for the saltation layer).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,7 +31,7 @@ pub struct Framing {
 
 impl Framing {
     /// Widest window, grain diameters.
-    pub const MAX_WINDOW_D: f64 = 300.0;
+    pub const MAX_WINDOW_D: f64 = 100.0;
     /// Top of the window without a drawn flow profile, grain diameters.
     pub const LAYER_TOP_D: f64 = 8.0;
     /// Width over height of the 3-D panel the layouts assume (it spans the

@@ -12,7 +12,8 @@
 //! submitted twice, 4 s apart, with a time limit of one minute: the second
 //! copy is refused, naming the first, and leaves its log alone; the first
 //! is stopped by the time limit (SIGTERM), finishes its log and says
-//! `interrupted`, and the merge lists it to run again.
+//! `interrupted`, and the merge lists it to run again. Before that, a
+//! complete task rerun with `--force` and cancelled keeps its complete log.
 //!
 //! Every wait has a deadline. The test holds a lock file while it uses the
 //! cluster (another run of it waits) and stops the daemons at the end only
@@ -416,7 +417,61 @@ fn readme_recipe_on_a_real_slurm_survives_scancel_and_suspend() {
         );
     }
 
+    forced_rerun_cancelled_keeps_the_complete_log(dir, &wrap);
     duplicate_submission_and_time_limit();
+}
+
+/// Over the complete sweep, task 1 submitted again with `--force` and
+/// cancelled mid-run (`scancel`: SIGTERM): its complete log stays byte for
+/// byte, the stopped rerun's finished file is `base-seed2.stopped.mcap`,
+/// the task's row stays `ok` naming it, `info` names it, and the merge
+/// passes, noting it.
+fn forced_rerun_cancelled_keeps_the_complete_log(dir: &Path, wrap: &str) {
+    let log = dir.join("sweep/base-seed2.mcap");
+    let before = sha256(&log);
+    let forced = format!("{wrap} --force");
+    let job = sbatch(
+        dir,
+        &[
+            "--array=1",
+            "--cpus-per-task=2",
+            "-o",
+            "force-%A_%a.out",
+            "--wrap",
+            &forced,
+        ],
+    );
+    wait_for("the forced rerun to start writing", PATIENCE, || {
+        std::fs::metadata(dir.join("sweep/base-seed2.mcap.partial")).is_ok_and(|m| m.len() > 0)
+    });
+    let c = run_bounded(30, dir, "scancel", &[&format!("{job}_1")]);
+    assert!(c.status.success(), "{}", text(&c));
+    wait_gone(dir, &job);
+    let out = std::fs::read_to_string(dir.join(format!("force-{job}_1.out"))).unwrap();
+    assert_eq!(sha256(&log), before, "the complete log was replaced: {out}");
+    assert!(
+        out.contains("was kept, the stopped rerun's log is sweep/base-seed2.stopped.mcap"),
+        "the forced rerun's Slurm output: {out}"
+    );
+    assert!(dir.join("sweep/base-seed2.stopped.mcap").is_file());
+    let row = std::fs::read_to_string(dir.join("sweep/manifest-task-1.csv")).unwrap();
+    assert!(
+        row.contains(",ok,") && row.contains("base-seed2.stopped.mcap"),
+        "{row}"
+    );
+    let info = run_in(dir, &["info", "sweep/base-seed2.mcap"]);
+    let it = text(&info);
+    assert!(
+        it.contains("complete file, complete run") && it.contains("base-seed2.stopped.mcap holds"),
+        "{it}"
+    );
+    let m = run_in(dir, &["sweep", "plan.toml", "--out", "sweep", "--merge"]);
+    let mt = text(&m);
+    assert_eq!(m.status.code(), Some(0), "{mt}");
+    assert!(
+        mt.contains("base-seed2.stopped.mcap holds a later run"),
+        "{mt}"
+    );
 }
 
 /// The same entry submitted twice, 4 s apart, with a time limit of one

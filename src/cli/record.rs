@@ -167,7 +167,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let size = std::fs::metadata(&written).map(|m| m.len()).unwrap_or(0);
-    print_summary(&cfg, &summary, args, size, wall.elapsed());
+    print_summary(&cfg, &summary, &written, size, wall.elapsed());
     if let Some((stage, t)) = progress.stopped_at {
         eprintln!(
             "interrupted by {}: stopped in the {} stage at t = {} s; {} is finished and readable up to there",
@@ -187,7 +187,13 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wall: Duration) {
+fn print_summary(
+    cfg: &Config,
+    s: &RunSummary,
+    output: &std::path::Path,
+    size: u64,
+    wall: Duration,
+) {
     let d = cfg.particle.diameter;
     if let Some(z) = &s.sizing {
         print_sizing(cfg, z);
@@ -212,12 +218,12 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
     );
     println!(
         "output:  {} ({:.1} MB, {} data channels) in {:.2} s wall",
-        args.output.display(),
+        output.display(),
         size as f64 / 1e6,
         cfg.log.encoding.name(),
         wall.as_secs_f64()
     );
-    println!("viewer:  {}", viewer_hint(s, &args.output));
+    println!("viewer:  {}", viewer_hint(s, output));
 }
 
 /// The sizing of MODEL.md §8.2.

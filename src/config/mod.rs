@@ -6,14 +6,16 @@
 //! values. Its jobs are in its submodules: the built-in presets
 //! (`presets.rs`), reading a config from a file and overrides (`load.rs`),
 //! validation (`validate.rs`), the Table 1 consistency checks
-//! (`consistency.rs`) and the field documentation `bedload config` prints
-//! (`docs.rs`). What the physics is built from a config is in
+//! (`consistency.rs`), the field documentation `bedload config` prints
+//! (`docs.rs`) and the Markdown reference `bedload config --reference`
+//! writes (`reference.rs`). What the physics is built from a config is in
 //! [`crate::plan`].
 
 mod consistency;
 mod docs;
 mod load;
 mod presets;
+pub mod reference;
 mod validate;
 
 pub use docs::FIELD_DOCS;
@@ -69,7 +71,7 @@ pub struct Config {
     pub scaled: Option<ScaledConfig>,
 }
 
-/// A case by grain size and Shields number (issue 19): everything else is
+/// A case by grain size and Shields number: everything else is
 /// the paper's case in units of `d` and of `t_g = sqrt(d/((s − 1)·g))`, so
 /// every case has the paper's resolution and number of steps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

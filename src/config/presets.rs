@@ -156,7 +156,7 @@ impl Config {
     }
 
     /// Derive a scaled case's fields from `[scaled]` and `particle.diameter`
-    /// (issue 19; nothing without `[scaled]`): `u* = sqrt(θ·(s − 1)·g·d)`,
+    /// (nothing without `[scaled]`): `u* = sqrt(θ·(s − 1)·g·d)`,
     /// `τ* = θ`, `k_s = d`, `h`, `L0` in d, `Δt` and the durations in
     /// `t_g`, and the Table 1 consistency inputs of uniform flow
     /// (`I_e = u*²/(g·h)`, `U_m` the log law's depth mean).

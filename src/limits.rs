@@ -86,7 +86,7 @@ fn step_counts(c: &Config) -> Result<(), ConfigError> {
                 name,
                 value,
                 format!(
-                    "{field} / time.dt = {} s / {} s = {steps:.3e} steps, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take (README, Limits)",
+                    "{field} / time.dt = {} s / {} s = {steps:.3e} steps, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take (docs/robustness.md, Limits)",
                     num(duration),
                     num(c.time.dt)
                 ),
@@ -108,7 +108,7 @@ fn step_travel(c: &Config) -> Result<(), ConfigError> {
             field,
             value,
             format!(
-                "a flow that carries a grain at most {MAX_STEP_TRAVEL_D} d per step: the bulk velocity {:.4e} m/s × Δt {} s = {travel:.3e} d, and one step's contact search would pass as many bed spheres (README, Limits)",
+                "a flow that carries a grain at most {MAX_STEP_TRAVEL_D} d per step: the bulk velocity {:.4e} m/s × Δt {} s = {travel:.3e} d, and one step's contact search would pass as many bed spheres (docs/robustness.md, Limits)",
                 c.flow.bulk_velocity,
                 num(c.time.dt)
             ),
@@ -175,7 +175,7 @@ fn log_size(c: &Config, n: u32) -> Result<(), ConfigError> {
             field,
             value,
             format!(
-                "a log the disk can hold: this run's is estimated at {:.3e} bytes (at least {n} grains in the MPT stage), more than the {:.0e} bytes a run may write (README, Limits)",
+                "a log the disk can hold: this run's is estimated at {:.3e} bytes (at least {n} grains in the MPT stage), more than the {:.0e} bytes a run may write (docs/robustness.md, Limits)",
                 bytes, MAX_LOG_BYTES
             ),
         ));

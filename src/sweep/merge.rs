@@ -230,6 +230,23 @@ pub fn merge(entries: &[Entry], out: &Path) -> Result<MergeReport, SweepError> {
         let mut row = match entry_row(entry, &path, out) {
             Ok(row) => row,
             Err(NoRow::Missing(why)) => {
+                // No task manifest, but the entry's log is complete, of its
+                // config and undamaged (a local sweep's log, or a task's
+                // whose manifest was lost): its row is rebuilt from the
+                // log, as a task that reuses it does, so that a merge never
+                // drops a complete run from manifest.csv.
+                if !path.exists() {
+                    if let LogCheck::Complete(row) = inspect(entry) {
+                        let mut row = *row;
+                        row.note = format!(
+                            "no {}: the row is rebuilt from the complete log",
+                            path.display()
+                        );
+                        report.notes.push((entry.index, row.note.clone()));
+                        report.rows.push(row);
+                        continue;
+                    }
+                }
                 report.missing.push((entry.index, why));
                 continue;
             }

@@ -615,3 +615,42 @@ fn an_output_directory_is_refused_before_the_run() {
         assert!(text(&o).contains("is a directory"), "{cmd}: {}", text(&o));
     }
 }
+
+/// A merge over a local sweep (which writes no task manifests) keeps every
+/// complete run in `manifest.csv`, its row rebuilt from the log, and still
+/// reports an entry whose log is gone as missing.
+#[test]
+fn a_merge_over_a_local_sweep_keeps_its_complete_runs() {
+    let dir = TempDir::new().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("plan.toml"),
+        "preset = \"short\"\nseeds = [1, 2]\n[[cases]]\nname = \"a\"\noverrides = [\"spt.duration=2\", \"mpt.duration=1\"]\n",
+    )
+    .unwrap();
+    ok(&run_in(
+        d,
+        &["sweep", "plan.toml", "--out", "sweep", "--quiet"],
+    ));
+    let rows = |d: &Path| {
+        std::fs::read_to_string(d.join("sweep/manifest.csv"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .filter(|l| l.contains(",ok,"))
+            .count()
+    };
+    assert_eq!(rows(d), 2);
+    let merged = ok(&run_in(
+        d,
+        &["sweep", "plan.toml", "--out", "sweep", "--merge"],
+    ));
+    assert!(merged.contains("2 complete"), "{merged}");
+    assert!(merged.contains("rebuilt from the complete log"), "{merged}");
+    assert_eq!(rows(d), 2, "{merged}");
+    std::fs::remove_file(d.join("sweep/a-seed2.mcap")).unwrap();
+    let o = run_in(d, &["sweep", "plan.toml", "--out", "sweep", "--merge"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(text(&o).contains("missing: task 1"), "{}", text(&o));
+    assert_eq!(rows(d), 1);
+}

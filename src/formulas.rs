@@ -31,6 +31,14 @@ pub fn bed_count(length: f64, d: f64) -> u32 {
     (length / d).round() as u32
 }
 
+/// Colebrook & White's composite roughness height `k_s' = k_s + 3.3·ν/u*`,
+/// m (MODEL.md §17b): the fully rough `k_s` as `ν → 0`, the smooth wall's
+/// law `U/u* = (1/κ)·ln(z·u*/ν) + 5.5` as `k_s → 0`.
+pub fn transitional_roughness_height(roughness_height: f64, nu: f64, shear_velocity: f64) -> f64 {
+    // MODEL §17b: k_s' = k_s + 3.3·ν/u*
+    roughness_height + 3.3 * nu / shear_velocity
+}
+
 /// Roughness length of the rough-wall log law, `z0 = k_s·exp(−κ·A_r)`, m
 /// (MODEL.md §2, §12): the height above `y0` where `U` reaches zero.
 #[inline]

@@ -42,6 +42,7 @@ impl Plan for Config {
             gravity: self.fluid.gravity,
             sin_slope: self.particle.slope,
             protrusion_per_d: self.bed.protrusion,
+            lift_coefficient: self.lift_coefficient(),
         };
         Params {
             classes: ClassTable::single(GrainClass::new(d, &material)),
@@ -69,7 +70,7 @@ impl Plan for Config {
             self.flow.depth,
             self.flow.kappa,
             self.flow.log_law_constant,
-            self.flow.roughness_height,
+            self.effective_roughness_height(),
             self.particle.diameter,
             self.flow.cells_per_d,
         )

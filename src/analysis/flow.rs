@@ -29,7 +29,8 @@ pub struct FlowParams {
     pub kappa: f64,
     /// `A_r`.
     pub log_law_constant: f64,
-    /// `k_s`, m.
+    /// The roughness height of the log law in force, m: `k_s`, or §17b's
+    /// `k_s'` with `flow.roughness = "transitional"`.
     pub roughness_height: f64,
     /// `h` above `y0`, m.
     pub depth: f64,
@@ -47,7 +48,7 @@ impl FlowParams {
             run,
             kappa: c.flow.kappa,
             log_law_constant: c.flow.log_law_constant,
-            roughness_height: c.flow.roughness_height,
+            roughness_height: c.effective_roughness_height(),
             depth: c.flow.depth,
             zero_level: formulas::zero_level(d, c.flow.zero_level),
             density: c.fluid.density,

@@ -181,6 +181,18 @@ fn print_run(run: &RunInfo) {
         show(&c.log.flow_every),
         show(&c.flow.turbulence),
     );
+    if !c.flow.lift.is_none() || !c.flow.roughness.is_rough() {
+        // MODEL §17's options, named only when on (the paper's logs have neither)
+        println!(
+            "near bed    lift = {} (C_L = {}), roughness = {} (k_s+ = {:.1}, k_s' = {:.4e} m)",
+            show(&c.flow.lift),
+            c.lift_coefficient()
+                .map_or("–".to_string(), |v| v.to_string()),
+            show(&c.flow.roughness),
+            c.roughness_reynolds(),
+            c.effective_roughness_height(),
+        );
+    }
     println!(
         "durations   spt {} s, mpt {} s (configured)",
         show(&c.spt.duration),

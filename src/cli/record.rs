@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::config::ConfigSource;
 use super::signals::StopSignal;
 use crate::config::Config;
-use crate::config::CouplingMode;
+use crate::config::{CouplingMode, OptionName, RoughnessRegime};
 use crate::formulas::{self, TransportFormula};
 use crate::log::encoding::Encoding;
 use crate::log::topics::seconds;
@@ -113,6 +113,9 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
             c.input, c.value, c.unit, c.derived_from, c.derived, c.unit
         );
     }
+    if let Some(w) = cfg.roughness_warning() {
+        eprintln!("warning: {w}");
+    }
     // written as OUTPUT.partial, renamed into place once finished
     let inputs: Vec<&std::path::Path> = args.source.config.iter().map(|p| p.as_path()).collect();
     let mut out = Output::create_from(&args.output, args.force, &inputs)?;
@@ -205,6 +208,7 @@ fn print_summary(cfg: &Config, s: &RunSummary, args: &RecordArgs, size: u64, wal
         }
     }
     print_checks(cfg);
+    print_regime(cfg);
     println!(
         "log-law zero level: {} d below the crests (y0 = {} m); d = {d} m",
         cfg.flow.zero_level,
@@ -319,6 +323,26 @@ fn print_flow(name: &str, c: &StageCounts) {
             t.rms_u, t.rms_v, t.samples
         );
     }
+}
+
+/// The near-bed regime of the flow and the §17 options in force: `k_s+`,
+/// `k_s` and `k_s'`, and the lift.
+fn print_regime(cfg: &Config) {
+    println!(
+        "regime:  k_s+ = u*·k_s/ν = {:.1}, k_s = {} m, k_s' = {:.6e} m (flow.roughness = {}{}); lift = {}",
+        cfg.roughness_reynolds(),
+        cfg.flow.roughness_height,
+        cfg.effective_roughness_height(),
+        cfg.flow.roughness.name(),
+        match cfg.flow.roughness {
+            RoughnessRegime::Rough => ": k_s' = k_s",
+            RoughnessRegime::Transitional => ": k_s + 3.3·ν/u*",
+        },
+        match cfg.lift_coefficient() {
+            Some(c_l) => format!("{} (C_L = {c_l}), on in both stages", cfg.flow.lift.name()),
+            None => cfg.flow.lift.name(),
+        }
+    );
 }
 
 /// The Table 1 consistency checks (MODEL.md §9).

@@ -70,6 +70,10 @@ impl Config {
             config.validate_scaled()?;
             config.apply_scaling();
         }
+        // a lift in force is recorded with its coefficient (MODEL §17)
+        if !config.flow.lift.is_none() && config.flow.lift_coefficient.is_none() {
+            config.flow.lift_coefficient = Some(DEFAULT_LIFT_COEFFICIENT);
+        }
         config.validate()?;
         Ok(config)
     }

@@ -265,6 +265,8 @@ pub trait OptionName: Serialize + serde::de::DeserializeOwned + Sized {
 impl OptionName for CouplingMode {}
 impl OptionName for TurbulenceMode {}
 impl OptionName for ExchangeMode {}
+impl OptionName for LiftModel {}
+impl OptionName for RoughnessRegime {}
 
 /// Flow profile (§2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -304,6 +306,59 @@ pub struct FlowConfig {
     pub fluid_every: u32,
     /// "none" (paper) or "langevin" (§13).
     pub turbulence: TurbulenceMode,
+    /// Shear lift in free flight: "none" (the paper; absent from its logs)
+    /// or "wiberg-smith" (§17a).
+    #[serde(default, skip_serializing_if = "LiftModel::is_none")]
+    pub lift: LiftModel,
+    /// Lift coefficient `C_L` of §17a (unset: [`DEFAULT_LIFT_COEFFICIENT`];
+    /// recorded whenever the lift is on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lift_coefficient: Option<f64>,
+    /// Roughness regime of the log law: "rough" (§2, the paper; absent from
+    /// its logs) or "transitional" (§17b, `k_s' = k_s + 3.3·ν/u*`).
+    #[serde(default, skip_serializing_if = "RoughnessRegime::is_rough")]
+    pub roughness: RoughnessRegime,
+}
+
+/// Wiberg & Smith's lift coefficient, the default of `flow.lift_coefficient`
+/// (MODEL.md §17a).
+pub const DEFAULT_LIFT_COEFFICIENT: f64 = 0.2;
+
+/// Shear lift on a grain in free flight (MODEL.md §17a).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LiftModel {
+    /// No lift (the paper).
+    #[default]
+    None,
+    /// `½ρC_L·A2·d²·(w_T² − w_B²)` from the fluid at the grain's top and
+    /// bottom (Wiberg & Smith 1985).
+    WibergSmith,
+}
+
+impl LiftModel {
+    /// Whether the lift is off (the paper).
+    pub fn is_none(&self) -> bool {
+        *self == LiftModel::None
+    }
+}
+
+/// The roughness regime of the log law (MODEL.md §2, §17b).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RoughnessRegime {
+    /// Fully rough: `k_s` as given (the paper).
+    #[default]
+    Rough,
+    /// Colebrook–White's composite law: `k_s' = k_s + 3.3·ν/u*`.
+    Transitional,
+}
+
+impl RoughnessRegime {
+    /// Whether the regime is the fully rough one (the paper).
+    pub fn is_rough(&self) -> bool {
+        *self == RoughnessRegime::Rough
+    }
 }
 
 /// The bed (§4).
@@ -479,6 +534,54 @@ impl LogConfig {
 }
 
 impl Config {
+    /// The roughness Reynolds number `k_s+ = u*·k_s/ν` (MODEL.md §17b: of
+    /// the given `k_s`, whatever the regime).
+    pub fn roughness_reynolds(&self) -> f64 {
+        self.flow.shear_velocity * self.flow.roughness_height / self.fluid.kinematic_viscosity
+    }
+
+    /// The roughness height the log law and the column's wall use, m: `k_s`
+    /// when fully rough, `k_s' = k_s + 3.3·ν/u*` when transitional (MODEL.md
+    /// §17b).
+    pub fn effective_roughness_height(&self) -> f64 {
+        match self.flow.roughness {
+            RoughnessRegime::Rough => self.flow.roughness_height,
+            RoughnessRegime::Transitional => crate::formulas::transitional_roughness_height(
+                self.flow.roughness_height,
+                self.fluid.kinematic_viscosity,
+                self.flow.shear_velocity,
+            ),
+        }
+    }
+
+    /// The warning `bedload record` gives for a fully rough log law outside
+    /// its range (`k_s+ < 70` with `flow.roughness = "rough"`, MODEL.md §17b).
+    pub fn roughness_warning(&self) -> Option<String> {
+        let ks_plus = self.roughness_reynolds();
+        (self.flow.roughness == RoughnessRegime::Rough && ks_plus < 70.0).then(|| {
+            format!(
+                "k_s+ = u*·k_s/ν = {ks_plus:.1} is below 70, where the fully rough log law (flow.roughness = \"rough\") holds; flow.roughness = \"transitional\" uses k_s' = k_s + 3.3·ν/u* = {:.4e} m (MODEL.md §17b)",
+                crate::formulas::transitional_roughness_height(
+                    self.flow.roughness_height,
+                    self.fluid.kinematic_viscosity,
+                    self.flow.shear_velocity
+                )
+            )
+        })
+    }
+
+    /// `C_L` of the lift in force, `None` when the lift is off (MODEL.md §17a).
+    pub fn lift_coefficient(&self) -> Option<f64> {
+        match self.flow.lift {
+            LiftModel::None => None,
+            LiftModel::WibergSmith => Some(
+                self.flow
+                    .lift_coefficient
+                    .unwrap_or(DEFAULT_LIFT_COEFFICIENT),
+            ),
+        }
+    }
+
     /// The flow of this config.
     pub fn flow(&self) -> LogLaw {
         match self.flow.profile {
@@ -486,7 +589,7 @@ impl Config {
                 self.flow.shear_velocity,
                 self.flow.kappa,
                 self.flow.log_law_constant,
-                self.flow.roughness_height,
+                self.effective_roughness_height(),
                 self.particle.diameter,
                 self.flow.zero_level,
                 self.flow.depth,
@@ -592,6 +695,9 @@ mod tests {
         c.sizing.n_particles = Some(7);
         c.sizing.length = Some(0.188);
         c.exchange.max_particles = Some(188);
+        c.flow.lift = LiftModel::WibergSmith;
+        c.flow.lift_coefficient = Some(0.2);
+        c.flow.roughness = RoughnessRegime::Transitional;
         c.scaled = Some(ScaledConfig::paper_at(0.2));
         let mut have = Vec::new();
         keys(&toml::Table::try_from(&c).unwrap(), "", &mut have);

@@ -70,6 +70,9 @@ impl Config {
                 cells_per_d: 20.0,
                 fluid_every: 5,
                 turbulence: TurbulenceMode::None,
+                lift: LiftModel::None,
+                lift_coefficient: None,
+                roughness: RoughnessRegime::Rough,
             },
             bed: BedConfig {
                 rebound: ReboundModel::Stochastic,

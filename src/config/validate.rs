@@ -81,7 +81,18 @@ impl Config {
         positive("flow.roughness_height", self.flow.roughness_height)?;
         non_negative("flow.zero_level", self.flow.zero_level)?;
         non_negative("flow.energy_slope", self.flow.energy_slope)?;
-        positive("flow.bulk_velocity", self.flow.bulk_velocity)
+        positive("flow.bulk_velocity", self.flow.bulk_velocity)?;
+        if let Some(c_l) = self.flow.lift_coefficient {
+            // MODEL §17a: C_L ≥ 0 (0 is a lift of no force, for checking)
+            if !(c_l.is_finite() && c_l >= 0.0) {
+                return Err(out_of_range(
+                    "flow.lift_coefficient",
+                    c_l,
+                    "a finite number ≥ 0 (Wiberg & Smith: 0.2)",
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// `bed.*`, `collision.*`, `pickup.*` (MODEL.md §4, §5, §7).

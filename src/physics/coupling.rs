@@ -277,10 +277,8 @@ impl Coupling {
         for (i, (grain, &[_, u_seen])) in sys.grains.iter().zip(&known).enumerate() {
             let k = grain.kin;
             let [du, dv] = fluct.map_or([0.0, 0.0], |f| f[i]);
-            let seen = FluidSample {
-                u: u_seen + du,
-                v: dv,
-            };
+            // the drag only: the lift is vertical, no part of the source (§17a)
+            let seen = FluidSample::at_centre(u_seen + du, dv);
             let w = relative_velocity(&seen, &k);
             let class = p.class(grain.class);
             // f/ρ = s·A3·d³·K·C_D·|w|·(U_f − u)  (the drag term of Eq. 1 times the grain's mass)

@@ -8,6 +8,7 @@
 //! ([`WithFluctuations`], §13) answer it.
 
 use super::forces::FluidSample;
+use super::grain::GrainClass;
 use crate::formulas::LogLaw;
 
 /// The fluid a grain sees during a step: velocity as a function of height.
@@ -28,22 +29,36 @@ pub trait Flow {
     fn vertical_velocity(&self, _y: f64) -> f64 {
         0.0
     }
-    /// What the force law needs of the fluid at a grain centred at `y`.
+    /// What the force law needs of the fluid at a grain of class `c`
+    /// centred at `y`: with §17a's lift on, also the streamwise velocity at
+    /// its top and bottom, `U_f(y ± d/2)` of the same flow (turbulence's
+    /// `u'` and the coupled column's `ΔU` included, MODEL.md §17a).
     #[inline(always)]
-    fn sample(&self, y: f64) -> FluidSample {
+    fn sample(&self, c: &GrainClass, y: f64) -> FluidSample {
         FluidSample {
             u: self.velocity(y),
             v: self.vertical_velocity(y),
+            top_bottom: self.top_bottom(c, y),
         }
     }
     /// [`sample`](Flow::sample) at the height a step (or the rest of a
     /// step) starts from, with [`velocity_at_start`](Flow::velocity_at_start).
     #[inline(always)]
-    fn sample_at_start(&self, y: f64) -> FluidSample {
+    fn sample_at_start(&self, c: &GrainClass, y: f64) -> FluidSample {
         FluidSample {
             u: self.velocity_at_start(y),
             v: self.vertical_velocity(y),
+            top_bottom: self.top_bottom(c, y),
         }
+    }
+    /// `(U_f(y + d/2), U_f(y − d/2))` for a grain of class `c` when its
+    /// lift is on (MODEL.md §17a), `None` otherwise (nothing evaluated).
+    #[inline(always)]
+    fn top_bottom(&self, c: &GrainClass, y: f64) -> Option<(f64, f64)> {
+        c.lift_factor.map(|_| {
+            let half = 0.5 * c.diameter;
+            (self.velocity(y + half), self.velocity(y - half))
+        })
     }
 }
 

@@ -13,13 +13,29 @@ use super::grain::GrainClass;
 use super::grain::Kinematics;
 
 /// What the fluid is at a grain, as the force terms need it: the fluid
-/// velocity the grain sees at its centre, m/s.
+/// velocity the grain sees at its centre and, with §17a's lift, the
+/// streamwise velocity at its top and bottom, m/s.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FluidSample {
     /// Streamwise fluid velocity `U`, m/s.
     pub u: f64,
     /// Vertical fluid velocity `V`, m/s (zero in the mean flow, §2).
     pub v: f64,
+    /// `U_f(y + d/2)` and `U_f(y − d/2)`, m/s, when the lift is on (MODEL.md
+    /// §17a; the flow does not evaluate them otherwise).
+    pub top_bottom: Option<(f64, f64)>,
+}
+
+impl FluidSample {
+    /// A sample without §17a's top and bottom velocities.
+    #[inline(always)]
+    pub fn at_centre(u: f64, v: f64) -> FluidSample {
+        FluidSample {
+            u,
+            v,
+            top_bottom: None,
+        }
+    }
 }
 
 /// The fluid's velocity relative to the grain, `w = (U − u, V − v)`, and its
@@ -76,6 +92,22 @@ pub fn slope(c: &GrainClass) -> f64 {
     c.motion.gravity_x
 }
 
+/// Shear lift over the virtual mass, `K·C_L·(w_T² − w_B²)`, m/s², upward
+/// positive (MODEL.md §17a, Wiberg & Smith 1985), with `w_T = U_f(y + d/2) −
+/// u` and `w_B = U_f(y − d/2) − u`: towards the side where the fluid passes
+/// the grain faster, so a grain faster than the mean of the two is pushed
+/// down. Nothing is clipped. `None` when the lift is off or the sample has no
+/// top and bottom velocities.
+#[inline(always)]
+pub fn lift(c: &GrainClass, f: &FluidSample, k: &Kinematics) -> Option<f64> {
+    let factor = c.lift_factor?;
+    let (top, bottom) = f.top_bottom?;
+    // MODEL §17a: w_T = U_f(y + d/2) − u, w_B = U_f(y − d/2) − u
+    let w_t = top - k.u;
+    let w_b = bottom - k.u;
+    Some(factor * (w_t * w_t - w_b * w_b))
+}
+
 /// Accelerations `(du/dt, dv/dt)` of a grain of class `c` in state `k` in
 /// the fluid `f`: the sum of the terms (Eqs. 1–2 divided by the virtual
 /// mass). Inlined into each RK4 stage, so that one step is one function.
@@ -83,8 +115,12 @@ pub fn slope(c: &GrainClass) -> f64 {
 pub fn acceleration(c: &GrainClass, f: &FluidSample, k: &Kinematics) -> (f64, f64) {
     let w = relative_velocity(f, k);
     let (drag_x, drag_y) = drag(c, &w);
-    // Eqs. 1–2: drag + slope, drag − weight
-    (drag_x + slope(c), drag_y - submerged_weight(c))
+    // Eqs. 1–2: drag + slope, drag − weight (+ §17a's lift, vertical only)
+    let ay = drag_y - submerged_weight(c);
+    match lift(c, f, k) {
+        Some(l) => (drag_x + slope(c), ay + l),
+        None => (drag_x + slope(c), ay),
+    }
 }
 
 /// Terminal fall speed in still water, m/s: the `w` at which drag balances
@@ -124,6 +160,7 @@ mod tests {
                 gravity: 9.81,
                 sin_slope: 0.0,
                 protrusion_per_d: 0.2,
+                lift_coefficient: None,
             },
         )
     }
@@ -137,7 +174,7 @@ mod tests {
             u: 0.3,
             v: -0.1,
         };
-        let f = FluidSample { u: 1.0, v: 0.0 };
+        let f = FluidSample::at_centre(1.0, 0.0);
         let (ax, ay) = acceleration(&c, &f, &k);
         // by hand: w = (0.7, 0.1), |w| = sqrt(0.5); C_D|w| = 0.4|w| + 24e-6/0.005
         let speed = 0.5f64.sqrt();
@@ -156,7 +193,7 @@ mod tests {
             u: 1.0,
             v: 0.0,
         };
-        let (ax, ay) = acceleration(&c, &FluidSample { u: 1.0, v: 0.0 }, &k);
+        let (ax, ay) = acceleration(&c, &FluidSample::at_centre(1.0, 0.0), &k);
         assert_eq!(ax, 0.0);
         assert_eq!(ay, -submerged_weight(&c));
     }
@@ -171,7 +208,7 @@ mod tests {
             u: 0.0,
             v: -w,
         };
-        let (_, ay) = acceleration(&c, &FluidSample { u: 0.0, v: 0.0 }, &k);
+        let (_, ay) = acceleration(&c, &FluidSample::at_centre(0.0, 0.0), &k);
         assert!(ay.abs() < 1e-9, "{ay}");
     }
 }

@@ -25,13 +25,13 @@ fn derivative(c: &GrainClass, f: &FluidSample, k: &Kinematics) -> Kinematics {
 pub fn rk4_step<F: Flow>(c: &GrainClass, flow: &F, k: &Kinematics, h: f64) -> Kinematics {
     // the first stage at the state the step starts from, which the flow
     // may already know (Flow::sample_at_start)
-    let k1 = derivative(c, &flow.sample_at_start(k.y), k);
+    let k1 = derivative(c, &flow.sample_at_start(c, k.y), k);
     let s2 = k.add_scaled(&k1, 0.5 * h);
-    let k2 = derivative(c, &flow.sample(s2.y), &s2);
+    let k2 = derivative(c, &flow.sample(c, s2.y), &s2);
     let s3 = k.add_scaled(&k2, 0.5 * h);
-    let k3 = derivative(c, &flow.sample(s3.y), &s3);
+    let k3 = derivative(c, &flow.sample(c, s3.y), &s3);
     let s4 = k.add_scaled(&k3, h);
-    let k4 = derivative(c, &flow.sample(s4.y), &s4);
+    let k4 = derivative(c, &flow.sample(c, s4.y), &s4);
     let h6 = h / 6.0;
     Kinematics {
         x: k.x + h6 * (k1.x + 2.0 * k2.x + 2.0 * k3.x + k4.x),

@@ -103,6 +103,9 @@ pub struct GrainClass {
     /// The right side of Eq. 6 per unit volume over `ρ`, `(s − 1)·g·Δ_b`,
     /// m²/s²: a rebound whose `(s + C_M)·v_out²/2` does not exceed it stops.
     pub stop_energy: f64,
+    /// `K·C_L` of §17a's lift, 1/m, with `K` the drag's factor; `None` when
+    /// the lift is off (the force law then has no lift term at all).
+    pub lift_factor: Option<f64>,
 }
 
 /// The grain properties a class is built from (besides its diameter).
@@ -122,23 +125,28 @@ pub struct GrainMaterial {
     pub sin_slope: f64,
     /// Protrusion height `Δ_b` over the diameter (Eq. 6).
     pub protrusion_per_d: f64,
+    /// Lift coefficient `C_L` of §17a, `None` without lift.
+    pub lift_coefficient: Option<f64>,
 }
 
 impl GrainClass {
     /// The class of diameter `d` (m) of grains of `material`.
     pub fn new(d: f64, m: &GrainMaterial) -> GrainClass {
+        let motion = MotionCoefficients::new(
+            d,
+            m.density_ratio,
+            m.added_mass,
+            m.gravity,
+            m.sin_slope,
+            m.kinematic_viscosity,
+        );
         GrainClass {
             diameter: d,
             volume: A3 * d * d * d,
             drag_coefficient_inf: m.drag_coefficient_inf,
-            motion: MotionCoefficients::new(
-                d,
-                m.density_ratio,
-                m.added_mass,
-                m.gravity,
-                m.sin_slope,
-                m.kinematic_viscosity,
-            ),
+            // MODEL §17a: K·C_L, the same K as the drag's
+            lift_factor: m.lift_coefficient.map(|c_l| motion.drag_factor * c_l),
+            motion,
             virtual_mass: m.density_ratio + m.added_mass,
             // Eq. 6, right side: (s − 1)·g·Δ_b
             stop_energy: (m.density_ratio - 1.0) * m.gravity * (m.protrusion_per_d * d),
@@ -309,6 +317,7 @@ mod tests {
             gravity: 9.81,
             sin_slope: 0.0,
             protrusion_per_d: 0.2,
+            lift_coefficient: None,
         }
     }
 

@@ -870,6 +870,7 @@ mod tests {
                 gravity: p.gravity,
                 sin_slope: 0.0,
                 protrusion_per_d: 0.1,
+                lift_coefficient: None,
             },
         );
         class.motion.drag_factor = 0.0;
@@ -1093,5 +1094,72 @@ mod tests {
         for g in &sys.grains {
             assert!((0.0..l).contains(&g.kin.x), "x = {} not wrapped", g.kin.x);
         }
+    }
+
+    /// The first bed contact of one paper grain in one step of the paper's
+    /// log law, with or without §17a's lift, and the grain's start state.
+    fn paper_contact(lift: bool) -> (BedContact, Kinematics, Params, crate::formulas::LogLaw) {
+        let mut cfg = crate::config::Config::paper();
+        if lift {
+            cfg.flow.lift = crate::config::LiftModel::WibergSmith;
+            cfg.flow.lift_coefficient = Some(0.2);
+        }
+        let (p, flow) = (crate::plan::Plan::params(&cfg), cfg.flow());
+        let d = p.diameter();
+        // over the crest at x = 0.5 d past a sphere, coming down at 0.4 m/s
+        let start = Kinematics {
+            x: 0.3 * d,
+            y: d + 0.0004,
+            u: 0.6,
+            v: -0.4,
+        };
+        let mut sys = System {
+            step: 0,
+            dt: cfg.time.dt,
+            length: 47.0 * d,
+            grains: vec![Grain::new(0, start)],
+        };
+        let mut log = Log::default();
+        let mut rng = rand_pcg::Pcg64::new(1, 1);
+        Stepper::new()
+            .step(&mut sys, &p, &flow, &mut rng, &mut log)
+            .unwrap();
+        (log.bed[0].clone(), start, p, flow)
+    }
+
+    #[test]
+    fn a_lift_runs_bed_contact_lies_on_the_segment_to_the_lift_rk4_end() {
+        // MODEL §17a: the event search evaluates no force; it finds the
+        // contact on the straight segment to the step's RK4 end, which has
+        // the lift in every stage: so the contact instant and point are
+        // those of that segment, not of the segment without lift
+        let (e, start, p, flow) = paper_contact(true);
+        let c = p.class(0);
+        assert!(c.lift_factor.is_some());
+        let dt = crate::config::Config::paper().time.dt;
+        let end = rk4_step(c, &flow, &start, dt);
+        let r = e.t / dt;
+        assert!(r > 0.0 && r < 1.0, "r = {r}");
+        let x = start.x + r * (end.x - start.x);
+        let y = start.y + r * (end.y - start.y);
+        assert!((e.xu - x).abs() < 1e-12 && (e.y - y).abs() < 1e-12, "{e:?} vs ({x}, {y})");
+        // the contact is at distance d from a bed sphere's centre
+        let d = p.diameter();
+        let xk = (e.xu / d).round() * d;
+        let dist = ((e.xu - xk).powi(2) + e.y * e.y).sqrt();
+        assert!((dist - d).abs() < 1e-12 * d, "{dist} vs {d}");
+        // without lift the same grain meets the bed elsewhere, later
+        let (e0, ..) = paper_contact(false);
+        assert!(c.lift_factor.unwrap() > 0.0);
+        assert!(e0.t > e.t + 1e-7 || e0.t < e.t - 1e-7 || (e0.y - e.y).abs() > 1e-9, "{e0:?} {e:?}");
+        let lifted = end.v - rk4_step(&p0_class(&p), &flow, &start, dt).v;
+        assert!(lifted.abs() > 1e-3, "the lift moves the step's end: {lifted}");
+    }
+
+    /// The class of `p` with the lift taken away.
+    fn p0_class(p: &Params) -> crate::physics::grain::GrainClass {
+        let mut c = *p.class(0);
+        c.lift_factor = None;
+        c
     }
 }

@@ -9,6 +9,7 @@ mod docs;
 mod exchange;
 mod exchange_log;
 mod interop;
+mod lift;
 mod pin;
 mod properties;
 mod record_log;

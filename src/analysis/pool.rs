@@ -47,6 +47,11 @@ pub fn pool(logs: &[LogResult], stage: Stage) -> Option<Pooled<'_>> {
             (Some(a), Some(b)) => a.merge(b),
             _ => m.exchange = None,
         }
+        match (&mut m.lift, &r.lift) {
+            (Some(a), Some(b)) => a.merge(b),
+            (None, Some(b)) => m.lift = Some(b.clone()),
+            _ => {}
+        }
         match (&mut m.turbulence, &r.turbulence) {
             (Some(a), Some(b)) => a.merge(b),
             (None, Some(b)) => m.turbulence = Some(b.clone()),

@@ -19,6 +19,7 @@ use crate::analysis::decode::{
 use crate::analysis::events::{BedStats, CollisionStats};
 use crate::analysis::exchange::{ExchangeAcc, ExchangeParams, ExchangeResult, TrackerEffect};
 use crate::analysis::flow::{FlowAcc, FlowParams, TurbAcc};
+use crate::analysis::lift::{LiftAcc, LiftParams};
 use crate::analysis::saltation::{SaltationTracker, Saltations};
 use crate::analysis::{AnalysisError, LogResult, Options, RunParams};
 use crate::log::encoding::Encoding;
@@ -107,6 +108,8 @@ pub struct StageResult {
     pub flow_params: Option<FlowParams>,
     /// The statistics of MODEL.md §16 (MPT stage of exchange logs only).
     pub exchange: Option<ExchangeResult>,
+    /// The lift by height bin (MODEL.md §17a; logs with the lift on).
+    pub lift: Option<LiftAcc>,
 }
 
 impl StageResult {
@@ -148,6 +151,11 @@ struct StageAcc {
     exchange: Option<ExchangeAcc>,
     ex_params: Option<ExchangeParams>,
     deposited: Vec<u32>,
+    lift_params: Option<LiftParams>,
+    /// The last state's samples for the lift, `(bin, y, u, uf)`, held until
+    /// the `/mpt/flow` message of the same step (if any) has been read.
+    lift_pending: Vec<(Result<usize, bool>, f64, f64, f64)>,
+    lift_pending_step: u64,
 }
 
 fn steps_of(t: f64, dt: f64) -> f64 {
@@ -163,6 +171,7 @@ impl StageAcc {
         p: &RunParams,
         flow_params: Option<FlowParams>,
         ex_params: Option<ExchangeParams>,
+        lift_params: Option<LiftParams>,
         figures: bool,
     ) -> Result<Self, AnalysisError> {
         let spw = o.window / p.dt;
@@ -208,6 +217,12 @@ impl StageAcc {
                 turbulence: None,
                 flow_params,
                 exchange: None,
+                lift: lift_params.map(|lp| {
+                    // the column's deviation is known exactly only when
+                    // every update is logged (MODEL §17a)
+                    let exact = stage != Stage::Mpt || !lp.coupled || lp.every_update_logged;
+                    LiftAcc::new(bins, exact)
+                }),
             },
             k0,
             last_step: None,
@@ -224,6 +239,9 @@ impl StageAcc {
                 .then(|| ExchangeAcc::new(ex_params, k0, spw.round() as u64)),
             ex_params,
             deposited: Vec::new(),
+            lift_params,
+            lift_pending: Vec::new(),
+            lift_pending_step: 0,
         })
     }
 
@@ -344,6 +362,32 @@ impl StageAcc {
                 }
             }
         }
+        if self.lift_params.is_some() {
+            self.lift_samples(s);
+        }
+    }
+
+    /// The step's samples for the lift (MODEL §17a), kept until the
+    /// column's message of the same step, if any, is read.
+    fn lift_samples(&mut self, s: &StateBuf) {
+        self.flush_lift();
+        let (inv_d, off) = (self.inv_d, self.offset);
+        let bins = self.r.profile.bins;
+        let turbulent = s.uf.len() == s.y.len();
+        self.lift_pending_step = s.step;
+        self.lift_pending.extend((0..s.y.len()).map(|i| {
+            let uf = if turbulent { s.uf[i] } else { 0.0 };
+            (bins.locate(s.y[i] * inv_d - off), s.y[i], s.u[i], uf)
+        }));
+    }
+
+    /// The held lift samples into the lift table, with the deviation in force.
+    fn flush_lift(&mut self) {
+        if let (Some(p), Some(acc)) = (&self.lift_params, &mut self.r.lift) {
+            for (at, y, u, uf) in self.lift_pending.drain(..) {
+                acc.add(p, at, y, u, uf);
+            }
+        }
     }
 
     fn in_traj(&self, step: u64) -> bool {
@@ -407,6 +451,16 @@ impl StageAcc {
         if let Some(ex) = &mut self.exchange {
             ex.flow(m);
         }
+        if let Some(p) = self.lift_params {
+            // MODEL §17a: the latest message at or before a sample's step
+            if m.step > self.lift_pending_step {
+                self.flush_lift();
+            }
+            if let Some(acc) = &mut self.r.lift {
+                acc.flow(&p, m);
+            }
+            self.flush_lift();
+        }
         let spw = self.r.windows.steps_per_window;
         let k0 = self.k0;
         self.r
@@ -416,6 +470,7 @@ impl StageAcc {
     }
 
     fn finish(mut self, log_index: usize) -> Result<StageResult, AnalysisError> {
+        self.flush_lift();
         if let Some(f) = &mut self.r.flow {
             f.finish();
         }
@@ -515,6 +570,7 @@ struct Replay<'o> {
     params: Option<RunParams>,
     flow_params: Option<FlowParams>,
     ex_params: Option<ExchangeParams>,
+    lift_params: Option<LiftParams>,
     sizing: Option<SizingRecord>,
     stage_meta: BTreeMap<&'static str, StageRecord>,
     acc: [Option<StageAcc>; 2],
@@ -532,6 +588,7 @@ impl<'o> Replay<'o> {
             params: None,
             flow_params: None,
             ex_params: None,
+            lift_params: None,
             sizing: None,
             stage_meta: BTreeMap::new(),
             acc: [None, None],
@@ -546,7 +603,9 @@ impl<'o> Replay<'o> {
             let cfg: crate::config::Config = r.typed_config()?;
             let run = RunParams::from_config(&cfg)?;
             self.params = Some(run);
-            self.flow_params = Some(FlowParams::from_config(&cfg, run));
+            let fp = FlowParams::from_config(&cfg, run);
+            self.flow_params = Some(fp);
+            self.lift_params = LiftParams::from_config(&cfg, fp);
             self.ex_params = ExchangeParams::from_config(&cfg);
             self.run = Some(r);
         } else if m.name == topics::META_SIZING {
@@ -589,6 +648,7 @@ impl<'o> Replay<'o> {
                 &p,
                 self.flow_params,
                 self.ex_params,
+                self.lift_params,
                 self.figures,
             )?;
             *slot = Some(acc);

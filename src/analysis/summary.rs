@@ -143,6 +143,9 @@ pub struct StageSummary {
     /// Entrainment and deposition (MODEL.md §16; exchange logs only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub exchange: Option<crate::analysis::exchange::ExchangeSummary>,
+    /// The shear lift over the samples (MODEL.md §17a; logs with the lift on).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lift: Option<crate::analysis::lift::LiftSummary>,
 }
 
 /// Consecutive-window L1 distances (complete windows only), in order.
@@ -236,6 +239,7 @@ pub fn stage_summary(
             .exchange
             .as_ref()
             .map(|x| crate::analysis::exchange::summary(x, r.dt, r.length.as_ref().map(|l| l.0))),
+        lift: r.lift.as_ref().map(crate::analysis::lift::LiftAcc::summary),
     }
 }
 
@@ -338,6 +342,7 @@ fn definitions() -> BTreeMap<&'static str, &'static str> {
         ("q", "N * (pi/6) * d^2 * mean(u) / L; pooled: mean of the logs' q"),
         ("between_logs", "mean and sample standard deviation (ddof = 1) of the per-log values"),
         ("flow", "MODEL.md 14, coupled runs: /mpt/flow messages after --skip; tau_wall_share = mean tau_w/(rho u*^2), drag_share = mean grain drag/(rho u*^2); reduction_at = 1 - U_seen/U_log at [y/d, value] (nearest cell)"),
+        ("lift", "MODEL.md 17a, logs with flow.lift on: a_L = K*C_L*(w_T^2 - w_B^2) at each sample's (y, u, uf) from the logged config's log law (+ the latest /mpt/flow deviation, coupled); mean a_L/G_y, fractions below 0 and above G_y; exact = /mpt/flow logged at every column update"),
         ("turbulence", "MODEL.md 14, turbulent runs: rms of uf, vf over the samples; below_5d: bins with upper edge <= 5 d pooled, against sqrt(mean sigma^2) and mean R of MODEL.md 13 at the samples' end-of-step heights"),
     ])
 }

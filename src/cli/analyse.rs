@@ -289,7 +289,8 @@ fn analyse_group(
     let has_exchange = logs
         .iter()
         .any(|l| l.stages.iter().any(|r| r.exchange.is_some()));
-    let flow_tables = crate::analysis::flow::write_tables(dir, &logs)?;
+    let mut flow_tables = crate::analysis::flow::write_tables(dir, &logs)?;
+    flow_tables.extend(crate::analysis::lift::write_table(dir, &logs)?);
     let written = figures::write_all(dir, args.plots, &logs, &pooled, &o)?;
     let mut s = summary::build(&logs, &pooled, &o);
     super::provenance::complete_summary(&mut s, &logs, &sources);
@@ -374,6 +375,20 @@ fn print_stage(label: &str, stage: &str, st: &summary::StageSummary, partial: bo
             fmt_opt(t.rms_vf_over_target_below_5d),
             fmt_opt(t.correlation_below_5d),
             fmt_opt(t.target_r_below_5d),
+        );
+    }
+    if let Some(l) = &st.lift {
+        println!(
+            "{label} {stage}: lift (flow.lift on) mean a_L/G_y {}, negative in {} and above G_y in {} of {} samples{}",
+            fmt_opt(Some(l.mean_lift_over_g_y)),
+            fmt_opt(Some(l.fraction_negative)),
+            fmt_opt(Some(l.fraction_above_g_y)),
+            l.samples,
+            if l.exact {
+                ""
+            } else {
+                " (coupled, /mpt/flow not logged at every update: the column's deviation is the latest logged)"
+            }
         );
     }
     if let Some(x) = &st.exchange {

@@ -427,3 +427,47 @@ fn a_log_records_the_options_and_a_paper_log_has_none_of_them() {
         super::pin::physics_digest(&bytes)
     );
 }
+
+fn analyse_recorded(cfg: &Config) -> bedload::analysis::LogResult {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let (_, bytes) = record_to_bytes(cfg);
+    std::fs::write(&path, bytes).unwrap();
+    let o = bedload::analysis::Options::default();
+    bedload::analysis::analyse_log(&path, 0, &o, false).unwrap()
+}
+
+#[test]
+fn the_analyser_measures_the_lift_against_the_weight_of_a_coupled_turbulent_lift_run() {
+    // MODEL §17a: the lift table is there when the log's config has the
+    // lift on, and exact when /mpt/flow is logged at every column update
+    let plain = analyse_recorded(&short_config(2.0, 1.0, 4));
+    assert!(plain.stages.iter().all(|s| s.lift.is_none()));
+    let mut cfg = short_config(2.0, 2.0, 4);
+    cfg.flow.lift = LiftModel::WibergSmith;
+    cfg.flow.lift_coefficient = Some(0.2);
+    cfg.flow.coupling = bedload::config::CouplingMode::TwoWay;
+    cfg.flow.turbulence = bedload::config::TurbulenceMode::Langevin;
+    cfg.log.flow_every = cfg.flow.fluid_every;
+    let r = analyse_recorded(&cfg);
+    for s in &r.stages {
+        let l = s.lift.as_ref().expect("a lift table per stage");
+        assert!(l.exact, "{:?}", s.stage);
+        let sum = l.summary();
+        assert_eq!(sum.samples, s.samples());
+        // the grains mostly feel an upward lift well below their weight
+        assert!(
+            sum.mean_lift_over_g_y > 0.0 && sum.mean_lift_over_g_y < 1.0,
+            "{:?}: {sum:?}",
+            s.stage
+        );
+        assert!(sum.fraction_negative > 0.0 && sum.fraction_negative < 0.5, "{sum:?}");
+    }
+    // logged more sparsely, the coupled stage's table says it is not exact
+    cfg.log.flow_every = 10 * cfg.flow.fluid_every;
+    let r = analyse_recorded(&cfg);
+    let mpt = r.stage(bedload::Stage::Mpt).unwrap();
+    assert!(!mpt.lift.as_ref().unwrap().exact);
+    let spt = r.stage(bedload::Stage::Spt).unwrap();
+    assert!(spt.lift.as_ref().unwrap().exact, "clear water in SPT");
+}

@@ -1,7 +1,10 @@
-//! The cost of the combined model (MODEL.md §12–§13).
+//! The cost of the combined model (MODEL.md §12–§13) and of the near-bed
+//! options (§17).
 //!
 //! First, paired rounds of the whole run, physics alone (no log), in the
-//! four variants `paper`, `coupled`, `turbulent`, `combined`, at two sizes:
+//! variants `paper`, `coupled`, `turbulent`, `combined` and the paper case
+//! with §17's options, `lift` (`flow.lift = "wiberg-smith"`), `roughness`
+//! (`flow.roughness = "transitional"`) and `lift+rough` (both), at two sizes:
 //! the paper's sized N = 7, and N = 1,000 (`--particles 1000`, so the
 //! sizing gives the length at the paper's density; MPT 10 s instead of
 //! 100 s to keep a round short). Each variant's least time against the
@@ -33,7 +36,22 @@ fn paired(particles: u32) {
         .ok()
         .and_then(|r| r.parse().ok())
         .unwrap_or(default_rounds);
-    let names = ["paper", "coupled", "turbulent", "combined"];
+    // (name, preset, §17's options set on it)
+    let variants: [(&str, &str, &[&str]); 7] = [
+        ("paper", "paper", &[]),
+        ("coupled", "coupled", &[]),
+        ("turbulent", "turbulent", &[]),
+        ("combined", "combined", &[]),
+        ("lift", "paper", &["flow.lift=wiberg-smith"]),
+        ("roughness", "paper", &["flow.roughness=transitional"]),
+        (
+            "lift+rough",
+            "paper",
+            &["flow.lift=wiberg-smith", "flow.roughness=transitional"],
+        ),
+    ];
+    let names: Vec<&str> = variants.iter().map(|v| v.0).collect();
+    let n_var = variants.len();
     // BEDLOAD_BENCH_ONLY=coupled runs that variant alone (for a profiler)
     let only = std::env::var("BEDLOAD_BENCH_ONLY").ok();
     // BEDLOAD_BENCH_SET="flow.fluid_every=25 flow.cells_per_d=10" applies
@@ -54,20 +72,21 @@ fn paired(particles: u32) {
             "mpt.duration=10".to_string(),
         ]
     };
-    let cfgs: Vec<Config> = names
+    let cfgs: Vec<Config> = variants
         .iter()
-        .map(|n| {
+        .map(|(n, preset, options)| {
             let mut extra = size.clone();
+            extra.extend(options.iter().map(|o| o.to_string()));
             if *n != "paper" {
                 extra.extend(set.iter().cloned());
             }
-            Config::build(n, None, &extra).unwrap()
+            Config::build(preset, None, &extra).unwrap()
         })
         .collect();
-    let mut least = [f64::MAX; 4];
-    let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); 4];
+    let mut least = vec![f64::MAX; n_var];
+    let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); n_var];
     for round in 0..=rounds {
-        let mut t = [0.0; 4];
+        let mut t = vec![0.0; n_var];
         for (k, c) in cfgs.iter().enumerate() {
             if only.as_deref().is_some_and(|o| o != names[k]) {
                 continue;
@@ -80,15 +99,15 @@ fn paired(particles: u32) {
         if round == 0 {
             continue; // warm-up
         }
-        for k in 0..4 {
+        for k in 0..n_var {
             least[k] = least[k].min(t[k]);
             ratios[k].push(t[k] / t[0]);
         }
     }
-    for k in 0..4 {
+    for k in 0..n_var {
         ratios[k].sort_by(f64::total_cmp);
         eprintln!(
-            "physics alone, N = {particles}, {:9}: least {:.1} ms = {:.2}x the paper's least; per round median {:.2}x ({rounds} rounds)",
+            "physics alone, N = {particles}, {:10}: least {:.1} ms = {:.2}x the paper's least; per round median {:.2}x ({rounds} rounds)",
             names[k],
             least[k] * 1e3,
             least[k] / least[0],

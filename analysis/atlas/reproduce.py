@@ -45,7 +45,28 @@ VARIANTS = [
     ("exchange", ["bed.exchange=rate"], "entrainment and deposition in clear water (§15)"),
     ("exchange-coupled", ["bed.exchange=rate", "flow.coupling=two-way"],
      "entrainment and deposition with the coupled column (§12, §15)"),
+    ("immediate-s17", ["flow.lift=wiberg-smith", "flow.roughness=transitional"],
+     "the paper's model with shear lift (C_L = 0.2) and the transitional roughness law (§17)"),
+    ("exchange-coupled-s17", ["bed.exchange=rate", "flow.coupling=two-way", "flow.lift=wiberg-smith",
+                              "flow.roughness=transitional"],
+     "entrainment and deposition with the coupled column, shear lift and the transitional law (§12, §15, §17)"),
 ]
+# What each option of §17 moves on its own, and the sensitivity to C_L (not a fit: C_L stays
+# at Wiberg & Smith's 0.2 in the variants above), at three cases only: (name, overrides, label).
+PROBE_CASES = [(0.5, 0.06), (2, 0.08), (8, 0.30)]
+PROBES = [
+    ("immediate-lift", ["flow.lift=wiberg-smith"], "lift alone (C_L = 0.2)"),
+    ("immediate-rough", ["flow.roughness=transitional"], "transitional roughness alone"),
+    ("immediate-s17cl0.1", ["flow.lift=wiberg-smith", "flow.lift_coefficient=0.1", "flow.roughness=transitional"],
+     "§17 with C_L = 0.1"),
+    ("immediate-s17cl0.3", ["flow.lift=wiberg-smith", "flow.lift_coefficient=0.3", "flow.roughness=transitional"],
+     "§17 with C_L = 0.3"),
+]
+
+
+def is_exchange(variant: str) -> bool:
+    """The bed sets N (MODEL.md §15)."""
+    return variant.startswith("exchange")
 # The paper's constants (MODEL.md §9; the scaled preset keeps them)
 S, G, NU = 2.60, 9.81, 1.0e-6
 # Durations and spin-up, in t_g = sqrt(d/((s − 1)·g)) (the paper's 100 s of
@@ -93,6 +114,14 @@ def plan_text(cases: set[str] | None = None, seeds: list[int] | None = None, ext
                 over = [f"particle.diameter={d_mm / 1000:g}", f"scaled.shields={theta:g}"] + over_v + list(extra)
                 lines += ["", "[[cases]]", f'name = "{name}"',
                           "overrides = [" + ", ".join(f'"{o}"' for o in over) + "]"]
+    for variant, over_v, _ in PROBES:
+        for d_mm, theta in PROBE_CASES:
+            name = case_name(variant, d_mm, theta)
+            if cases is not None and name not in cases:
+                continue
+            over = [f"particle.diameter={d_mm / 1000:g}", f"scaled.shields={theta:g}"] + over_v + list(extra)
+            lines += ["", "[[cases]]", f'name = "{name}"',
+                      "overrides = [" + ", ".join(f'"{o}"' for o in over) + "]"]
     return "\n".join(lines) + "\n"
 
 
@@ -183,6 +212,11 @@ EXCHANGE_QUANTITIES = [
     ("q_star", "q* = ⟨q⟩/√((s−1)gd³)", ""),
     ("theta_f", "fluid Shields number θ_f", "coupled: from τ_w"),
     ("blocked_fraction", "fraction of candidates blocked", ""),
+]
+LIFT_QUANTITIES = [
+    ("lift_mean", "mean lift over weight a_L/G_y", "analyser, MPT samples"),
+    ("lift_negative", "fraction of samples with a_L < 0", ""),
+    ("lift_above", "fraction of samples with a_L > G_y", ""),
 ]
 
 
@@ -328,6 +362,11 @@ def collect(rows: list[dict], analysis: Path) -> list[dict]:
             for k in ("n_mean", "q_star", "theta_f", "blocked_fraction"):
                 if rec[k] is None:
                     rec[k] = math.nan
+            lift = st.get("lift") or {}
+            for k, key in (("lift_mean", "mean_lift_over_g_y"), ("lift_negative", "fraction_negative"),
+                           ("lift_above", "fraction_above_g_y")):
+                v = lift.get(key)
+                rec[k] = v if v is not None else math.nan
             out.append(rec)
     return out
 
@@ -340,14 +379,14 @@ def case_means(records: list[dict]) -> list[dict]:
     for case, rs in by.items():
         m = {"case": case, "variant": rs[0]["variant"], "d_mm": rs[0]["d_mm"], "theta": rs[0]["theta"],
              "seeds": len(rs)}
-        for k, _, _ in QUANTITIES + EXCHANGE_QUANTITIES:
+        for k, _, _ in QUANTITIES + EXCHANGE_QUANTITIES + LIFT_QUANTITIES:
             m[k], m[k + "_sd"] = mean_sd([r[k] for r in rs])
         out.append(m)
     return out
 
 
 def write_tables(records: list[dict], out: Path) -> None:
-    keys = [k for k, _, _ in QUANTITIES + EXCHANGE_QUANTITIES]
+    keys = [k for k, _, _ in QUANTITIES + EXCHANGE_QUANTITIES + LIFT_QUANTITIES]
     with open(out / "atlas.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["case", "variant", "d_mm", "theta", "seed", "quantity", "value"])
@@ -558,13 +597,13 @@ def build_report(records: list[dict], out: Path, t_sweep: float, t_total: float,
         lines += ["Case means ± sd between seeds (all cases and quantities: `output/cases.csv`; every seed:",
                   "`output/atlas.csv`):", "",
                   "| d (mm) | θ | U_s | ū | H_s/d | L_s/d | T_s/t_g | impacts/s | stop fraction | L/(U·T) |"
-                  + (" ⟨N⟩ | q* |" if variant != "immediate" else " N |"),
-                  "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if variant != "immediate" else "")]
+                  + (" ⟨N⟩ | q* |" if is_exchange(variant) else " N |"),
+                  "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if is_exchange(variant) else "")]
         for m in sorted(vm, key=lambda m: (m["d_mm"], m["theta"])):
             cells = [f"{m['d_mm']:g}", f"{m['theta']:.2f}"]
             for k in ("U_s", "u_mean", "H_s", "L_s", "T_s", "impacts", "stop_fraction", "LUT"):
                 cells.append(f"{fmt(m[k])} ± {fmt(m[k + '_sd'], 2)}")
-            if variant != "immediate":
+            if is_exchange(variant):
                 cells += [f"{fmt(m['n_mean'])} ± {fmt(m['n_mean_sd'], 2)}", f"{fmt(m['q_star'])} ± {fmt(m['q_star_sd'], 2)}"]
             else:
                 cells.append(fmt(m["n_mean"]))
@@ -655,7 +694,7 @@ def build_report(records: list[dict], out: Path, t_sweep: float, t_total: float,
             lines += ["", f"L_s = U_s·T_s checked: ⟨L⟩/(⟨L/T⟩·⟨T⟩) is {min(lut):.3f}–{max(lut):.3f} over the cases "
                       "(1 if every hop had the mean speed; above 1 where long hops are also the fast ones)."]
         lines.append("")
-        if variant != "immediate":
+        if is_exchange(variant):
             lines += exchange_section(vm, variant, out, rel)
     glance = ["## Verdicts at a glance", "",
               "Cases within a factor 1.5 of each relation (over its range), and how many the seed spread leaves",
@@ -670,8 +709,66 @@ def build_report(records: list[dict], out: Path, t_sweep: float, t_total: float,
         w = csv.writer(f)
         w.writerow(["variant", "quantity", "group", "a", "a_factor_se", "b", "se_b", "n"])
         w.writerows(fits_rows)
+    lines += s17_section(means)
     lines += limits_section()
     return "\n".join(lines) + "\n"
+
+
+def s17_section(means: list[dict]) -> list[str]:
+    """What lift and the transitional roughness law change (MODEL.md §17): the ratio with/without
+    of each quantity at every case both variants have, what each option moves alone, C_L's
+    sensitivity and the lift against the weight."""
+    by = {(m["variant"], m["d_mm"], m["theta"]): m for m in means}
+    pairs = [("immediate-s17", "immediate"), ("exchange-coupled-s17", "exchange-coupled")]
+    qs = [("U_s", "U_s"), ("u_mean", "ū"), ("H_s", "H_s"), ("L_s", "L_s"), ("stop_fraction", "stop fraction"),
+          ("q_star", "q*"), ("n_mean", "⟨N⟩")]
+    lines = ["## What lift and the roughness law change", "",
+             "Both options of MODEL.md §17 (shear lift with C_L = 0.2, Wiberg & Smith's value, not fitted; the",
+             "transitional law k_s' = k_s + 3.3ν/u*) against the same variant without them: the ratio",
+             "with/without of the case means, at each d and θ both were run at.", ""]
+    any_pair = False
+    for with_v, without_v in pairs:
+        keys = sorted((d, th) for (v, d, th) in by if v == with_v and (without_v, d, th) in by)
+        if not keys:
+            continue
+        any_pair = True
+        cols = [(k, lab) for k, lab in qs if is_exchange(with_v) or k not in ("q_star", "n_mean")]
+        lines += [f"### {with_v} / {without_v}", "",
+                  "| d (mm) | θ | " + " | ".join(lab for _, lab in cols) + " |",
+                  "|---|---|" + "---|" * len(cols)]
+        for d, th in keys:
+            a, b = by[(with_v, d, th)], by[(without_v, d, th)]
+            cells = [f"{d:g}", f"{th:.2f}"]
+            for k, _ in cols:
+                r = a[k] / b[k] if b[k] and b[k] == b[k] and a[k] == a[k] else math.nan
+                cells.append(fmt(r))
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    if not any_pair:
+        lines += ["(No case was run both with and without the options in this regeneration.)", ""]
+    # each option alone, and C_L
+    probes = [("immediate", "without §17"), ("immediate-lift", "lift alone"), ("immediate-rough", "roughness alone"),
+              ("immediate-s17cl0.1", "both, C_L = 0.1"), ("immediate-s17", "both, C_L = 0.2"),
+              ("immediate-s17cl0.3", "both, C_L = 0.3")]
+    rows = []
+    for d, th in PROBE_CASES:
+        for v, lab in probes:
+            m = by.get((v, d, th))
+            if m:
+                rows.append(f"| {d:g} | {th:.2f} | {lab} | {fmt(m['U_s'])} | {fmt(m['u_mean'])} | {fmt(m['H_s'])} | "
+                            f"{fmt(m['L_s'])} | {fmt(m['stop_fraction'])} | {fmt(m['lift_mean'])} | "
+                            f"{fmt(m['lift_negative'])} | {fmt(m['lift_above'])} |")
+    lines += ["### Which option moves what, and the sensitivity to C_L", "",
+              "The immediate variant at three cases, each option alone and both with C_L = 0.1, 0.2, 0.3",
+              "(case means). The last three columns are the lift-to-weight measures of the analyser",
+              "(MODEL.md §17a, `bedload analyse`'s `lift` table pooled over the MPT samples): the signed",
+              "mean of a_L/G_y and the fractions of samples with a_L < 0 and with a_L > G_y.", ""]
+    if rows:
+        lines += ["| d (mm) | θ | model | U_s | ū | H_s/d | L_s/d | stop fraction | a_L/G_y | a_L < 0 | a_L > G_y |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"] + rows + [""]
+    else:
+        lines += ["(The probe cases were not run in this regeneration.)", ""]
+    return lines
 
 
 GLANCE: list[tuple[str, str, str, int, int, int]] = []
@@ -748,7 +845,7 @@ def exchange_section(vm: list[dict], variant: str, out: Path, rel) -> list[str]:
         lines.append(f"- The model's own law, q* = a·(θ − 0.047)^b over all d: a = {fit['a']:.3g} (×/÷ {math.exp(fit['se_ln_a']):.2f}), "
                      f"b = {fit['b']:.2f} ± {fit['se_b']:.2f} (MPM: 8, 1.5).")
     lines.append("")
-    if variant == "exchange-coupled":
+    if variant.startswith("exchange-coupled"):
         lines += ["The coupled column's fluid Shields number at the bed, θ_f = τ_w/(ρ(s−1)gd), against the",
                   "pick-up rate's θ_c = 0.05 (Bagnold's hypothesis: the grains take up stress until θ_f falls to",
                   "the threshold):", "",
@@ -789,10 +886,13 @@ def limits_section() -> list[str]:
         "- The relations are fits to 3-D flume data; the model is a 2-D vertical slot over a single row",
         "  of equal spheres. Grains cannot pass each other sideways, so collisions are more frequent than",
         "  in 3-D at the same N per bed length, and the bed's pockets all have one geometry.",
-        "- There is no lift force and (in this atlas) no turbulence: grains leave the bed only by rebound",
-        "  and by the §7/§15 pick-up velocity, an assumption of the model (u = 0, v = u*).",
-        "- The rough-wall log law with k_s = d is outside its range for the smaller grains at low θ",
-        "  (k_s+ below 70); the model applies it there anyway, as the paper does for its case.",
+        "- Outside the §17 variants there is no lift force, and in this atlas there is no turbulence:",
+        "  grains leave the bed only by rebound and by the §7/§15 pick-up velocity, an assumption of the",
+        "  model (u = 0, v = u*), which the §17 variants keep (the lift acts in free flight only).",
+        "- Outside the §17 variants the rough-wall log law with k_s = d is used also where it is outside",
+        "  its range, for the smaller grains at low θ (k_s+ below 70), as the paper does for its case;",
+        "  the transitional law of §17b shifts the profile by a constant and cannot describe the buffer",
+        "  layer and viscous sublayer the smallest grains sit in (z+ ≈ 3–8 at k_s+ ≈ 11).",
         "- With N fixed by the sizing (immediate), per-grain quantities are the fair test; transport rates",
         "  are compared only where the bed sets N (exchange), and there they test the pick-up formula",
         "  (Nakagawa & Tsujimoto's coefficients, MODEL.md §15) as much as the saltation model.",

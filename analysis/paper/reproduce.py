@@ -57,10 +57,15 @@ VARIANTS = [
     ("combined", ["flow.coupling=two-way", "flow.turbulence=langevin"], "combined (§12 + §13)"),
     ("exchange", ["bed.exchange=rate"], "exchange (§15, clear water)"),
     ("exchange-coupled", ["bed.exchange=rate", "flow.coupling=two-way"], "exchange, coupled (§15 + §12)"),
+    ("s17", ["flow.lift=wiberg-smith", "flow.roughness=transitional"], "paper with lift and k_s' (§17)"),
+    ("exchange-s17", ["bed.exchange=rate", "flow.lift=wiberg-smith", "flow.roughness=transitional"],
+     "exchange with lift and k_s' (§15 + §17)"),
 ]
 EXCHANGE = ["exchange", "exchange-coupled"]
+# every variant where the bed sets N (the §17 one is compared in its own section)
+EXCHANGE_ALL = EXCHANGE + ["exchange-s17"]
 VARIANT_SKIP = 20.0
-VARIANT_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
+VARIANT_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
 # An independent implementation of MODEL.md §15 as written, whose values
 # came with the exchange model's specification:
 # paper case, seeds 1–3, 100 s of MPT analysed after 20 s. Compared with,
@@ -156,10 +161,11 @@ def main() -> int:
         logs = [str(work / "logs" / f"{name}-seed{s}.mcap") for s in seeds]
         run([bedload, "analyse", *logs, "-o", str(out / "variants" / name), "--plots", "png",
              "--skip", str(VARIANT_SKIP), "--snapshot-at", "50"])
-    variant_report = build_variants(out / "variants", seeds) + build_exchange(out / "variants", seeds)
+    variant_report = (build_variants(out / "variants", seeds) + build_exchange(out / "variants", seeds)
+                      + build_s17(out / "variants", seeds))
     # keep the committed output small: CSV (not Parquet) tables, and only the
     # summary and profile of the sensitivity cases (their logs are in --work)
-    keep_variant = {"summary.json", "profile.csv", "flow.csv", "flow_windows.csv", "turbulence.csv",
+    keep_variant = {"summary.json", "profile.csv", "lift.csv", "flow.csv", "flow_windows.csv", "turbulence.csv",
                     "collisions.csv", "fig10_existence_probability.png", "fig11_velocity_profile.png",
                     "fig13_flow_profile.png", "turbulence_profile.png", "exchange_windows.csv", "exchange_n.csv",
                     "exchange_series.png", "q_star_formulas.png"}
@@ -228,6 +234,72 @@ def svg_plot(path: Path, series: list[tuple[str, str, list[tuple[float, float]]]
     path.write_text("\n".join(o) + "\n")
 
 
+def build_s17(vdir: Path, seeds: list[int]) -> str:
+    """Lift and the transitional roughness law (MODEL.md §17) at the paper case: the sizing, the MPT
+    statistics and the profiles beside the variant without them, the lift against the weight, and
+    what the lift does to the pick-up (the share of lives shorter than one saltation)."""
+    pairs = [("paper", "s17"), ("exchange", "exchange-s17")]
+    if not all((vdir / n / "summary.json").exists() for p in pairs for n in p):
+        return ""
+    summ = {n: json.loads((vdir / n / "summary.json").read_text()) for p in pairs for n in p}
+    prof = {n: profile(vdir / n, "mpt") for p in pairs for n in p}
+    L = ["## Lift and the transitional roughness law (MODEL.md §17)\n",
+         f"The paper case with `flow.lift = \"wiberg-smith\"` (C_L = 0.2, Wiberg & Smith's value, not fitted) and "
+         f"`flow.roughness = \"transitional\"` (k_s' = k_s + 3.3ν/u*, 0.7 % above k_s here), {len(seeds)} seeds, "
+         f"beside the same variant without them, analysed with `--skip {VARIANT_SKIP:g}`. ± is the standard deviation "
+         "between seeds. MODEL.md §17a quotes an independent implementation (lift only, seeds 1–3): ū_p 0.986 → "
+         "1.057 m/s, N 7 → 7 (unrounded 7.38 → 6.88), mean hop height 3.01 → 3.95 d, the peak of p(y) from "
+         "1.00–1.25 d to 1.75–2.00 d, the mean lift 0.08–0.17 G_y.\n",
+         "| variant | N (exchange: ⟨N⟩) | ū_p SPT (m/s) | mean u MPT (m/s) | mean height MPT (d) | collisions /grain/s | "
+         "peak of p(y) (d) | mean a_L/G_y MPT | a_L < 0 | a_L > G_y |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+    label = {n: lab for n, _, lab in VARIANTS}
+    for pair in pairs:
+        for n in pair:
+            s = summ[n]
+            b = s["pooled"]["mpt"]["between_logs"]
+            ns = sorted({int(l["sizing"]["n_particles"]) for l in s["logs"]})
+            if n in EXCHANGE_ALL:
+                ns = [pm_list([l["stages"]["mpt"]["exchange"]["n_mean"] for l in s["logs"]], 2)]
+            up = mean_sd([float(l["sizing"]["mean_u_spt"]) for l in s["logs"]])
+            rows = [r for r in prof[n] if r["count"] >= MIN_COUNT]
+            peak = max(rows, key=lambda r: r["p_per_d"])["bin_centre_d"] if rows else math.nan
+            lift = [l["stages"]["mpt"].get("lift") for l in s["logs"]]
+            lift = [x for x in lift if x]
+            lm = mean_sd([x["mean_lift_over_g_y"] for x in lift]) if lift else (math.nan, math.nan)
+            ln = mean_sd([x["fraction_negative"] for x in lift]) if lift else (math.nan, math.nan)
+            la = mean_sd([x["fraction_above_g_y"] for x in lift]) if lift else (math.nan, math.nan)
+            L.append(f"| {label[n]} | {'/'.join(map(str, ns))} | {fmt(up[0], 4)} ± {fmt(up[1], 4)} | "
+                     f"{pm(b['mean_u'], 4)} | {pm(b['mean_height_d'], 2)} | {pm(b['collisions_per_particle_per_s'], 2)} | "
+                     f"{fmt(peak, 3)} | " + (f"{fmt(lm[0], 3)} ± {fmt(lm[1], 3)} | {fmt(ln[0], 3)} | {fmt(la[0], 4)} |"
+                                             if lift else "– | – | – |"))
+    # the pick-up: lives shorter than one saltation (deposited at their first contact)
+    L.append("")
+    for n in ("exchange", "exchange-s17"):
+        ex = [l["stages"]["mpt"]["exchange"] for l in summ[n]["logs"]]
+        short = sum(x["lives_short"] for x in ex)
+        complete = sum(x["lives_complete"] for x in ex)
+        share = 100 * short / complete if complete else math.nan
+        L.append(f"- {label[n]}: {short} of {complete} complete lives ({fmt(share, 3)} %) are shorter than one "
+                 "saltation, i.e. the grain deposits at its first contact (MODEL.md §15: 8–11 % without lift).")
+    L.append("")
+    # the profiles against the paper's Figs. 10–12 and against the variant without the options
+    mpt_p = [(label[n], VARIANT_COLORS[k], [(r["p_per_d"], r["bin_centre_d"]) for r in prof[n]])
+             for k, n in enumerate(("paper", "s17"))]
+    svg_plot(vdir / "s17_existence_probability.svg", mpt_p, "MPT existence probability, with and without §17",
+             "p (1/d)", "y/d (centre above bed-sphere centres)", f"{len(seeds)} seeds pooled, skip {VARIANT_SKIP:g} s")
+    mpt_u = [(label[n], VARIANT_COLORS[k], [(r["mean_u_m_s"], r["bin_centre_d"]) for r in prof[n]
+                                            if r["count"] >= MIN_COUNT]) for k, n in enumerate(("paper", "s17"))]
+    svg_plot(vdir / "s17_velocity_profile.svg", mpt_u, "MPT mean particle velocity, with and without §17",
+             "mean u (m/s)", "y/d", f"bins with at least {MIN_COUNT} samples")
+    L += ["![MPT existence probability with and without §17 (Fig. 10 analogue)](output/variants/s17_existence_probability.svg)\n",
+          "![MPT mean particle velocity with and without §17 (Fig. 11 analogue)](output/variants/s17_velocity_profile.svg)\n",
+          "The paper's Figs. 10–12 are of the model without lift; against them the §17 variant is the "
+          "model's prediction of what a lift changes, not a reproduction. The lift-to-weight table per "
+          "height bin is `output/variants/s17/lift.csv`.\n"]
+    return "\n".join(L) + "\n"
+
+
 def build_variants(vdir: Path, seeds: list[int]) -> str:
     """The six model variants side by side, with the paper's conclusions re-checked."""
     summ = {n: json.loads((vdir / n / "summary.json").read_text()) for n, _, _ in VARIANTS}
@@ -246,7 +318,7 @@ def build_variants(vdir: Path, seeds: list[int]) -> str:
         s = summ[n]
         b = s["pooled"]["mpt"]["between_logs"]
         ns = sorted({int(l["sizing"]["n_particles"]) for l in s["logs"]})
-        if n in EXCHANGE:
+        if n in EXCHANGE_ALL:
             ns = [pm_list([l["stages"]["mpt"]["exchange"]["n_mean"] for l in s["logs"]], 2)]
         up = mean_sd([float(l["sizing"]["mean_u_spt"]) for l in s["logs"]])
         qq = mean_sd([float(l["stages"]["mpt"]["q_over_q_b"]) for l in s["logs"]])

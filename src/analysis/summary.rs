@@ -235,10 +235,9 @@ pub fn stage_summary(
             .turbulence
             .as_ref()
             .map(crate::analysis::flow::turbulence_summary),
-        exchange: r
-            .exchange
-            .as_ref()
-            .map(|x| crate::analysis::exchange::summary(x, r.dt, r.length.as_ref().map(|l| l.0))),
+        exchange: r.exchange.as_ref().map(|x| {
+            crate::analysis::exchange::summary(x, r.run.dt, r.length.as_ref().map(|l| l.0))
+        }),
         lift: r.lift.as_ref().map(crate::analysis::lift::LiftAcc::summary),
     }
 }
@@ -374,11 +373,11 @@ fn log_summary(l: &LogResult, o: &Options) -> LogSummary {
         path: l.path.display().to_string(),
         file_bytes: l.file_len,
         library: l.library.clone(),
-        format: l.run.format.clone(),
-        software: l.run.software.clone(),
-        seed: l.run.seed.clone(),
-        preset: l.run.preset.clone(),
-        config: l.run.config.clone(),
+        format: l.run.format.clone().unwrap_or_default(),
+        software: l.run.software.clone().unwrap_or_default(),
+        seed: l.run.seed.clone().unwrap_or_default(),
+        preset: l.run.preset.clone().unwrap_or_default(),
+        config: l.run.config_json(),
         sizing: l.sizing.as_ref().map(MetaRecord::to_map),
         stage_metadata: l.stage_meta.iter().map(|(k, r)| (*k, r.to_map())).collect(),
         partial: l.truncation.is_some(),

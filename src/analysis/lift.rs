@@ -264,7 +264,12 @@ mod tests {
         let law = c.flow();
         let acc = LiftAcc::new(Bins::new(0.0, 10.0, 0.25).unwrap(), true);
         for (y, u) in [(0.004, 0.0), (0.006, 0.9), (0.0035, 0.3), (0.03, 1.6)] {
-            let k = Kinematics { x: 0.0, y, u, v: 0.0 };
+            let k = Kinematics {
+                x: 0.0,
+                y,
+                u,
+                v: 0.0,
+            };
             let a = lift(&class, &law.sample(&class, y), &k).unwrap();
             let r = acc.ratio(&p, y, u, 0.0);
             assert!((r - a / class.motion.gravity_y).abs() < 1e-12 * r.abs().max(1e-3));

@@ -164,17 +164,29 @@ fn steps_of(t: f64, dt: f64) -> f64 {
     (t / dt + 1e-9).floor()
 }
 
+/// What a stage's accumulator needs of the logged config besides the run's
+/// parameters (each absent when the config has no such option or is older).
+#[derive(Debug, Clone, Copy)]
+struct ConfigParams {
+    flow: Option<FlowParams>,
+    exchange: Option<ExchangeParams>,
+    lift: Option<LiftParams>,
+}
+
 impl StageAcc {
     fn new(
         stage: Stage,
         bins: Bins,
         o: &Options,
         p: &RunParams,
-        flow_params: Option<FlowParams>,
-        ex_params: Option<ExchangeParams>,
-        lift_params: Option<LiftParams>,
+        from_config: ConfigParams,
         figures: bool,
     ) -> Result<Self, AnalysisError> {
+        let ConfigParams {
+            flow: flow_params,
+            exchange: ex_params,
+            lift: lift_params,
+        } = from_config;
         let spw = o.window / p.dt;
         if (spw - spw.round()).abs() > 1e-6 * spw.max(1.0) || spw.round() < 1.0 {
             return Err(AnalysisError::Options(format!(
@@ -649,9 +661,11 @@ impl<'o> Replay<'o> {
                 self.bins,
                 self.o,
                 &p,
-                self.flow_params,
-                self.ex_params,
-                self.lift_params,
+                ConfigParams {
+                    flow: self.flow_params,
+                    exchange: self.ex_params,
+                    lift: self.lift_params,
+                },
                 self.figures,
             )?;
             *slot = Some(acc);

@@ -1124,7 +1124,7 @@ mod tests {
         Stepper::new()
             .step(&mut sys, &p, &flow, &mut rng, &mut log)
             .unwrap();
-        (log.bed[0].clone(), start, p, flow)
+        (log.bed[0], start, p, flow)
     }
 
     #[test]
@@ -1142,7 +1142,10 @@ mod tests {
         assert!(r > 0.0 && r < 1.0, "r = {r}");
         let x = start.x + r * (end.x - start.x);
         let y = start.y + r * (end.y - start.y);
-        assert!((e.xu - x).abs() < 1e-12 && (e.y - y).abs() < 1e-12, "{e:?} vs ({x}, {y})");
+        assert!(
+            (e.xu - x).abs() < 1e-12 && (e.y - y).abs() < 1e-12,
+            "{e:?} vs ({x}, {y})"
+        );
         // the contact is at distance d from a bed sphere's centre
         let d = p.diameter();
         let xk = (e.xu / d).round() * d;
@@ -1151,9 +1154,15 @@ mod tests {
         // without lift the same grain meets the bed elsewhere, later
         let (e0, ..) = paper_contact(false);
         assert!(c.lift_factor.unwrap() > 0.0);
-        assert!(e0.t > e.t + 1e-7 || e0.t < e.t - 1e-7 || (e0.y - e.y).abs() > 1e-9, "{e0:?} {e:?}");
+        assert!(
+            e0.t > e.t + 1e-7 || e0.t < e.t - 1e-7 || (e0.y - e.y).abs() > 1e-9,
+            "{e0:?} {e:?}"
+        );
         let lifted = end.v - rk4_step(&p0_class(&p), &flow, &start, dt).v;
-        assert!(lifted.abs() > 1e-3, "the lift moves the step's end: {lifted}");
+        assert!(
+            lifted.abs() > 1e-3,
+            "the lift moves the step's end: {lifted}"
+        );
     }
 
     /// The class of `p` with the lift taken away.

@@ -47,7 +47,12 @@ fn class(cfg: &Config) -> GrainClass {
 }
 
 fn state(y: f64, u: f64) -> Kinematics {
-    Kinematics { x: 0.0, y, u, v: 0.0 }
+    Kinematics {
+        x: 0.0,
+        y,
+        u,
+        v: 0.0,
+    }
 }
 
 #[test]
@@ -71,9 +76,18 @@ fn lift_acceleration_matches_every_point_of_the_vectors() {
         let k = state(f(p, "y"), f(p, "u"));
         let s = flow.sample(&c, k.y);
         let (top, bottom) = s.top_bottom.expect("the lift's heights are sampled");
-        let at = format!("y = {} d, u = {} u*", f(p, "y_over_d"), f(p, "u_over_u_star"));
+        let at = format!(
+            "y = {} d, u = {} u*",
+            f(p, "y_over_d"),
+            f(p, "u_over_u_star")
+        );
         close(top, f(p, "U_f_top"), 1e-12, &format!("U_f top at {at}"));
-        close(bottom, f(p, "U_f_bottom"), 1e-12, &format!("U_f bottom at {at}"));
+        close(
+            bottom,
+            f(p, "U_f_bottom"),
+            1e-12,
+            &format!("U_f bottom at {at}"),
+        );
         let a = lift(&c, &s, &k).unwrap();
         close(a, f(p, "lift_acceleration"), 1e-12, &format!("a_L at {at}"));
         close(
@@ -104,10 +118,16 @@ fn the_lift_pushes_towards_the_faster_side_and_a_fast_grain_down() {
         let mean = 0.5 * (top + bottom);
         // w_T² − w_B² = (U_T − U_B)·(U_T + U_B − 2u): the sign of (mean − u)
         for u in [0.0, 0.5 * mean, 0.999 * mean] {
-            assert!(lift(&c, &s, &state(y, u)).unwrap() > 0.0, "y = {y}, u = {u}");
+            assert!(
+                lift(&c, &s, &state(y, u)).unwrap() > 0.0,
+                "y = {y}, u = {u}"
+            );
         }
         for u in [1.001 * mean, 1.5 * mean, 3.0 * mean] {
-            assert!(lift(&c, &s, &state(y, u)).unwrap() < 0.0, "y = {y}, u = {u}");
+            assert!(
+                lift(&c, &s, &state(y, u)).unwrap() < 0.0,
+                "y = {y}, u = {u}"
+            );
         }
         assert!(lift(&c, &s, &state(y, mean)).unwrap().abs() < 1e-12);
         // upstream grains (u < 0) are lifted too: nothing is clipped
@@ -222,14 +242,22 @@ fn coupled_lift_sees_the_column_deviation_unclipped_below_the_log_laws_zero() {
     let grid = cfg.column_grid();
     let first = law.zero_level + grid.centre(0);
     let dev_first = profile.velocity(first) - law.velocity(first);
-    assert!(dev_first < 0.0, "the grains slow the column: ΔU_0 = {dev_first}");
+    assert!(
+        dev_first < 0.0,
+        "the grains slow the column: ΔU_0 = {dev_first}"
+    );
     // a grain low enough that its bottom lies below the log law's zero
     let y = law.zero_level + 0.5 * d + 0.01 * d;
     let s = profile.seen_by(0).sample(&c, y);
     let (top, bottom) = s.top_bottom.unwrap();
     assert!(y - 0.5 * d < law.zero_level + law.roughness_length());
     assert_eq!(law.velocity(y - 0.5 * d), 0.0);
-    close(bottom, dev_first, 1e-12, "U_f at the bottom, below the zero");
+    close(
+        bottom,
+        dev_first,
+        1e-12,
+        "U_f at the bottom, below the zero",
+    );
     assert!(bottom < 0.0, "not clipped: {bottom}");
     close(
         top,
@@ -241,9 +269,17 @@ fn coupled_lift_sees_the_column_deviation_unclipped_below_the_log_laws_zero() {
     let k = state(y, 0.2);
     let a = lift(&c, &s, &k).unwrap();
     let (wt, wb) = (top - k.u, bottom - k.u);
-    close(a, c.lift_factor.unwrap() * (wt * wt - wb * wb), 1e-12, "coupled a_L");
+    close(
+        a,
+        c.lift_factor.unwrap() * (wt * wt - wb * wb),
+        1e-12,
+        "coupled a_L",
+    );
     let a_clear = lift(&c, &law.sample(&c, y), &k).unwrap();
-    assert!((a - a_clear).abs() > 1e-3 * a_clear.abs(), "{a} vs {a_clear}");
+    assert!(
+        (a - a_clear).abs() > 1e-3 * a_clear.abs(),
+        "{a} vs {a_clear}"
+    );
 }
 
 /// The paper case at `d`, `θ` with `k_s = d` (the atlas's scaled case).
@@ -277,17 +313,35 @@ fn transitional_roughness_matches_the_vectors_in_the_law_and_the_column_wall() {
         close(rough.flow.shear_velocity, f(case, "u_star"), 1e-12, name);
         close(rough.roughness_reynolds(), f(case, "k_s_plus"), 1e-12, name);
         close(trans.roughness_reynolds(), f(case, "k_s_plus"), 1e-12, name);
-        assert_eq!(rough.effective_roughness_height(), rough.flow.roughness_height);
-        close(trans.effective_roughness_height(), f(case, "k_s_eff"), 1e-12, name);
+        assert_eq!(
+            rough.effective_roughness_height(),
+            rough.flow.roughness_height
+        );
+        close(
+            trans.effective_roughness_height(),
+            f(case, "k_s_eff"),
+            1e-12,
+            name,
+        );
         let d = rough.particle.diameter;
-        close(rough.flow().velocity(d), f(case, "U_at_y_d_rough"), 1e-12, name);
+        close(
+            rough.flow().velocity(d),
+            f(case, "U_at_y_d_rough"),
+            1e-12,
+            name,
+        );
         close(
             trans.flow().velocity(d),
             f(case, "U_at_y_d_transitional"),
             1e-12,
             name,
         );
-        close(rough.column_grid().z0, f(case, "column_wall_z0_rough"), 1e-12, name);
+        close(
+            rough.column_grid().z0,
+            f(case, "column_wall_z0_rough"),
+            1e-12,
+            name,
+        );
         close(
             trans.column_grid().z0,
             f(case, "column_wall_z0_transitional"),
@@ -321,7 +375,12 @@ fn the_column_without_grains_is_steady_at_the_transitional_law() {
     for j in 0..g.n {
         let y = y0 + g.centre(j);
         // the column's own log law is the transitional one
-        close(g.log_law(g.centre(j)), law.log_law(y), 1e-12, "the column's law");
+        close(
+            g.log_law(g.centre(j)),
+            law.log_law(y),
+            1e-12,
+            "the column's law",
+        );
         if g.centre(j) > 0.5 * d {
             worst = worst.max((col.u[j] / law.velocity(y) - 1.0).abs());
             shift = shift.max((col.u[j] / rough.flow().velocity(y) - 1.0).abs());
@@ -329,7 +388,10 @@ fn the_column_without_grains_is_steady_at_the_transitional_law() {
     }
     // the same agreement with the law in force as the paper's column has
     // (under 1 % above 0.5 d), and far from the fully rough law
-    assert!(worst < 0.01, "the clear column is {worst} from the transitional law");
+    assert!(
+        worst < 0.01,
+        "the clear column is {worst} from the transitional law"
+    );
     assert!(shift > 0.02, "and {shift} from the fully rough law");
     // one update without source leaves it where it is
     let before = col.u.clone();
@@ -363,7 +425,11 @@ fn the_options_are_validated_naming_the_field() {
     bad(&["flow.lift_coefficient=inf"], "flow.lift_coefficient");
     // a programmatic config is checked as well
     let mut c = paper_with_lift(f64::INFINITY);
-    assert!(c.validate().unwrap_err().to_string().contains("flow.lift_coefficient"));
+    assert!(c
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("flow.lift_coefficient"));
     c.flow.lift_coefficient = Some(0.3);
     c.validate().unwrap();
     // on, the coefficient is written into the config
@@ -371,7 +437,10 @@ fn the_options_are_validated_naming_the_field() {
     assert_eq!(on.flow.lift_coefficient, Some(0.2));
     assert_eq!(on.lift_coefficient(), Some(0.2));
     let off = Config::paper();
-    assert_eq!((off.flow.lift_coefficient, off.lift_coefficient()), (None, None));
+    assert_eq!(
+        (off.flow.lift_coefficient, off.lift_coefficient()),
+        (None, None)
+    );
     // both off in every preset
     for (name, _) in bedload::config::PRESETS {
         let p = Config::preset(name).unwrap();
@@ -461,7 +530,10 @@ fn the_analyser_measures_the_lift_against_the_weight_of_a_coupled_turbulent_lift
             "{:?}: {sum:?}",
             s.stage
         );
-        assert!(sum.fraction_negative > 0.0 && sum.fraction_negative < 0.5, "{sum:?}");
+        assert!(
+            sum.fraction_negative > 0.0 && sum.fraction_negative < 0.5,
+            "{sum:?}"
+        );
     }
     // logged more sparsely, the coupled stage's table says it is not exact
     cfg.log.flow_every = 10 * cfg.flow.fluid_every;

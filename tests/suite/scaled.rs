@@ -231,7 +231,9 @@ fn scaled_case_validation_names_the_field() {
 }
 
 /// The atlas's plan (analysis/atlas/plan.toml): the whole grid, θ × d × 3
-/// seeds for three model variants, and every entry's config validates.
+/// seeds for five model variants (three, and two of them with §17's lift
+/// and transitional law), the §17 probes at three cases, and every entry's
+/// config validates.
 #[test]
 fn the_atlas_plan_parses_and_every_entry_validates() {
     use bedload::config::{CouplingMode, ExchangeMode};
@@ -241,7 +243,8 @@ fn the_atlas_plan_parses_and_every_entry_validates() {
     assert_eq!(plan.seeds, vec![1, 2, 3]);
     let dir = tempfile::TempDir::new().unwrap();
     let entries = bedload::sweep::entries(&plan, &path, dir.path()).expect("every entry validates");
-    assert_eq!(entries.len(), 8 * 5 * 3 * 3);
+    // 5 variants over the grid, 4 probes at 3 cases, 3 seeds
+    assert_eq!(entries.len(), (8 * 5 * 5 + 4 * 3) * 3);
     let mut grid = std::collections::BTreeSet::new();
     for e in &entries {
         let c = &e.config;
@@ -252,19 +255,37 @@ fn the_atlas_plan_parses_and_every_entry_validates() {
             e.case
         );
         assert_eq!(c.sizing.tau_star, sc.shields);
-        let variant = match (c.bed.exchange, c.flow.coupling) {
+        use bedload::config::{LiftModel, RoughnessRegime};
+        let s17 = (c.flow.lift, c.flow.roughness, c.flow.lift_coefficient);
+        let suffix = match s17 {
+            (LiftModel::None, RoughnessRegime::Rough, None) => "",
+            (LiftModel::WibergSmith, RoughnessRegime::Transitional, Some(c_l)) if c_l == 0.2 => {
+                "-s17"
+            }
+            (LiftModel::WibergSmith, RoughnessRegime::Transitional, Some(c_l)) if c_l == 0.1 => {
+                "-s17cl0.1"
+            }
+            (LiftModel::WibergSmith, RoughnessRegime::Transitional, Some(c_l)) if c_l == 0.3 => {
+                "-s17cl0.3"
+            }
+            (LiftModel::WibergSmith, RoughnessRegime::Rough, Some(_)) => "-lift",
+            (LiftModel::None, RoughnessRegime::Transitional, None) => "-rough",
+            other => panic!("{}: unexpected §17 options {other:?}", e.case),
+        };
+        let base = match (c.bed.exchange, c.flow.coupling) {
             (ExchangeMode::Immediate, CouplingMode::None) => "immediate",
             (ExchangeMode::Rate, CouplingMode::None) => "exchange",
             (ExchangeMode::Rate, CouplingMode::TwoWay) => "exchange-coupled",
             other => panic!("{}: unexpected variant {other:?}", e.case),
         };
+        let variant = format!("{base}{suffix}");
         let d_mm = (c.particle.diameter * 1e4).round() / 10.0;
         assert_eq!(
             e.case,
             format!("{variant}-d{d_mm}-th{:.2}", sc.shields).replace(".0-", "-"),
         );
         grid.insert((
-            variant,
+            variant.clone(),
             (d_mm * 10.0) as u32,
             (sc.shields * 100.0).round() as u32,
             e.seed,

@@ -259,15 +259,9 @@ fn the_atlas_plan_parses_and_every_entry_validates() {
         let s17 = (c.flow.lift, c.flow.roughness, c.flow.lift_coefficient);
         let suffix = match s17 {
             (LiftModel::None, RoughnessRegime::Rough, None) => "",
-            (LiftModel::WibergSmith, RoughnessRegime::Transitional, Some(c_l)) if c_l == 0.2 => {
-                "-s17"
-            }
-            (LiftModel::WibergSmith, RoughnessRegime::Transitional, Some(c_l)) if c_l == 0.1 => {
-                "-s17cl0.1"
-            }
-            (LiftModel::WibergSmith, RoughnessRegime::Transitional, Some(c_l)) if c_l == 0.3 => {
-                "-s17cl0.3"
-            }
+            (LiftModel::WibergSmith, RoughnessRegime::Transitional, Some(0.2)) => "-s17",
+            (LiftModel::WibergSmith, RoughnessRegime::Transitional, Some(0.1)) => "-s17cl0.1",
+            (LiftModel::WibergSmith, RoughnessRegime::Transitional, Some(0.3)) => "-s17cl0.3",
             (LiftModel::WibergSmith, RoughnessRegime::Rough, Some(_)) => "-lift",
             (LiftModel::None, RoughnessRegime::Transitional, None) => "-rough",
             other => panic!("{}: unexpected §17 options {other:?}", e.case),

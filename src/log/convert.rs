@@ -345,8 +345,8 @@ pub const SIZE_BOUND: u64 = 1_000_000_000;
 const SAMPLE_INPUT: u64 = 8 << 20;
 
 /// How large the output of a conversion will be, found before converting:
-/// a log of up to [`SAMPLE_INPUT`] compressed bytes is converted into a
-/// byte counter (exact); of a larger one, its first [`SAMPLE_INPUT`] bytes
+/// a log of up to 8 MiB (`SAMPLE_INPUT`) of compressed bytes is converted into a
+/// byte counter (exact); of a larger one, its first 8 MiB
 /// are, and the output's bytes per input byte of that sample are scaled to
 /// the input's chunks that hold kept channels in the kept range (by the
 /// summary's chunk index; without one, by the stage durations of the log's

@@ -147,22 +147,9 @@ pub fn settling_velocity(c: &GrainClass) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::physics::grain::GrainMaterial;
 
     fn class() -> GrainClass {
-        GrainClass::new(
-            0.005,
-            &GrainMaterial {
-                density_ratio: 2.65,
-                added_mass: 0.5,
-                drag_coefficient_inf: 0.4,
-                kinematic_viscosity: 1e-6,
-                gravity: 9.81,
-                sin_slope: 0.0,
-                protrusion_per_d: 0.2,
-                lift_coefficient: None,
-            },
-        )
+        GrainClass::new(0.005, &crate::physics::grain::tests::material())
     }
 
     #[test]

@@ -303,12 +303,13 @@ impl Bed {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     const D: f64 = 0.005;
 
-    fn material() -> GrainMaterial {
+    /// Natural sand in water, no slope, no lift (the unit tests' material).
+    pub(crate) fn material() -> GrainMaterial {
         GrainMaterial {
             density_ratio: 2.65,
             added_mass: 0.5,

@@ -391,6 +391,12 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
     fn exchange(&mut self, e: &ExchangeStep) -> Result<(), LogError> {
         self.state.blocked = Some(e.blocked);
         self.state.capped = Some(e.capped);
+        if let Some(d) = &self.graded {
+            // MODEL §18c: the candidates not made, by class
+            let n = d.len();
+            self.state.blocked_class = Some(e.blocked_by_class[..n].to_vec());
+            self.state.capped_class = Some(e.capped_by_class[..n].to_vec());
+        }
         if let Some(x) = &mut self.exchange {
             x.theta_f += e.theta_f;
         }

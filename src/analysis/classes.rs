@@ -11,6 +11,7 @@
 
 use serde::Serialize;
 
+use crate::analysis::exchange::{class_summary, ClassExchangeSummary};
 use crate::analysis::graded::{fractional_transport, FractionalTransport, Material, RealisedSizes};
 use crate::analysis::replay::StageResult;
 use crate::log::messages::State;
@@ -26,6 +27,53 @@ pub struct GradedStage {
     pub samples: Vec<u64>,
     /// `Σ u` over each class's samples, m/s.
     pub sum_u: Vec<f64>,
+    /// `bedload.end`'s counters of MODEL.md §18b (set after the replay).
+    pub counters: GradedCounters,
+}
+
+/// `bedload.end`'s counters of a graded run (MODEL.md §18b), each `None`
+/// when the log lacks it (a run cut short, an older log).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct GradedCounters {
+    /// Stochastic rebounds on a hidden arc.
+    pub rebound_hidden_arc: Option<u64>,
+    /// Bed contacts made from inside the envelope, all classes.
+    pub contacts_inside_envelope: Option<u64>,
+    /// The same per class, in class order.
+    pub contacts_inside_envelope_by_class: Option<Vec<u64>>,
+    /// Pairs of grains overlapping at a step's end, summed over the steps.
+    pub overlap_pairs: Option<u64>,
+}
+
+impl GradedCounters {
+    /// The counters of a `bedload.end` record.
+    pub fn of_end(e: &crate::log::metadata::EndFields) -> GradedCounters {
+        let by = e.contacts_inside_envelope.as_ref().map(|c| c.0.clone());
+        GradedCounters {
+            rebound_hidden_arc: e.rebound_hidden_arc,
+            contacts_inside_envelope: by.as_ref().map(|v| v.iter().sum()),
+            contacts_inside_envelope_by_class: by,
+            overlap_pairs: e.overlap_pairs,
+        }
+    }
+
+    /// Adds another log's counters (`None` unless both have one).
+    pub fn merge(&mut self, o: &GradedCounters) {
+        let add = |a: Option<u64>, b: Option<u64>| a.zip(b).map(|(a, b)| a + b);
+        self.rebound_hidden_arc = add(self.rebound_hidden_arc, o.rebound_hidden_arc);
+        self.contacts_inside_envelope =
+            add(self.contacts_inside_envelope, o.contacts_inside_envelope);
+        self.overlap_pairs = add(self.overlap_pairs, o.overlap_pairs);
+        self.contacts_inside_envelope_by_class = match (
+            self.contacts_inside_envelope_by_class.take(),
+            &o.contacts_inside_envelope_by_class,
+        ) {
+            (Some(a), Some(b)) if a.len() == b.len() => {
+                Some(a.iter().zip(b).map(|(x, y)| x + y).collect())
+            }
+            _ => None,
+        };
+    }
 }
 
 impl GradedStage {
@@ -37,6 +85,7 @@ impl GradedStage {
             material,
             samples: vec![0; n],
             sum_u: vec![0.0; n],
+            counters: GradedCounters::default(),
         }
     }
 
@@ -86,6 +135,7 @@ impl GradedStage {
         for (a, b) in self.sum_u.iter_mut().zip(&o.sum_u) {
             *a += b;
         }
+        self.counters.merge(&o.counters);
     }
 
     /// `⟨N_i⟩ = samples_i/steps` over `steps` analysed steps.
@@ -145,6 +195,9 @@ pub struct ClassSummary {
     pub wc_w_star_coupled: Option<f64>,
     /// Coupled: the ratio of the two.
     pub w_star_over_wc_coupled: Option<f64>,
+    /// MODEL.md §16 per class: entrainment, blocking, deposition, lives.
+    #[serde(flatten)]
+    pub exchange: ClassExchangeSummary,
 }
 
 /// The `graded` object of a stage in `summary.json` (MODEL.md §18d).
@@ -176,6 +229,8 @@ pub struct GradedSummary {
     pub wc_equal_mobility_ratio_coupled: Option<f64>,
     /// Per class, in class order.
     pub classes: Vec<ClassSummary>,
+    /// `bedload.end`'s counters (MODEL.md §18b).
+    pub counters: GradedCounters,
 }
 
 /// The coupled shear velocity `sqrt(τ_w/ρ)` of a stage's column (mean
@@ -224,6 +279,9 @@ pub fn summary(r: &StageResult) -> Option<GradedSummary> {
                 wc_phi_coupled: cc.and_then(|c| fin(c.wilcock_crowe.phi)),
                 wc_w_star_coupled: cc.and_then(|c| fin(c.wilcock_crowe.w_star)),
                 w_star_over_wc_coupled: cc.and_then(|c| fin(c.w_star_ratio)),
+                exchange: r.exchange.as_ref().map_or_else(Default::default, |x| {
+                    class_summary(x, i, c.diameter, r.run.dt)
+                }),
             }
         })
         .collect();
@@ -241,6 +299,7 @@ pub fn summary(r: &StageResult) -> Option<GradedSummary> {
         tau_over_tau_rm_coupled: coupled.as_ref().map(|t| t.wilcock_crowe.tau_over_tau_rm),
         wc_equal_mobility_ratio_coupled: coupled.as_ref().and_then(|t| t.wc_equal_mobility_ratio),
         classes,
+        counters: g.counters.clone(),
     })
 }
 

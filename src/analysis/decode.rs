@@ -293,6 +293,8 @@ pub fn decode_state(data: &[u8], out: &mut StateBuf) -> Result<(), DecodeError> 
     out.capped = None;
     out.class = None;
     out.overlaps = None;
+    out.blocked_class = None;
+    out.capped_class = None;
     for _ in 0..n {
         let k = r.str()?;
         seen |= state_field(&mut r, k, out)?;
@@ -377,6 +379,17 @@ fn state_field(r: &mut Rd<'_>, k: &[u8], out: &mut StateBuf) -> Result<u16, Deco
                 c.push(x);
             }
             out.class = Some(c);
+            0
+        }
+        b"blocked_class" | b"capped_class" => {
+            let slot = if k == b"blocked_class" {
+                &mut out.blocked_class
+            } else {
+                &mut out.capped_class
+            };
+            let mut c = slot.take().unwrap_or_default();
+            r.u32_array(&mut c)?;
+            *slot = Some(c);
             0
         }
         b"blocked" | b"capped" | b"overlaps" => {

@@ -132,6 +132,8 @@ pub struct Life {
     pub step_length: f64,
     /// Bed contacts in the life (the last is the stop).
     pub contacts: u32,
+    /// The grain's size class (MODEL.md §18; 0 with one class).
+    pub class: u8,
 }
 
 impl Life {
@@ -154,9 +156,25 @@ struct Open {
     weight: f64,
     /// Entrained inside the span (else cut by its start).
     entrained: bool,
+    /// The grain's class (graded logs; else 0).
+    class: u8,
     contacts: u32,
     last_t: f64,
     last_xu: f64,
+}
+
+/// The §16 counts of one size class of a graded log (MODEL.md §18d): the
+/// one-class counts split by the class the events and the state name.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ClassExchange {
+    /// Entrainments made of the class.
+    pub entrainments: u64,
+    /// Depositions of the class.
+    pub depositions: u64,
+    /// Candidates of the class blocked (`State.blocked_class`).
+    pub blocked: u64,
+    /// Candidates of the class capped (`State.capped_class`).
+    pub capped: u64,
 }
 
 /// The accumulated §16 statistics of one MPT stage of one log.
@@ -209,6 +227,11 @@ pub struct ExchangeResult {
     pub unexplained: u64,
     /// `n_b` (the stage metadata's `n_bed`, else `L/d`).
     pub n_bed: Option<u64>,
+    /// Per size class, in class order (graded logs only, else empty).
+    pub classes: Vec<ClassExchange>,
+    /// Analysed states of a graded log without `blocked_class` and
+    /// `capped_class` (then the per-class blocked fraction is unknown).
+    pub states_without_class_counts: u64,
 }
 
 impl ExchangeResult {
@@ -244,6 +267,17 @@ impl ExchangeResult {
         if self.n_bed != o.n_bed {
             self.n_bed = None;
         }
+        if self.classes.len() == o.classes.len() {
+            for (a, b) in self.classes.iter_mut().zip(&o.classes) {
+                a.entrainments += b.entrainments;
+                a.depositions += b.depositions;
+                a.blocked += b.blocked;
+                a.capped += b.capped;
+            }
+        } else {
+            self.classes.clear();
+        }
+        self.states_without_class_counts += o.states_without_class_counts;
     }
 }
 
@@ -261,7 +295,8 @@ pub struct ExchangeAcc {
     pre_xu: Vec<f64>,
     have_pre: bool,
     open: HashMap<u32, Open>,
-    pending: Vec<(u32, f64, f64)>,
+    /// Stops of the step not yet followed by a pick-up: `(id, t, xu, class)`.
+    pending: Vec<(u32, f64, f64, u8)>,
     /// `(step, τ_w)` of the latest and the one before of `/mpt/flow`.
     tau: [Option<(u64, f64)>; 2],
     /// Per class, `(d_i/d)²` (graded logs only): the weights of the grains'
@@ -307,7 +342,14 @@ impl ExchangeAcc {
     /// log's `d`.
     pub fn with_class_diameters(mut self, diameters: &[f64], d: f64) -> ExchangeAcc {
         self.weights = Some(diameters.iter().map(|&di| (di / d) * (di / d)).collect());
+        self.s.classes = vec![ClassExchange::default(); diameters.len()];
         self
+    }
+
+    /// The per-class counts of class `c` (graded logs; `None` otherwise or
+    /// for a class index beyond the record's classes).
+    fn class_mut(&mut self, c: Option<u8>) -> Option<&mut ClassExchange> {
+        self.s.classes.get_mut(usize::from(c?))
     }
 
     /// The span starts: every grain of the last state before it opens a
@@ -346,7 +388,7 @@ impl ExchangeAcc {
             o.contacts += 1;
         }
         if b.stopped {
-            self.pending.push((b.id, b.t, b.xu));
+            self.pending.push((b.id, b.t, b.xu, b.class.unwrap_or(0)));
         }
     }
 
@@ -361,6 +403,9 @@ impl ExchangeAcc {
             Some(PickupCause::Entrainment) => {
                 self.s.entrainments += 1;
                 self.window(p.step).entrainments += 1;
+                if let Some(c) = self.class_mut(p.class) {
+                    c.entrainments += 1;
+                }
                 self.open.insert(
                     p.id,
                     Open {
@@ -368,6 +413,7 @@ impl ExchangeAcc {
                         xu0: p.xu,
                         weight: 1.0,
                         entrained: true,
+                        class: p.class.unwrap_or(0),
                         contacts: 0,
                         last_t: p.t,
                         last_xu: p.xu,
@@ -401,9 +447,12 @@ impl ExchangeAcc {
         }
         self.begin();
         // the step's depositions
-        for (id, t, xu) in std::mem::take(&mut self.pending) {
+        for (id, t, xu, class) in std::mem::take(&mut self.pending) {
             self.s.depositions += 1;
             self.window(st.step).depositions += 1;
+            if let Some(c) = self.class_mut(Some(class)) {
+                c.depositions += 1;
+            }
             deposited.push(id);
             if let Some(o) = self.open.remove(&id) {
                 self.s.sum_time_inside += t - o.t0;
@@ -415,6 +464,7 @@ impl ExchangeAcc {
                         t_deposited: t,
                         step_length: xu - o.xu0,
                         contacts: o.contacts,
+                        class: o.class,
                     });
                 } else {
                     self.s.cut_start += 1;
@@ -473,6 +523,18 @@ impl ExchangeAcc {
             self.s.steps_coupled += 1;
         }
         let (b, c) = (st.blocked.unwrap_or(0), st.capped.unwrap_or(0));
+        if !self.s.classes.is_empty() {
+            // the candidates not made, by class (MODEL.md §18c)
+            match (&st.blocked_class, &st.capped_class) {
+                (Some(bc), Some(cc)) => {
+                    for (k, x) in self.s.classes.iter_mut().enumerate() {
+                        x.blocked += u64::from(bc.get(k).copied().unwrap_or(0));
+                        x.capped += u64::from(cc.get(k).copied().unwrap_or(0));
+                    }
+                }
+                _ => self.s.states_without_class_counts += 1,
+            }
+        }
         let s = &mut self.s;
         s.steps += 1;
         s.sum_n += n as u64;
@@ -521,6 +583,7 @@ fn cut_open(t: f64, xu: f64) -> Open {
         xu0: xu,
         weight: 1.0,
         entrained: false,
+        class: 0,
         contacts: 0,
         last_t: t,
         last_xu: xu,
@@ -778,6 +841,75 @@ pub fn summary(s: &ExchangeResult, dt: f64, length: Option<f64>) -> ExchangeSumm
     }
 }
 
+/// The §16 exchange statistics of one size class of a graded log
+/// (MODEL.md §18d; `summary.json`'s `graded.classes[i]` and the `classes`
+/// table): the one-class definitions over the class's events and lives.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct ClassExchangeSummary {
+    /// Entrainments of the class.
+    pub entrainments: Option<u64>,
+    /// Candidates of the class blocked (`null` when the log does not give
+    /// them by class).
+    pub blocked: Option<u64>,
+    /// Candidates of the class capped (as `blocked`).
+    pub capped: Option<u64>,
+    /// Depositions of the class.
+    pub depositions: Option<u64>,
+    /// Entrainments per second, 1/s.
+    pub entrained_per_s: Option<f64>,
+    /// blocked/(entrainments + blocked + capped) of the class.
+    pub blocked_fraction: Option<f64>,
+    /// Depositions per second, 1/s.
+    pub deposited_per_s: Option<f64>,
+    /// Complete lives of the class.
+    pub lives: Option<usize>,
+    /// Residence time `T_r` of its complete lives, mean, s.
+    pub residence_mean_s: Option<f64>,
+    /// The same, median, s.
+    pub residence_median_s: Option<f64>,
+    /// Step length `Λ` of its complete lives, mean, in the class's `d_i`.
+    pub step_length_mean_d: Option<f64>,
+    /// The same, median, in `d_i`.
+    pub step_length_median_d: Option<f64>,
+}
+
+/// The exchange statistics of class `class` (diameter `d_i`, m) of a
+/// graded stage over `s.steps` steps of `dt` (all `None` when `s` has no
+/// per-class counts or no such class).
+pub fn class_summary(s: &ExchangeResult, class: usize, d_i: f64, dt: f64) -> ClassExchangeSummary {
+    let Some(c) = s.classes.get(class) else {
+        return ClassExchangeSummary::default();
+    };
+    let t = s.steps as f64 * dt;
+    let known = s.states_without_class_counts == 0;
+    let lives: Vec<&Life> = s
+        .lives
+        .iter()
+        .filter(|l| usize::from(l.class) == class)
+        .collect();
+    let res = mean_median(lives.iter().map(|l| l.residence()).collect());
+    let len = mean_median(lives.iter().map(|l| l.step_length / d_i).collect());
+    let candidates = (c.entrainments + c.blocked + c.capped) as f64;
+    ClassExchangeSummary {
+        entrainments: Some(c.entrainments),
+        blocked: known.then_some(c.blocked),
+        capped: known.then_some(c.capped),
+        depositions: Some(c.depositions),
+        entrained_per_s: num(c.entrainments as f64 / t),
+        blocked_fraction: if known {
+            num(c.blocked as f64 / candidates)
+        } else {
+            None
+        },
+        deposited_per_s: num(c.depositions as f64 / t),
+        lives: Some(lives.len()),
+        residence_mean_s: res.mean,
+        residence_median_s: res.median,
+        step_length_mean_d: len.mean,
+        step_length_median_d: len.median,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -800,6 +932,170 @@ mod tests {
             capped: Some(0),
             ..StateBuf::default()
         }
+    }
+
+    fn entrained(step: u64, t: f64, id: u32, xu: f64, class: u8) -> Pickup {
+        Pickup {
+            t,
+            step,
+            id,
+            x: xu,
+            xu,
+            y: 0.004,
+            u: 0.1,
+            v: 0.1,
+            cause: Some(PickupCause::Entrainment),
+            class: Some(class),
+        }
+    }
+
+    fn contact(step: u64, t: f64, id: u32, xu: f64, class: u8, stopped: bool) -> BedCollision {
+        BedCollision {
+            t,
+            step,
+            id,
+            x: xu,
+            xu,
+            y: 0.004,
+            u_in: 0.5,
+            v_in: -0.1,
+            u_out: 0.4,
+            v_out: 0.1,
+            theta_in: 0.2,
+            alpha: 0.0,
+            xi: Some(0.5),
+            stopped,
+            class: Some(class),
+            sphere: Some(0),
+            hidden: Some(false),
+        }
+    }
+
+    /// A graded state: ids with their classes, and the step's blocked and
+    /// capped candidates by class (`None`: not logged).
+    fn graded_state(
+        k: u64,
+        grains: &[(u32, u8)],
+        by_class: Option<([u32; 2], [u32; 2])>,
+    ) -> StateBuf {
+        let ids: Vec<u32> = grains.iter().map(|g| g.0).collect();
+        let mut s = state(k, &ids);
+        s.class = Some(grains.iter().map(|g| g.1).collect());
+        if let Some((b, c)) = by_class {
+            s.blocked = Some(b.iter().sum());
+            s.capped = Some(c.iter().sum());
+            s.blocked_class = Some(b.to_vec());
+            s.capped_class = Some(c.to_vec());
+        }
+        s
+    }
+
+    /// Two classes, 2 and 8 mm, over four steps of 0.01 s: class 0 has
+    /// three lives, class 1 one; each class's counts and lives are its own.
+    fn two_class_run(by_class: bool) -> ExchangeResult {
+        let d = [0.002, 0.008];
+        let mut a = ExchangeAcc::new(Some(params()), 1, 100).with_class_diameters(&d, 0.005);
+        let mut dep = Vec::new();
+        let bc = |b: [u32; 2], c: [u32; 2]| by_class.then_some((b, c));
+        a.state(&graded_state(0, &[], bc([0, 0], [0, 0])), &mut dep);
+        // step 1: grain 0 (class 0) and grain 1 (class 1) entrained
+        a.pickup(&entrained(1, 0.005, 0, 0.0, 0));
+        a.pickup(&entrained(1, 0.005, 1, 0.1, 1));
+        a.state(
+            &graded_state(1, &[(0, 0), (1, 1)], bc([2, 3], [0, 0])),
+            &mut dep,
+        );
+        // step 2: grains 2 and 3 (class 0) entrained; grain 0 rebounds
+        a.bed(&contact(2, 0.015, 0, 0.02, 0, false));
+        a.pickup(&entrained(2, 0.011, 3, 0.3, 0));
+        a.pickup(&entrained(2, 0.012, 2, 0.2, 0));
+        let all = [(0, 0), (1, 1), (2, 0), (3, 0)];
+        a.state(&graded_state(2, &all, bc([0, 1], [0, 1])), &mut dep);
+        // step 3: grain 0 deposited 0.04 m on, grain 3 0.002 m on
+        a.bed(&contact(3, 0.021, 3, 0.302, 0, true));
+        a.bed(&contact(3, 0.025, 0, 0.04, 0, true));
+        a.state(
+            &graded_state(3, &[(1, 1), (2, 0)], bc([0, 0], [1, 0])),
+            &mut dep,
+        );
+        assert_eq!(dep, [3, 0]);
+        // step 4: grain 2 deposited 0.012 m on, grain 1 0.016 m on
+        a.bed(&contact(4, 0.034, 2, 0.212, 0, true));
+        a.bed(&contact(4, 0.035, 1, 0.116, 1, true));
+        a.state(&graded_state(4, &[], bc([0, 0], [0, 0])), &mut dep);
+        a.finish()
+    }
+
+    #[test]
+    fn exchange_statistics_split_by_class() {
+        let s = two_class_run(true);
+        assert_eq!(s.steps, 4);
+        assert_eq!((s.entrainments, s.depositions, s.lives.len()), (4, 4, 4));
+        let close = |a: Option<f64>, b: f64, what: &str| {
+            let a = a.unwrap_or_else(|| panic!("{what}: none"));
+            assert!((a - b).abs() <= 1e-12 * b.abs(), "{what}: {a} against {b}");
+        };
+        // class 0: 3 made, 2 blocked, 1 capped over T = 0.04 s: 75/s, 2/6;
+        // residences 0.020, 0.010, 0.022 s (mean 0.052/3, median 0.020);
+        // steps 0.04, 0.002, 0.012 m over 2 mm: 20, 1, 6 d_0 (mean 9, median 6)
+        let c0 = class_summary(&s, 0, 0.002, 0.01);
+        assert_eq!(
+            (c0.entrainments, c0.blocked, c0.capped),
+            (Some(3), Some(2), Some(1))
+        );
+        assert_eq!((c0.depositions, c0.lives), (Some(3), Some(3)));
+        close(c0.entrained_per_s, 75.0, "entrained/s 0");
+        close(c0.deposited_per_s, 75.0, "deposited/s 0");
+        close(c0.blocked_fraction, 2.0 / 6.0, "blocked fraction 0");
+        close(c0.residence_mean_s, 0.052 / 3.0, "residence mean 0");
+        close(c0.residence_median_s, 0.020, "residence median 0");
+        close(c0.step_length_mean_d, 9.0, "step mean 0");
+        close(c0.step_length_median_d, 6.0, "step median 0");
+        // class 1: 1 made, 4 blocked, 1 capped: 25/s, 4/6; one life of
+        // 0.030 s and 0.016 m = 2 d_1
+        let c1 = class_summary(&s, 1, 0.008, 0.01);
+        assert_eq!(
+            (c1.entrainments, c1.blocked, c1.capped),
+            (Some(1), Some(4), Some(1))
+        );
+        close(c1.entrained_per_s, 25.0, "entrained/s 1");
+        close(c1.deposited_per_s, 25.0, "deposited/s 1");
+        close(c1.blocked_fraction, 4.0 / 6.0, "blocked fraction 1");
+        close(c1.residence_mean_s, 0.030, "residence 1");
+        close(c1.residence_median_s, 0.030, "residence median 1");
+        close(c1.step_length_mean_d, 2.0, "step 1");
+        assert_eq!(c1.lives, Some(1));
+        // no such class
+        assert_eq!(
+            class_summary(&s, 2, 0.01, 0.01),
+            ClassExchangeSummary::default()
+        );
+        // pooling two logs adds the counts
+        let mut p = s.clone();
+        p.merge(&s);
+        let c = class_summary(&p, 1, 0.008, 0.01);
+        assert_eq!(
+            (c.entrainments, c.blocked, c.lives),
+            (Some(2), Some(8), Some(2))
+        );
+        close(c.blocked_fraction, 4.0 / 6.0, "pooled blocked fraction 1");
+    }
+
+    #[test]
+    fn a_log_without_the_class_counts_has_no_blocked_fraction_by_class() {
+        let s = two_class_run(false);
+        assert_eq!(s.states_without_class_counts, 4);
+        let c = class_summary(&s, 0, 0.002, 0.01);
+        assert_eq!(
+            (c.blocked, c.capped, c.blocked_fraction),
+            (None, None, None)
+        );
+        // the rest does not need them
+        assert_eq!(c.entrainments, Some(3));
+        assert_eq!(c.lives, Some(3));
+        // a one-class log has no per-class counts at all
+        let one = ExchangeAcc::new(Some(params()), 1, 100).finish();
+        assert!(one.classes.is_empty());
     }
 
     #[test]

@@ -616,6 +616,7 @@ struct Replay<'o> {
     material: Option<Result<Material, GradedError>>,
     grains: Option<GrainsRecord>,
     graded: Option<GradedStage>,
+    end: Option<crate::log::metadata::EndRecord>,
     acc: [Option<StageAcc>; 2],
     buf: StateBuf,
 }
@@ -637,6 +638,7 @@ impl<'o> Replay<'o> {
             material: None,
             grains: None,
             graded: None,
+            end: None,
             acc: [None, None],
             buf: StateBuf::default(),
         })
@@ -657,6 +659,10 @@ impl<'o> Replay<'o> {
             self.run = Some(r);
         } else if m.name == topics::META_GRAINS {
             self.grains(GrainsRecord::from_map(&m.map)?)?;
+        } else if m.name == topics::META_END {
+            // MODEL §18b's counters for the graded statistics; a record that
+            // does not read leaves them unknown (the analysis needs none)
+            self.end = crate::log::metadata::EndRecord::from_map(&m.map).ok();
         } else if m.name == topics::META_SIZING {
             self.sizing = Some(SizingRecord::from_map(&m.map)?);
         } else if let Some(s) = Stage::from_metadata_name(&m.name) {
@@ -789,6 +795,9 @@ impl<'o> Replay<'o> {
             }
             let n_bed = self.stage_meta.get(s.name()).and_then(|r| r.n_bed);
             let mut r = a.finish(log_index)?;
+            if let (Some(g), Some(e)) = (&mut r.graded, &self.end) {
+                g.counters = crate::analysis::classes::GradedCounters::of_end(&e.run);
+            }
             if let Some(ex) = &mut r.exchange {
                 let d = r.run.d;
                 ex.n_bed = n_bed.or_else(|| {

@@ -261,11 +261,24 @@ fn write_classes(dir: &Path, rows: &[Row<'_>]) -> Result<bool, AnalysisError> {
             ("wc_phi_coupled", F64),
             ("wc_w_star_coupled", F64),
             ("w_star_over_wc_coupled", F64),
+            ("entrainments", U64),
+            ("blocked", F64),
+            ("capped", F64),
+            ("depositions", U64),
+            ("entrained_per_s", F64),
+            ("blocked_fraction", F64),
+            ("deposited_per_s", F64),
+            ("lives", U64),
+            ("residence_mean_s", F64),
+            ("residence_median_s", F64),
+            ("step_length_mean_d", F64),
+            ("step_length_median_d", F64),
         ],
     );
     let or_nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
     for (stage, label, g) in &graded {
         for c in &g.classes {
+            let x = &c.exchange;
             t.push(row![
                 stage = *stage,
                 log = *label,
@@ -288,6 +301,18 @@ fn write_classes(dir: &Path, rows: &[Row<'_>]) -> Result<bool, AnalysisError> {
                 wc_phi_coupled = or_nan(c.wc_phi_coupled),
                 wc_w_star_coupled = or_nan(c.wc_w_star_coupled),
                 w_star_over_wc_coupled = or_nan(c.w_star_over_wc_coupled),
+                entrainments = x.entrainments.unwrap_or(0),
+                blocked = or_nan(x.blocked.map(|b| b as f64)),
+                capped = or_nan(x.capped.map(|b| b as f64)),
+                depositions = x.depositions.unwrap_or(0),
+                entrained_per_s = or_nan(x.entrained_per_s),
+                blocked_fraction = or_nan(x.blocked_fraction),
+                deposited_per_s = or_nan(x.deposited_per_s),
+                lives = x.lives.unwrap_or(0) as u64,
+                residence_mean_s = or_nan(x.residence_mean_s),
+                residence_median_s = or_nan(x.residence_median_s),
+                step_length_mean_d = or_nan(x.step_length_mean_d),
+                step_length_median_d = or_nan(x.step_length_median_d),
             ])?;
         }
     }

@@ -442,6 +442,29 @@ fn print_graded(at: &str, g: &crate::analysis::classes::GradedSummary) {
         );
     }
     let o3 = |v: Option<f64>| v.map_or("n/a".into(), f3);
+    for c in &g.classes {
+        let x = &c.exchange;
+        println!(
+            "{at}: class {} exchange: {} entrained/s, {} of candidates blocked, {} deposited/s; {} lives, residence {} s (median {}), step {} d_i (median {})",
+            c.class,
+            o3(x.entrained_per_s),
+            o3(x.blocked_fraction),
+            o3(x.deposited_per_s),
+            x.lives.unwrap_or(0),
+            o3(x.residence_mean_s),
+            o3(x.residence_median_s),
+            o3(x.step_length_mean_d),
+            o3(x.step_length_median_d),
+        );
+    }
+    let k = &g.counters;
+    let o = |v: Option<u64>| v.map_or("n/a".into(), |v| v.to_string());
+    println!(
+        "{at}: counters: {} rebounds on a hidden arc, {} contacts from inside the envelope, {} overlapping pair-steps",
+        o(k.rebound_hidden_arc),
+        o(k.contacts_inside_envelope),
+        o(k.overlap_pairs),
+    );
     println!(
         "{at}: mixture Σq {} m²/s, equal-mobility ratio {} (W&C {}), τ/τ_rm {}, d_m' {} mm, d_g' {} mm, F_s' {}",
         fmt_opt(Some(g.total_q)),

@@ -55,6 +55,13 @@ pub struct State {
     /// `class`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub overlaps: Option<u32>,
+    /// The step's `blocked` by the candidates' class, class order (MODEL.md
+    /// §18c; only with more than one class and `bed.exchange = "rate"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub blocked_class: Option<Vec<u32>>,
+    /// The step's `capped` by the candidates' class (as `blocked_class`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capped_class: Option<Vec<u32>>,
 }
 
 /// `bedload.FlowProfile`: the coupled fluid column (MODEL.md §12), every
@@ -220,7 +227,9 @@ impl State {
                 + u8::from(self.blocked.is_some())
                 + u8::from(self.capped.is_some())
                 + u8::from(self.class.is_some())
-                + u8::from(self.overlaps.is_some()),
+                + u8::from(self.overlaps.is_some())
+                + u8::from(self.blocked_class.is_some())
+                + u8::from(self.capped_class.is_some()),
         );
         s.f64("t", self.t);
         s.uint("step", self.step);
@@ -251,6 +260,12 @@ impl State {
         }
         if let Some(o) = self.overlaps {
             s.uint("overlaps", u64::from(o));
+        }
+        if let Some(b) = &self.blocked_class {
+            s.u32s("blocked_class", b);
+        }
+        if let Some(c) = &self.capped_class {
+            s.u32s("capped_class", c);
         }
         s.end()
     }
@@ -326,6 +341,8 @@ mod tests {
                 // class indices across the one-byte boundary of MessagePack
                 class: graded.map(|g| grains.iter().map(|x| (x.0 as u8).wrapping_add(g.0)).collect()),
                 overlaps: graded.map(|g| g.1),
+                blocked_class: graded.zip(exchange).map(|(g, e)| vec![e.0, g.1, 0]),
+                capped_class: graded.zip(exchange).map(|(g, e)| vec![e.1, u32::from(g.0)]),
             };
             let mut fast = Vec::new();
             s.write_msgpack(&mut fast);
@@ -367,6 +384,8 @@ mod tests {
                 capped: Some(0),
                 class: Some((0..n).map(|i| (i % 3) as u8).collect()),
                 overlaps: Some(70_000),
+                blocked_class: Some(vec![1, 2, 0]),
+                capped_class: Some(vec![0, 0, 0]),
             };
             let mut fast = vec![7u8]; // appends after what is there
             s.write_msgpack(&mut fast);
@@ -421,6 +440,8 @@ mod tests {
             capped: None,
             class: Some(vec![0, 1, 255, 15, 16, 127, 128, 2]),
             overlaps: Some(0),
+            blocked_class: Some(vec![u32::MAX, 0]),
+            capped_class: None,
         };
         let mut json = Vec::new();
         s.write_json(&mut json).unwrap();

@@ -193,6 +193,7 @@ impl Exchange {
                 let x = sys.length * rng.random::<f64>();
                 if sys.grains.len() >= self.max_particles as usize {
                     out.capped += 1;
+                    out.capped_by_class[class] += 1;
                     continue;
                 }
                 let y = row.candidate_height(x, d_i);
@@ -204,6 +205,7 @@ impl Exchange {
                 });
                 if covered {
                     out.blocked += 1;
+                    out.blocked_by_class[class] += 1;
                     continue;
                 }
                 let mut g = Grain::new(

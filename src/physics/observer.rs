@@ -119,6 +119,11 @@ pub struct ExchangeStep {
     pub blocked: u32,
     /// Candidates not made: `N` was at the cap.
     pub capped: u32,
+    /// A graded bed (MODEL.md §18c): `blocked` by the candidates' class
+    /// (all 0 on a uniform bed).
+    pub blocked_by_class: [u32; crate::physics::grain::MAX_CLASSES],
+    /// A graded bed: `capped` by the candidates' class (as `blocked_by_class`).
+    pub capped_by_class: [u32; crate::physics::grain::MAX_CLASSES],
 }
 
 /// Receives the events of a stage in time order, and each end-of-step state.

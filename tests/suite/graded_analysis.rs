@@ -102,14 +102,41 @@ fn a_graded_log_is_analysed_per_class() {
     let dt = config["time"]["dt"].as_f64().unwrap();
     let k0 = (SKIP / dt + 1e-9).floor() as u64 + 1;
     let (mut steps, mut count, mut sum_d2u) = (0u64, vec![0u64; d.len()], vec![0.0; d.len()]);
+    // the candidates by class, and the entrainments and stops by class
+    let (mut made, mut blocked, mut capped) = (
+        vec![0u64; d.len()],
+        vec![0u64; d.len()],
+        vec![0u64; d.len()],
+    );
+    let mut stops = vec![0u64; d.len()];
     for m in MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        if m.channel.topic != "/mpt/state" {
+        let topic = m.channel.topic.as_str();
+        if !["/mpt/state", "/mpt/pickup", "/mpt/bed"].contains(&topic) {
             continue;
         }
         let v = decode_data(&m.channel.message_encoding, &m.data);
         if v["step"].as_u64().unwrap() < k0 {
             continue;
+        }
+        let class = |v: &Value| v["class"].as_u64().unwrap() as usize;
+        if topic == "/mpt/pickup" {
+            if v["cause"] == "entrainment" {
+                made[class(&v)] += 1;
+            }
+            continue;
+        }
+        if topic == "/mpt/bed" {
+            stops[class(&v)] += u64::from(v["stopped"].as_bool().unwrap());
+            continue;
+        }
+        for (key, into) in [
+            ("blocked_class", &mut blocked),
+            ("capped_class", &mut capped),
+        ] {
+            for (a, b) in into.iter_mut().zip(v[key].as_array().unwrap()) {
+                *a += b.as_u64().unwrap();
+            }
         }
         steps += 1;
         let u = v["u"].as_array().unwrap();
@@ -155,11 +182,84 @@ fn a_graded_log_is_analysed_per_class() {
             1e-12,
             "W_i*/W&C",
         );
+        // MODEL.md §16 per class, against the log's events and counts
+        let span = steps as f64 * dt;
+        close(
+            num(c, "entrained_per_s"),
+            made[i] as f64 / span,
+            1e-12,
+            "entrained/s",
+        );
+        let candidates = (made[i] + blocked[i] + capped[i]) as f64;
+        assert!(candidates > 0.0, "class {i} had candidates");
+        close(
+            num(c, "blocked_fraction"),
+            blocked[i] as f64 / candidates,
+            1e-12,
+            "blocked fraction",
+        );
+        // every stop of an exchange log is a deposition (no rebound pick-up)
+        close(
+            num(c, "deposited_per_s"),
+            stops[i] as f64 / span,
+            1e-12,
+            "deposited/s",
+        );
+        let lives = c["lives"].as_u64().expect("lives");
+        assert!(lives > 0 && lives <= made[i].min(stops[i]), "lives {lives}");
+        for k in ["residence", "step_length"] {
+            let unit = if k == "residence" { "s" } else { "d" };
+            let (mean, median) = (
+                num(c, &format!("{k}_mean_{unit}")),
+                num(c, &format!("{k}_median_{unit}")),
+            );
+            assert!(mean > 0.0 && median > 0.0, "{k} of class {i}: {c}");
+        }
+        // a life lasts at least a step and advances by about its time × u
+        assert!(num(c, "residence_mean_s") >= dt, "{c}");
         sum_p += num(c, "share");
         sum_n += num(c, "n_mean");
         sum_q += num(c, "q");
     }
     close(sum_p, 1.0, 1e-12, "Σ p_i");
+    // the fine grains are blocked less than the coarse (MODEL.md §18d)
+    assert!(
+        num(&classes[0], "blocked_fraction") < num(&classes[1], "blocked_fraction"),
+        "{g}"
+    );
+    // the per-class counts add up to the stage's
+    let ex = &mpt["exchange"];
+    let total = |k: &str| ex[k].as_u64().unwrap();
+    assert_eq!(made.iter().sum::<u64>(), total("entrainments"));
+    assert_eq!(blocked.iter().sum::<u64>(), total("blocked"));
+    assert_eq!(
+        classes
+            .iter()
+            .map(|c| c["lives"].as_u64().unwrap())
+            .sum::<u64>(),
+        ex["lives_complete"].as_u64().unwrap()
+    );
+    // bedload.end's counters
+    let end = summary
+        .metadata_indexes
+        .iter()
+        .map(|i| mcap::read::metadata(&bytes, i).unwrap())
+        .find(|m| m.name == "bedload.end")
+        .expect("bedload.end")
+        .metadata;
+    let k = &g["counters"];
+    for key in ["rebound_hidden_arc", "overlap_pairs"] {
+        assert_eq!(k[key].as_u64().unwrap().to_string(), end[key], "{key}");
+    }
+    let inside: Vec<u64> = serde_json::from_str(&end["contacts_inside_envelope"]).unwrap();
+    assert_eq!(
+        k["contacts_inside_envelope"].as_u64().unwrap(),
+        inside.iter().sum::<u64>()
+    );
+    assert_eq!(
+        k["contacts_inside_envelope_by_class"],
+        serde_json::json!(inside)
+    );
     close(sum_n, num(mpt, "n_particles"), 1e-12, "Σ ⟨N_i⟩ = N");
     close(sum_q, num(mpt, "q"), 1e-12, "Σ q_i = q");
     close(num(g, "total_q"), num(mpt, "q"), 1e-12, "total q");
@@ -199,6 +299,18 @@ fn a_graded_log_is_analysed_per_class() {
             1e-12,
             "table W*",
         );
+        for col in [
+            "entrained_per_s",
+            "blocked_fraction",
+            "deposited_per_s",
+            "residence_mean_s",
+            "residence_median_s",
+            "step_length_mean_d",
+            "step_length_median_d",
+        ] {
+            close(r[col].parse().unwrap(), num(c, col), 1e-12, col);
+        }
+        assert_eq!(r["lives"], c["lives"].to_string());
     }
     let doc = std::fs::read_to_string(repo_file("docs/analysing.md")).unwrap();
     for col in rows[0].keys() {

@@ -88,6 +88,7 @@ fn a_graded_log_carries_its_classes_bed_row_and_counters() {
     // State: class per grain in id order, overlaps; a grain keeps its class
     let mut class_of: BTreeMap<u64, u64> = BTreeMap::new();
     let mut overlaps = 0;
+    let mut blocked_by_class = [0u64; 2];
     let mut seen = [0usize; 2];
     for s in &msgs["/mpt/state"] {
         let ids = s["id"].as_array().unwrap();
@@ -104,7 +105,24 @@ fn a_graded_log_carries_its_classes_bed_row_and_counters() {
             );
         }
         overlaps += s["overlaps"].as_u64().expect("overlaps");
+        // the candidates not made, by class, sum to the step's counts
+        for (key, total) in [("blocked_class", "blocked"), ("capped_class", "capped")] {
+            let by: Vec<u64> = s[key]
+                .as_array()
+                .unwrap_or_else(|| panic!("{key} in a graded exchange State"))
+                .iter()
+                .map(|x| x.as_u64().unwrap())
+                .collect();
+            assert_eq!(by.len(), 2, "{key}");
+            assert_eq!(by.iter().sum::<u64>(), s[total].as_u64().unwrap(), "{key}");
+            blocked_by_class[0] += by[0] * u64::from(key == "blocked_class");
+            blocked_by_class[1] += by[1] * u64::from(key == "blocked_class");
+        }
     }
+    assert!(
+        blocked_by_class.iter().sum::<u64>() > 0,
+        "some candidates blocked: {blocked_by_class:?}"
+    );
     assert!(
         seen[0] > 0 && seen[1] > 0,
         "both classes in motion: {seen:?}"
@@ -211,7 +229,14 @@ fn a_one_class_log_carries_none_of_it() {
     for (topic, list) in &msgs {
         for m in list {
             for k in [
-                "class", "overlaps", "sphere", "hidden", "class_i", "class_j",
+                "class",
+                "overlaps",
+                "sphere",
+                "hidden",
+                "class_i",
+                "class_j",
+                "blocked_class",
+                "capped_class",
             ] {
                 assert!(m.get(k).is_none(), "{topic}: {k}");
             }

@@ -248,7 +248,9 @@ impl StageAcc {
                     let exact = stage != Stage::Mpt || !lp.coupled || lp.every_update_logged;
                     LiftAcc::new(bins, exact)
                 }),
-                graded: graded.filter(|_| stage == Stage::Mpt).cloned(),
+                graded: graded
+                    .filter(|_| stage == Stage::Mpt)
+                    .map(|g| g.clone().with_bins(bins)),
             },
             k0,
             last_step: None,
@@ -295,7 +297,7 @@ impl StageAcc {
             return Ok(());
         }
         if let Some(g) = &mut self.r.graded {
-            g.add(s)?;
+            g.add_scaled(s, self.inv_d, self.offset)?;
         }
         self.count_step(s);
         self.add_samples(s);
@@ -439,7 +441,11 @@ impl StageAcc {
             return;
         }
         self.r.bed.add(b, u_star);
-        self.tracker.bed_contact(b.id, b.t, b.xu, b.y, b.stopped);
+        self.tracker
+            .bed_contact(b.id, b.t, b.xu, b.y, b.stopped, b.class.unwrap_or(0));
+        if let Some(g) = &mut self.r.graded {
+            g.bed(b.class, b.stopped);
+        }
         if let Some(ex) = &mut self.exchange {
             ex.bed(b);
         }
@@ -451,7 +457,7 @@ impl StageAcc {
         }
         if let Some(ex) = &mut self.exchange {
             if let TrackerEffect::Start(id, t, xu, y) = ex.pickup(k) {
-                self.tracker.start(id, t, xu, y);
+                self.tracker.start(id, t, xu, y, k.class.unwrap_or(0));
             }
         }
     }
@@ -478,6 +484,9 @@ impl StageAcc {
         }
         let (inv_d, off) = (self.inv_d, self.offset);
         self.r.coll.add(c, |y| y * inv_d - off);
+        if let Some(g) = &mut self.r.graded {
+            g.collision(c.class_i, c.class_j);
+        }
         self.tracker.collision(c.i, c.yi);
         self.tracker.collision(c.j, c.yj);
     }

@@ -67,6 +67,7 @@ impl Saltations {
         r[24..32].copy_from_slice(&s.length.to_le_bytes());
         r[32..40].copy_from_slice(&s.height.to_le_bytes());
         r[40] = s.ended_in_stop as u8 | (s.started_after_stop as u8) << 1;
+        r[41] = s.class;
         self.segments.last_mut().expect("a segment").push(&r);
         self.len += 1;
         self.ended_in_stop += s.ended_in_stop as u64;
@@ -94,6 +95,7 @@ impl Saltations {
                     let collisions = c.u32();
                     let (t_start, t_end, length, height) = (c.f64(), c.f64(), c.f64(), c.f64());
                     let flags = c.u8();
+                    let class = c.u8();
                     f(&Saltation {
                         particle,
                         t_start,
@@ -103,6 +105,7 @@ impl Saltations {
                         ended_in_stop: flags & 1 != 0,
                         started_after_stop: flags & 2 != 0,
                         collisions,
+                        class,
                     })?;
                 }
                 Ok(())
@@ -222,6 +225,8 @@ pub struct Saltation {
     pub started_after_stop: bool,
     /// Particle collisions during the saltation.
     pub collisions: u32,
+    /// The grain's size class (MODEL.md §18; 0 with one class).
+    pub class: u8,
 }
 
 impl Saltation {
@@ -238,6 +243,7 @@ struct Open {
     max_y: f64,
     after_stop: bool,
     collisions: u32,
+    class: u8,
 }
 
 /// Ids below this are kept in a vector (fast path of the per-sample update).
@@ -247,6 +253,9 @@ const DENSE_IDS: u32 = 4096;
 #[derive(Debug, Clone)]
 pub struct SaltationTracker {
     d: f64,
+    /// The centre height the saltation height is measured from, in d
+    /// (1 with one class: §11's `max y − d`).
+    datum: f64,
     dense: Vec<Option<Open>>,
     sparse: HashMap<u32, Open>,
     n_open: usize,
@@ -259,11 +268,21 @@ impl SaltationTracker {
     pub fn new(d: f64) -> SaltationTracker {
         SaltationTracker {
             d,
+            datum: 1.0,
             dense: Vec::new(),
             sparse: HashMap::new(),
             n_open: 0,
             done: Saltations::new(),
         }
+    }
+
+    /// Heights measured from the centre height `datum` (m) instead of `d`:
+    /// `(max y − datum)/d` (MODEL.md §18d: the grains of one class of a
+    /// mixture, `datum = (d_i + d_m')/2`, `d = d_i`).
+    #[allow(dead_code)] // used by the analysis of one class of a mixture
+    pub fn with_datum(mut self, datum: f64) -> SaltationTracker {
+        self.datum = datum / self.d;
+        self
     }
 
     #[inline]
@@ -291,15 +310,17 @@ impl SaltationTracker {
         old
     }
 
-    /// A bed contact of particle `id` at time `t`, centre `(xu, y)`.
-    pub fn bed_contact(&mut self, id: u32, t: f64, xu: f64, y: f64, stopped: bool) {
-        let d = self.d;
+    /// A bed contact of particle `id` (of size class `class`, 0 with one
+    /// class) at time `t`, centre `(xu, y)`.
+    pub fn bed_contact(&mut self, id: u32, t: f64, xu: f64, y: f64, stopped: bool, class: u8) {
+        let (d, datum) = (self.d, self.datum);
         let new = Open {
             t0: t,
             xu0: xu,
             max_y: y,
             after_stop: stopped,
             collisions: 0,
+            class,
         };
         if let Some(o) = self.insert(id, new) {
             let max_y = o.max_y.max(y);
@@ -308,10 +329,11 @@ impl SaltationTracker {
                 t_start: o.t0,
                 t_end: t,
                 length: (xu - o.xu0) / d,
-                height: max_y / d - 1.0,
+                height: max_y / d - datum,
                 ended_in_stop: stopped,
                 started_after_stop: o.after_stop,
                 collisions: o.collisions,
+                class: o.class,
             });
         }
     }
@@ -319,7 +341,7 @@ impl SaltationTracker {
     /// A saltation starts without a bed contact: a grain entrained from the
     /// bed (MODEL.md §15–§16) starts one at its pick-up, as a §7 pick-up
     /// does (flagged `started_after_stop`: it starts from rest).
-    pub fn start(&mut self, id: u32, t: f64, xu: f64, y: f64) {
+    pub fn start(&mut self, id: u32, t: f64, xu: f64, y: f64, class: u8) {
         self.insert(
             id,
             Open {
@@ -328,6 +350,7 @@ impl SaltationTracker {
                 max_y: y,
                 after_stop: true,
                 collisions: 0,
+                class,
             },
         );
     }
@@ -394,12 +417,12 @@ mod tests {
         let d = 0.004;
         let mut s = SaltationTracker::new(d);
         s.sample(1, 0.01); // before any contact: partial, ignored
-        s.bed_contact(1, 1.0, 0.0, 0.9 * d, false);
+        s.bed_contact(1, 1.0, 0.0, 0.9 * d, false, 0);
         s.sample(1, 2.0 * d);
         s.collision(1, 3.0 * d);
         s.sample(1, 2.5 * d);
-        s.bed_contact(1, 1.5, 10.0 * d, 0.95 * d, true);
-        s.bed_contact(1, 1.7, 12.0 * d, 0.9 * d, false);
+        s.bed_contact(1, 1.5, 10.0 * d, 0.95 * d, true, 0);
+        s.bed_contact(1, 1.7, 12.0 * d, 0.9 * d, false, 0);
         assert_eq!(s.done.len(), 2);
         let done = s.done.to_vec();
         let a = &done[0];
@@ -418,9 +441,9 @@ mod tests {
         let d = 0.004;
         let mut s = SaltationTracker::new(d);
         for id in [3u32, 5_000_000] {
-            s.bed_contact(id, 1.0, 0.0, 0.9 * d, false);
+            s.bed_contact(id, 1.0, 0.0, 0.9 * d, false, 0);
             s.sample(id, 3.0 * d);
-            s.bed_contact(id, 1.2, 4.0 * d, 0.9 * d, false);
+            s.bed_contact(id, 1.2, 4.0 * d, 0.9 * d, false, 0);
         }
         assert!(s.any_open());
         assert_eq!(s.done.len(), 2);
@@ -482,6 +505,7 @@ mod tests {
                 ended_in_stop: i % 3 == 0,
                 started_after_stop: false,
                 collisions: 0,
+                class: (i % 5) as u8,
             });
         }
         assert_eq!(st.len(), n);

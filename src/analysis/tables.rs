@@ -16,7 +16,9 @@
 //! | `exchange_windows` | window of an exchange log (MODEL.md §16): mean N, q, θ_f, entrainments, depositions, blocked, capped |
 //! | `exchange_n` | value of N of an exchange log: steps, fraction |
 //! | `lives` | complete life of an exchange log: times, residence time, step length, short |
-//! | `classes` | size class of a graded log's MPT stage (MODEL.md §18d): ⟨N_i⟩, q_i, shares, W_i* against Wilcock & Crowe |
+//! | `classes` | size class of a graded log's MPT stage (MODEL.md §18d): ⟨N_i⟩, q_i, shares, W_i* against Wilcock & Crowe, §16's exchange, hops |
+//! | `class_pairs` | pair of size classes `i ≤ j` of a graded log: particle collisions |
+//! | `class_profile` | size class × height bin of a graded log: p(y), u(y), heights in the log's d |
 //!
 //! The three `exchange_*`/`lives` tables are written only when a log is an
 //! exchange log (`bed.exchange = "rate"`), per log (no pooled rows).
@@ -273,6 +275,13 @@ fn write_classes(dir: &Path, rows: &[Row<'_>]) -> Result<bool, AnalysisError> {
             ("residence_median_s", F64),
             ("step_length_mean_d", F64),
             ("step_length_median_d", F64),
+            ("hop_count", U64),
+            ("hop_length_mean_d", F64),
+            ("hop_height_mean_d", F64),
+            ("hop_height_negative", U64),
+            ("hop_duration_mean_s", F64),
+            ("impacts", U64),
+            ("stops", U64),
         ],
     );
     let or_nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
@@ -313,11 +322,93 @@ fn write_classes(dir: &Path, rows: &[Row<'_>]) -> Result<bool, AnalysisError> {
                 residence_median_s = or_nan(x.residence_median_s),
                 step_length_mean_d = or_nan(x.step_length_mean_d),
                 step_length_median_d = or_nan(x.step_length_median_d),
+                hop_count = c.hops.hop_count,
+                hop_length_mean_d = or_nan(c.hops.hop_length_mean_d),
+                hop_height_mean_d = or_nan(c.hops.hop_height_mean_d),
+                hop_height_negative = c.hops.hop_height_negative,
+                hop_duration_mean_s = or_nan(c.hops.hop_duration_mean_s),
+                impacts = c.hops.impacts,
+                stops = c.hops.stops,
             ])?;
         }
     }
     write(dir, t)?;
+    let mut pairs = Table::new(
+        "class_pairs",
+        &[
+            ("stage", Str),
+            ("log", Str),
+            ("class_i", U64),
+            ("class_j", U64),
+            ("diameter_i_m", F64),
+            ("diameter_j_m", F64),
+            ("count", U64),
+            ("per_s", F64),
+        ],
+    );
+    for (stage, label, g) in &graded {
+        for p in &g.collisions_by_pair {
+            pairs.push(row![
+                stage = *stage,
+                log = *label,
+                class_i = p.i as u64,
+                class_j = p.j as u64,
+                diameter_i_m = g.classes[p.i].diameter_m,
+                diameter_j_m = g.classes[p.j].diameter_m,
+                count = p.count,
+                per_s = or_nan(p.per_s),
+            ])?;
+        }
+    }
+    write(dir, pairs)?;
+    write(dir, class_profile_table(rows)?)?;
     Ok(true)
+}
+
+/// `class_profile` (MODEL.md §18d): each class's `p(y)` and `u(y)`, one
+/// row per graded stage, log, class and height bin; heights in the log's
+/// `d` (`particle.diameter`, the nominal `d_m`) with the stage's bins and
+/// origin, `p` normalised over the class's own samples.
+fn class_profile_table(rows: &[Row<'_>]) -> Result<Table, AnalysisError> {
+    let mut t = Table::new(
+        "class_profile",
+        &[
+            ("stage", Str),
+            ("log", Str),
+            ("class", U64),
+            ("diameter_m", F64),
+            ("bin_lo_d_m", F64),
+            ("bin_hi_d_m", F64),
+            ("bin_centre_d_m", F64),
+            ("count", U64),
+            ("p_per_d_m", F64),
+            ("mean_u_m_s", F64),
+            ("std_u_m_s", F64),
+            ("mean_v_m_s", F64),
+        ],
+    );
+    for (stage, label, r, _) in rows {
+        let Some(g) = &r.graded else { continue };
+        for (c, p) in g.profiles.iter().enumerate() {
+            for i in 0..p.bins.n {
+                t.push(row![
+                    stage = *stage,
+                    log = *label,
+                    class = c as u64,
+                    diameter_m = g.sizes.diameters[c],
+                    bin_lo_d_m = p.bins.edge(i),
+                    bin_hi_d_m = p.bins.edge(i + 1),
+                    bin_centre_d_m = p.bins.centre(i),
+                    count = p.count[i],
+                    p_per_d_m = p.p(i),
+                    mean_u_m_s = p.mean_u(i),
+                    std_u_m_s = p.std_u(i),
+                    mean_v_m_s = p.mean_v(i),
+                ])?;
+            }
+        }
+    }
+    Ok(t)
 }
 
 /// `profile`: one row per stage, log and height bin.

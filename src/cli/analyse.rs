@@ -307,7 +307,7 @@ fn analyse_group(
     }
     println!(
         "wrote {} tables (csv + parquet), {} figures and summary.json to {} in {:.2} s",
-        6 + flow_tables.len() + usize::from(has_exchange) * 3 + usize::from(has_classes),
+        6 + flow_tables.len() + usize::from(has_exchange) * 3 + usize::from(has_classes) * 3,
         written.len(),
         dir.display(),
         started.elapsed().as_secs_f64()

@@ -109,10 +109,12 @@ fn a_graded_log_is_analysed_per_class() {
         vec![0u64; d.len()],
     );
     let mut stops = vec![0u64; d.len()];
+    let mut impacts = vec![0u64; d.len()];
+    let mut pairs: BTreeMap<(usize, usize), u64> = BTreeMap::new();
     for m in MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
         let topic = m.channel.topic.as_str();
-        if !["/mpt/state", "/mpt/pickup", "/mpt/bed"].contains(&topic) {
+        if !["/mpt/state", "/mpt/pickup", "/mpt/bed", "/mpt/collision"].contains(&topic) {
             continue;
         }
         let v = decode_data(&m.channel.message_encoding, &m.data);
@@ -128,6 +130,15 @@ fn a_graded_log_is_analysed_per_class() {
         }
         if topic == "/mpt/bed" {
             stops[class(&v)] += u64::from(v["stopped"].as_bool().unwrap());
+            impacts[class(&v)] += 1;
+            continue;
+        }
+        if topic == "/mpt/collision" {
+            let (a, b) = (
+                v["class_i"].as_u64().unwrap() as usize,
+                v["class_j"].as_u64().unwrap() as usize,
+            );
+            *pairs.entry((a.min(b), a.max(b))).or_default() += 1;
             continue;
         }
         for (key, into) in [
@@ -215,8 +226,20 @@ fn a_graded_log_is_analysed_per_class() {
             );
             assert!(mean > 0.0 && median > 0.0, "{k} of class {i}: {c}");
         }
-        // a life lasts at least a step and advances by about its time × u
+        // a life lasts at least a step
         assert!(num(c, "residence_mean_s") >= dt, "{c}");
+        // hops (MODEL.md §18d's datum), impacts and stops of the class
+        assert_eq!(c["impacts"].as_u64().unwrap(), impacts[i], "impacts {i}");
+        assert_eq!(c["stops"].as_u64().unwrap(), stops[i], "stops {i}");
+        let hops = c["hop_count"].as_u64().unwrap();
+        assert!(
+            hops > 0 && hops <= impacts[i],
+            "hops {hops} of {}",
+            impacts[i]
+        );
+        assert!(c["hop_height_negative"].as_u64().unwrap() <= hops);
+        assert!(num(c, "hop_length_mean_d") > 0.0 && num(c, "hop_duration_mean_s") > 0.0);
+        assert!(num(c, "hop_height_mean_d").abs() < 50.0, "{c}");
         sum_p += num(c, "share");
         sum_n += num(c, "n_mean");
         sum_q += num(c, "q");
@@ -239,6 +262,59 @@ fn a_graded_log_is_analysed_per_class() {
             .sum::<u64>(),
         ex["lives_complete"].as_u64().unwrap()
     );
+    // collisions per pair of classes, every pair i ≤ j once
+    let by_pair = g["collisions_by_pair"].as_array().unwrap();
+    assert_eq!(by_pair.len(), d.len() * (d.len() + 1) / 2);
+    for p in by_pair {
+        let key = (
+            p["i"].as_u64().unwrap() as usize,
+            p["j"].as_u64().unwrap() as usize,
+        );
+        assert!(key.0 <= key.1);
+        let n = pairs.get(&key).copied().unwrap_or(0);
+        assert_eq!(p["count"].as_u64().unwrap(), n, "{p}");
+        close(
+            num(p, "per_s"),
+            n as f64 / (steps as f64 * dt),
+            1e-12,
+            "per_s",
+        );
+    }
+    assert_eq!(
+        pairs.values().sum::<u64>(),
+        mpt["collisions"].as_u64().unwrap()
+    );
+    let pair_rows = csv(&dir.path().join("g.analysis/class_pairs.csv"));
+    assert_eq!(pair_rows.len(), by_pair.len());
+    // p(y) per class: each class's own samples, Σ p·Δ = 1 − outside
+    let prof = csv(&dir.path().join("g.analysis/class_profile.csv"));
+    for (i, &samples) in count.iter().enumerate() {
+        let rows: Vec<_> = prof
+            .iter()
+            .filter(|r| r["class"] == i.to_string())
+            .collect();
+        let n: u64 = rows
+            .iter()
+            .map(|r| r["count"].parse::<u64>().unwrap())
+            .sum();
+        assert!(n <= samples && n > 0, "class {i}: {n} of {samples}");
+        let area: f64 = rows
+            .iter()
+            .map(|r| {
+                let w: f64 = r["bin_hi_d_m"].parse::<f64>().unwrap()
+                    - r["bin_lo_d_m"].parse::<f64>().unwrap();
+                r["p_per_d_m"].parse::<f64>().unwrap() * w
+            })
+            .sum();
+        close(area, n as f64 / samples as f64, 1e-9, "Σ p·Δ of a class");
+    }
+    let doc = std::fs::read_to_string(repo_file("docs/analysing.md")).unwrap();
+    for col in pair_rows[0].keys().chain(prof[0].keys()) {
+        assert!(
+            doc.contains(&format!("`{col}`")),
+            "column {col} not in docs/analysing.md"
+        );
+    }
     // bedload.end's counters
     let end = summary
         .metadata_indexes

@@ -47,7 +47,7 @@ use crate::log::topics::Stage;
 
 pub use accumulate::{Bins, Profile, Windows};
 pub use events::{BedStats, CollisionStats};
-pub use replay::{analyse_log, Snapshot, StageResult, Trajectory};
+pub use replay::{analyse_log, read_grains, Snapshot, StageResult, Trajectory};
 pub use saltation::Saltations;
 
 /// Where heights are measured from (all in units of d).
@@ -117,6 +117,11 @@ pub struct Options {
     pub trajectory_grains: usize,
     /// Time span of Fig. 9, s from `snapshot_at`.
     pub trajectory_span: f64,
+    /// `--by class`: analyse only the grains of this size class of a graded
+    /// log (MODEL.md §18d), as a log of one class of diameter `d_i`; the
+    /// MPT stage only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub class: Option<u8>,
 }
 
 impl Default for Options {
@@ -133,6 +138,7 @@ impl Default for Options {
             snapshot_every: 0.01,
             trajectory_grains: 3,
             trajectory_span: 1.0,
+            class: None,
         }
     }
 }
@@ -165,6 +171,11 @@ impl Options {
         }
         if self.stages.is_empty() {
             return bad("no stage selected".into());
+        }
+        if self.class.is_some() && self.stages != [Stage::Mpt.name()] {
+            return bad(
+                "--by class analyses the MPT stage only (the SPT stage's grain has no class): use --stage mpt or leave --stage out".into(),
+            );
         }
         accumulate::Bins::new(self.range.0, self.range.1, self.bin_width)
             .map_err(AnalysisError::Options)

@@ -183,6 +183,9 @@ struct ConfigParams<'a> {
     lift: Option<LiftParams>,
     /// The size classes (`bedload.grains`), for the MPT stage.
     graded: Option<&'a GradedStage>,
+    /// `--by class`: the centre height hop heights are measured from, m
+    /// (MODEL.md §18d's `(d_i + d_m')/2`).
+    hop_datum: Option<f64>,
 }
 
 impl StageAcc {
@@ -199,6 +202,7 @@ impl StageAcc {
             exchange: ex_params,
             lift: lift_params,
             graded,
+            hop_datum,
         } = from_config;
         let spw = o.window / p.dt;
         if (spw - spw.round()).abs() > 1e-6 * spw.max(1.0) || spw.round() < 1.0 {
@@ -254,7 +258,10 @@ impl StageAcc {
             },
             k0,
             last_step: None,
-            tracker: SaltationTracker::new(p.d),
+            tracker: match hop_datum {
+                Some(datum) => SaltationTracker::new(p.d).with_datum(datum),
+                None => SaltationTracker::new(p.d),
+            },
             inv_d: 1.0 / p.d,
             offset: o.height_origin.offset(p.zero_level),
             wrap_l: f64::INFINITY,
@@ -462,7 +469,10 @@ impl StageAcc {
         }
     }
 
-    fn collision(&mut self, c: &ParticleCollision) {
+    /// A particle collision; `stats`: it enters the collision statistics
+    /// (else only the grains' paths and hop apexes: `--by class`, a
+    /// collision with a grain of another class).
+    fn collision(&mut self, c: &ParticleCollision, stats: bool) {
         if self.in_traj(c.step) {
             let l = self.r.length.as_ref().map(|x| x.0);
             for (id, x, y) in [(c.i, c.xi, c.yi), (c.j, c.xj, c.yj)] {
@@ -482,10 +492,12 @@ impl StageAcc {
         if c.step < self.k0 {
             return;
         }
-        let (inv_d, off) = (self.inv_d, self.offset);
-        self.r.coll.add(c, |y| y * inv_d - off);
-        if let Some(g) = &mut self.r.graded {
-            g.collision(c.class_i, c.class_j);
+        if stats {
+            let (inv_d, off) = (self.inv_d, self.offset);
+            self.r.coll.add(c, |y| y * inv_d - off);
+            if let Some(g) = &mut self.r.graded {
+                g.collision(c.class_i, c.class_j);
+            }
         }
         self.tracker.collision(c.i, c.yi);
         self.tracker.collision(c.j, c.yj);
@@ -540,6 +552,96 @@ impl StageAcc {
     }
 }
 
+/// `--by class`: the class analysed and what its one-class analysis needs.
+#[derive(Debug, Clone, Copy)]
+struct SelectedClass {
+    class: u8,
+    /// `d_i`, m: the analysis's `d`.
+    diameter: f64,
+    /// `(d_i + d_m')/2`, m: hop heights above a mean-size crest.
+    hop_datum: f64,
+    /// `n_i`, the class's bed spheres (its surface grains `n_i/A2`).
+    n_bed: u32,
+    /// `ξ_i` (MODEL.md §18c): the class's `θ_c,i = θ_c·ξ_i`.
+    hiding: f64,
+}
+
+impl SelectedClass {
+    /// A state reduced to this class's grains (a graded log's `class`
+    /// names them), with the step's `blocked` and `capped` of the class
+    /// (`blocked_class`, `capped_class`; absent in logs without them).
+    /// Whether the class's `blocked` and `capped` are known (or not needed).
+    fn keep_own(&self, s: &mut StateBuf) -> Result<bool, String> {
+        if s.id.is_empty() {
+            s.class = None;
+        } else {
+            let Some(class) = s.class.take() else {
+                return Err(format!(
+                    "step {}: no `class` in the state of a log with a bedload.grains record",
+                    s.step
+                ));
+            };
+            if class.len() != s.id.len() {
+                return Err(format!(
+                    "step {}: `class` has {} values for {} grains",
+                    s.step,
+                    class.len(),
+                    s.id.len()
+                ));
+            }
+            let keep = |v: &mut Vec<f64>| {
+                if v.len() == class.len() {
+                    let mut k = class.iter();
+                    v.retain(|_| k.next() == Some(&self.class));
+                }
+            };
+            for v in [
+                &mut s.x, &mut s.xu, &mut s.y, &mut s.u, &mut s.v, &mut s.uf, &mut s.vf,
+            ] {
+                keep(v);
+            }
+            let mut k = class.iter();
+            s.id.retain(|_| k.next() == Some(&self.class));
+        }
+        let of = |v: &Option<Vec<u32>>| {
+            v.as_ref()
+                .and_then(|v| v.get(usize::from(self.class)).copied())
+        };
+        let mut known = true;
+        if s.blocked.is_some() {
+            let (b, c) = (of(&s.blocked_class), of(&s.capped_class));
+            known = b.is_some() && c.is_some();
+            // unknown: counted as 0 (and a warning says so)
+            s.blocked = Some(b.unwrap_or(0));
+            s.capped = Some(c.unwrap_or(0));
+        }
+        s.blocked_class = None;
+        s.capped_class = None;
+        s.overlaps = None;
+        Ok(known)
+    }
+}
+
+/// The `bedload.grains` record of a log (`None` for a log of one class):
+/// read up to the record or the first MPT message, whichever comes first.
+///
+/// # Errors
+/// The file cannot be read, or the record does not parse.
+pub fn read_grains(path: &Path) -> Result<Option<GrainsRecord>, AnalysisError> {
+    let mut reader = LogReader::open(path)?;
+    reader.skip_scene_chunks(true);
+    while let Some(item) = reader.next_item()? {
+        match item {
+            Item::Metadata(m) if m.name == topics::META_GRAINS => {
+                return Ok(Some(GrainsRecord::from_map(&m.map)?));
+            }
+            Item::Message(msg) if msg.channel.stage == Some(Stage::Mpt) => return Ok(None),
+            _ => {}
+        }
+    }
+    Ok(None)
+}
+
 /// A recorded `L` the analysis can use.
 fn valid_length(l: Option<f64>) -> Option<f64> {
     l.filter(|l| *l > 0.0 && l.is_finite())
@@ -586,6 +688,11 @@ pub fn analyse_log(
         warnings.push(t.describe());
     }
     let stages = replay.finish_stages(log_index, &mut warnings)?;
+    if replay.class_counts_missing {
+        warnings.push(
+            "--by class: the states carry no blocked_class and capped_class (a log recorded before they were written): the class's blocked and capped candidates are unknown and counted as 0".into(),
+        );
+    }
     let label = path
         .file_name()
         .map(|s| s.to_string_lossy().into_owned())
@@ -598,7 +705,8 @@ pub fn analyse_log(
         run,
         params,
         flow_params: replay.flow_params,
-        sizing: replay.sizing,
+        // the sizing's q_B is the mixture's, not a class's
+        sizing: replay.sizing.filter(|_| o.class.is_none()),
         grains: replay.grains,
         stage_meta: replay.stage_meta,
         truncation,
@@ -626,6 +734,10 @@ struct Replay<'o> {
     grains: Option<GrainsRecord>,
     graded: Option<GradedStage>,
     end: Option<crate::log::metadata::EndRecord>,
+    /// `--by class`: the class analysed (from `bedload.grains`).
+    selected: Option<SelectedClass>,
+    /// `--by class`: a state without `blocked_class` and `capped_class`.
+    class_counts_missing: bool,
     acc: [Option<StageAcc>; 2],
     buf: StateBuf,
 }
@@ -635,7 +747,11 @@ impl<'o> Replay<'o> {
         Ok(Replay {
             o,
             bins: o.validate()?,
-            wanted: o.stage_list(),
+            wanted: if o.class.is_some() {
+                vec![Stage::Mpt]
+            } else {
+                o.stage_list()
+            },
             figures,
             run: None,
             params: None,
@@ -648,6 +764,8 @@ impl<'o> Replay<'o> {
             grains: None,
             graded: None,
             end: None,
+            selected: None,
+            class_counts_missing: false,
             acc: [None, None],
             buf: StateBuf::default(),
         })
@@ -701,6 +819,29 @@ impl<'o> Replay<'o> {
         if self.acc[Stage::Mpt as usize].is_some() {
             return Err(bad("after the first MPT message".into()));
         }
+        if let Some(c) = self.o.class {
+            // `--by class`: one class's grains as a log of one class
+            let i = usize::from(c);
+            if i >= sizes.len() {
+                return Err(AnalysisError::Options(format!(
+                    "--by class: class {c} beyond the log's {} classes",
+                    sizes.len()
+                )));
+            }
+            let d_i = sizes.diameters[i];
+            let hiding = match g.sizes.hiding.as_deref() {
+                Some("none") => 1.0,
+                _ => crate::formulas::egiazaroff_hiding(d_i / sizes.mean),
+            };
+            self.selected = Some(SelectedClass {
+                class: c,
+                diameter: d_i,
+                hop_datum: 0.5 * (d_i + sizes.mean),
+                n_bed: sizes.counts[i],
+                hiding,
+            });
+            return Ok(());
+        }
         self.graded = Some(GradedStage::new(sizes, material));
         self.grains = Some(g);
         Ok(())
@@ -728,8 +869,29 @@ impl<'o> Replay<'o> {
             );
             return Err(decode_err(&ch.topic, msg.log_time, what));
         };
+        if self.o.class.is_some() && self.selected.is_none() {
+            return Err(AnalysisError::Options(
+                "--by class: the log has no bedload.grains record before its MPT stage: it is a log of one size class, and --by class needs a graded log (a [sediment] table of more than one class)".into(),
+            ));
+        }
+        let sel = self.selected;
         let slot = &mut self.acc[stage as usize];
         if slot.is_none() {
+            let (p, exchange) = match sel {
+                // the class's grains as a log of one class of diameter d_i:
+                // its Shields number and critical value (with hiding)
+                Some(c) => (
+                    RunParams { d: c.diameter, ..p },
+                    self.ex_params.map(|mut x| {
+                        x.run.d = c.diameter;
+                        if let Some(r) = &mut x.pickup {
+                            r.theta_c *= c.hiding;
+                        }
+                        x
+                    }),
+                ),
+                None => (p, self.ex_params),
+            };
             let acc = StageAcc::new(
                 stage,
                 self.bins,
@@ -737,31 +899,47 @@ impl<'o> Replay<'o> {
                 &p,
                 ConfigParams {
                     flow: self.flow_params,
-                    exchange: self.ex_params,
+                    exchange,
                     lift: self.lift_params,
                     graded: self.graded.as_ref(),
+                    hop_datum: sel.map(|c| c.hop_datum),
                 },
                 self.figures,
             )?;
             *slot = Some(acc);
         }
         let a = slot.as_mut().expect("stage accumulator just created");
+        let mine = |c: Option<u8>| sel.is_none_or(|s| c == Some(s.class));
         match kind {
             TopicKind::State => {
                 decode_state_as(enc, msg.data, &mut self.buf).map_err(bad)?;
+                if let Some(c) = sel {
+                    let counted = c
+                        .keep_own(&mut self.buf)
+                        .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
+                    self.class_counts_missing |= !counted;
+                }
                 a.state(&self.buf)
                     .map_err(|e| decode_err(&ch.topic, msg.log_time, e))?;
             }
-            TopicKind::Bed => a.bed(
-                &decode_event_as(enc, msg.data, decode_bed).map_err(bad)?,
-                p.u_star,
-            ),
+            TopicKind::Bed => {
+                let b = decode_event_as(enc, msg.data, decode_bed).map_err(bad)?;
+                if mine(b.class) {
+                    a.bed(&b, p.u_star);
+                }
+            }
             TopicKind::Pickup => {
                 let k: Pickup = decode_event_as(enc, msg.data, decode_pickup).map_err(bad)?;
-                a.pickup(&k);
+                if mine(k.class) {
+                    a.pickup(&k);
+                }
             }
             TopicKind::Collision => {
-                a.collision(&decode_event_as(enc, msg.data, decode_collision).map_err(bad)?)
+                let c = decode_event_as(enc, msg.data, decode_collision).map_err(bad)?;
+                let (i, j) = (mine(c.class_i), mine(c.class_j));
+                if i || j {
+                    a.collision(&c, i && j);
+                }
             }
             TopicKind::Flow => {
                 let m: FlowProfile = decode_event_as(enc, msg.data, decode_msgpack).map_err(bad)?;
@@ -809,6 +987,10 @@ impl<'o> Replay<'o> {
             }
             if let Some(ex) = &mut r.exchange {
                 let d = r.run.d;
+                let n_bed = match self.selected {
+                    Some(c) => Some(u64::from(c.n_bed)),
+                    None => n_bed,
+                };
                 ex.n_bed = n_bed.or_else(|| {
                     r.length
                         .as_ref()

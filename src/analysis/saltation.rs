@@ -279,7 +279,6 @@ impl SaltationTracker {
     /// Heights measured from the centre height `datum` (m) instead of `d`:
     /// `(max y − datum)/d` (MODEL.md §18d: the grains of one class of a
     /// mixture, `datum = (d_i + d_m')/2`, `d = d_i`).
-    #[allow(dead_code)] // used by the analysis of one class of a mixture
     pub fn with_datum(mut self, datum: f64) -> SaltationTracker {
         self.datum = datum / self.d;
         self

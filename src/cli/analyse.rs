@@ -69,11 +69,17 @@ pub struct AnalyseArgs {
     /// Time span of Fig. 9, s.
     #[arg(long, default_value_t = Options::default().trajectory_span)]
     pub trajectory_span: f64,
-    /// Pool per case (sweep manifests only): one output folder per case,
-    /// `OUT/CASE/`, each with its logs and their pooled results. Without
-    /// it every log given, of every case, is pooled together.
+    /// `case` (sweep manifests only): pool per case, one output folder per
+    /// case, `OUT/CASE/`, each with its logs and their pooled results;
+    /// without it every log given, of every case, is pooled together.
+    /// `class` (graded logs only, a `bedload.grains` record): the whole
+    /// one-class analysis of the MPT stage for each size class's grains
+    /// alone, in `OUT/class-I-dD/` (I the class index from 0, D its
+    /// diameter in m), heights and lengths in that class's `d_i`; the
+    /// mixture's analysis is the one without `--by class`. Both may be
+    /// given (`--by case --by class`): `OUT/CASE/class-I-dD/`.
     #[arg(long, value_enum)]
-    pub by: Option<GroupBy>,
+    pub by: Vec<GroupBy>,
 }
 
 /// How `--by` groups the logs of sweep manifests.
@@ -81,6 +87,8 @@ pub struct AnalyseArgs {
 pub enum GroupBy {
     /// The manifest's `case` column.
     Case,
+    /// The size classes of a graded log (MODEL.md §18d).
+    Class,
 }
 
 /// `--range`'s default, `LO:HI` of [`Options::default`].
@@ -123,6 +131,7 @@ impl AnalyseArgs {
             snapshot_every: self.snapshot_every,
             trajectory_grains: self.trajectory_grains,
             trajectory_span: self.trajectory_span,
+            class: None,
         };
         // checked once, by the analysis of each log before it opens the file
         Ok(o)
@@ -199,7 +208,8 @@ fn fix_malloc_mmap_threshold() {
 pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
     fix_malloc_mmap_threshold();
     let o = args.options()?;
-    let inputs = expand_inputs(&args.logs, args.by == Some(GroupBy::Case))?;
+    let by_class = args.by.contains(&GroupBy::Class);
+    let inputs = expand_inputs(&args.logs, args.by.contains(&GroupBy::Case))?;
     // groups in order of first appearance: one output folder each
     let mut groups: Vec<(Option<String>, Vec<Input>)> = Vec::new();
     for i in inputs {
@@ -220,13 +230,74 @@ pub fn run(args: &AnalyseArgs) -> anyhow::Result<ExitCode> {
             Some(case) => args.out_dir().join(case),
             None => args.out_dir(),
         };
-        partial |= analyse_group(args, &o, paths, &dir)?;
+        partial |= if by_class {
+            analyse_by_class(args, &o, paths, &dir)?
+        } else {
+            analyse_group(args, &o, paths, &dir)?
+        };
     }
     if partial {
         eprintln!("warning: results are partial: at least one log is truncated, damaged, not complete, or of a run that ended early (exit code 3)");
         return Ok(ExitCode::from(3));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--by class`: the one-class analysis of each size class of the graded
+/// logs `inputs` (all of the same classes), class `i` into
+/// `dir/class-i-dD_i/`; whether a result is partial.
+fn analyse_by_class(
+    args: &AnalyseArgs,
+    o: &Options,
+    inputs: &[Input],
+    dir: &Path,
+) -> anyhow::Result<bool> {
+    if args.stage == StageArg::Spt {
+        bail!("--by class analyses the MPT stage only (the SPT stage's grain has no class): leave out --stage spt");
+    }
+    let mut diameters: Option<(Vec<f64>, &Path)> = None;
+    for input in inputs {
+        let p = &input.path;
+        let g = analysis::read_grains(p)
+            .with_context(|| format!("--by class: reading {}", p.display()))?;
+        let Some(g) = g.filter(|g| g.diameters().len() > 1) else {
+            bail!(
+                "--by class: {} has no bedload.grains record: it is a log of one size class, and --by class needs a graded log (a [sediment] table of more than one class); analyse it without --by class",
+                p.display()
+            );
+        };
+        let d = g.diameters();
+        match &diameters {
+            None => diameters = Some((d, p)),
+            Some((d0, p0)) if *d0 != d => bail!(
+                "--by class: {} has size classes {:?} m and {} {:?} m; the logs analysed together must have the same classes",
+                p0.display(),
+                d0,
+                p.display(),
+                d
+            ),
+            Some(_) => {}
+        }
+    }
+    let Some((diameters, _)) = diameters else {
+        return analyse_group(args, o, inputs, dir);
+    };
+    let mut partial = false;
+    for (i, d) in diameters.iter().enumerate() {
+        let sub = dir.join(format!("class-{i}-d{d}"));
+        println!(
+            "--by class: class {i} (d = {} mm) into {}",
+            d * 1e3,
+            sub.display()
+        );
+        let oc = Options {
+            class: Some(i as u8),
+            stages: vec![Stage::Mpt.name()],
+            ..o.clone()
+        };
+        partial |= analyse_group(args, &oc, inputs, &sub)?;
+    }
+    Ok(partial)
 }
 
 /// Analyse `inputs` per log and pooled into `dir`; whether a result is partial.

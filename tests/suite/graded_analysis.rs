@@ -485,3 +485,138 @@ fn a_coupled_graded_log_gives_w_star_at_the_wall_stress_beside_the_nominal() {
         "table u*_coupled",
     );
 }
+
+#[test]
+fn by_class_gives_each_class_the_one_class_analysis_in_its_own_diameter() {
+    let dir = TempDir::new().unwrap();
+    record_ok(
+        dir.path(),
+        &[
+            "--preset",
+            "graded",
+            "--set",
+            "spt.duration=2",
+            "--set",
+            "mpt.duration=6",
+            "-o",
+            "g.mcap",
+        ],
+    );
+    // the mixture's analysis, and the one per class beside it
+    let (s, _) = analyse(dir.path(), "g.mcap", "mix");
+    let g = &s["logs"][0]["stages"]["mpt"]["graded"];
+    let o = run_in(
+        dir.path(),
+        &[
+            "analyse",
+            "g.mcap",
+            "--skip",
+            &SKIP.to_string(),
+            "--plots",
+            "png",
+            "--by",
+            "class",
+            "-o",
+            "byc",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let num = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"));
+    let mut dirs: Vec<String> = std::fs::read_dir(dir.path().join("byc"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    dirs.sort();
+    assert_eq!(dirs, ["class-0-d0.002", "class-1-d0.008"]);
+    for (i, name) in dirs.iter().enumerate() {
+        let sub = dir.path().join("byc").join(name);
+        let c: Value =
+            serde_json::from_str(&std::fs::read_to_string(sub.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(c["options"]["class"], i);
+        let stages = c["logs"][0]["stages"].as_object().unwrap();
+        assert_eq!(stages.keys().collect::<Vec<_>>(), ["mpt"], "MPT only");
+        let m = &stages["mpt"];
+        assert!(m.get("graded").is_none(), "a one-class analysis");
+        let k = &g["classes"][i];
+        // the class's own N, q, exchange and hops, now as the log's
+        close(num(m, "n_particles"), num(k, "n_mean"), 1e-12, "N_i");
+        close(num(m, "q"), num(k, "q"), 1e-12, "q_i");
+        let x = &m["exchange"];
+        close(
+            num(x, "blocked_fraction"),
+            num(k, "blocked_fraction"),
+            1e-12,
+            "blocked fraction",
+        );
+        close(
+            num(&x["residence_s"], "mean"),
+            num(k, "residence_mean_s"),
+            1e-12,
+            "residence",
+        );
+        close(
+            num(&x["step_length_d"], "mean"),
+            num(k, "step_length_mean_d"),
+            1e-12,
+            "step length in d_i",
+        );
+        assert_eq!(m["saltations"], k["hop_count"]);
+        assert_eq!(m["impacts"], k["impacts"]);
+        close(
+            num(&m["saltation_length_d"], "mean"),
+            num(k, "hop_length_mean_d"),
+            1e-9,
+            "hop length in d_i",
+        );
+        close(
+            num(&m["saltation_height_d"], "mean"),
+            num(k, "hop_height_mean_d"),
+            1e-9,
+            "hop height above a mean-size crest in d_i",
+        );
+        // heights in d_i: the class's mean sample height × d_i is the same
+        // height in metres for every class
+        let d_i = num(k, "diameter_m");
+        let h = num(m, "mean_height_d") * d_i;
+        assert!(h > 0.5 * d_i && h < 0.1, "mean height {h} m");
+        assert!(sub.join("fig10_existence_probability.png").exists());
+        assert!(sub.join("profile.csv").exists() && !sub.join("classes.csv").exists());
+        // the collisions are the class's own pair
+        let pair = g["collisions_by_pair"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["i"] == i && p["j"] == i)
+            .unwrap();
+        assert_eq!(m["collisions"], pair["count"]);
+    }
+    // a one-class log is refused, naming the flag; so is the SPT stage
+    record_ok(
+        dir.path(),
+        &[
+            "--preset",
+            "paper",
+            "--set",
+            "spt.duration=1",
+            "--set",
+            "mpt.duration=1",
+            "-o",
+            "p.mcap",
+        ],
+    );
+    for (log, extra, want) in [
+        ("p.mcap", None, "no bedload.grains record"),
+        ("g.mcap", Some("spt"), "MPT stage only"),
+    ] {
+        let mut args = vec!["analyse", log, "--by", "class", "-o", "bad"];
+        if let Some(s) = extra {
+            args.extend(["--stage", s]);
+        }
+        let o = run_in(dir.path(), &args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{log}: {err}");
+        assert!(err.contains("--by class") && err.contains(want), "{err}");
+    }
+    assert!(!dir.path().join("bad").exists());
+}

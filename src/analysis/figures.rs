@@ -14,6 +14,9 @@
 //! | `exchange_series` | exchange logs (MODEL.md §16): mean N and q per window against time |
 //! | `lives_step_lengths`, `lives_residence_times` | histograms of the complete lives' Λ and T_r |
 //! | `q_star_formulas` | q* of exchange logs at the flow's θ against MPM, Wong & Parker and FLvB |
+//! | `graded_w_star` | graded logs (MODEL.md §18d): each class's W_i* at its φ on Wilcock & Crowe's W*(φ) |
+//! | `graded_shares` | graded logs: p_i/F_i' against d_i/d_m', the model's and Wilcock & Crowe's |
+//! | `graded_existence_probability` | graded logs: p(y) of every class, heights in the log's d (d_m) |
 //!
 //! With several logs, the pooled curve is drawn thick with a band of ±1
 //! standard deviation between logs, and each log thin. Profile points come
@@ -788,6 +791,7 @@ pub fn write_all(
     snapshot_and_trajectory_figures(&mut sink, logs, o, &caption)?;
     flow_figures(&mut sink, logs, &caption)?;
     exchange_figures(&mut sink, logs, &caption)?;
+    graded_figures(&mut sink, logs, pooled, o, &caption)?;
     if logs
         .iter()
         .any(|l| l.stages.iter().any(|r| !window_l1(r).is_empty()))
@@ -822,7 +826,14 @@ fn figure_caption(logs: &[LogResult], o: &Options) -> String {
     } else {
         ""
     };
-    format!("{}\nlogs: {names_s}{partial}", o.caption(&zl))
+    let class = match (o.class, logs.iter().find_map(|l| l.stage(Stage::Mpt))) {
+        (Some(c), Some(r)) => format!(
+            "\n--by class: the grains of class {c} only; d = d_i = {} mm in every height and length",
+            r.run.d * 1e3
+        ),
+        _ => String::new(),
+    };
+    format!("{}\nlogs: {names_s}{partial}{class}", o.caption(&zl))
 }
 
 /// Figs. 10–12: existence probability, mean velocity, normalised velocity.
@@ -1472,4 +1483,414 @@ fn q_star_figure<DB: DrawingBackend>(
         .border_style(BLACK)
         .draw()
         .s()
+}
+
+/// The class colours of the viewer (MODEL.md §18's graded runs): the
+/// finest blue, then orange, green, red, purple, brown, pink, olive.
+const CLASS_C: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+];
+
+/// One graded MPT stage drawn: its label, result and per-class summary.
+type GradedOf<'a> = (
+    String,
+    &'a StageResult,
+    crate::analysis::classes::GradedSummary,
+);
+
+/// The graded MPT stages to draw: the main one (the pooled stage with
+/// several logs, else the single log's) and, with several logs, each log's.
+fn graded_stages<'a>(
+    logs: &'a [LogResult],
+    pooled: &'a [Pooled<'a>],
+) -> Option<(GradedOf<'a>, Vec<GradedOf<'a>>)> {
+    use crate::analysis::classes::summary;
+    let per_log: Vec<GradedOf<'a>> = logs
+        .iter()
+        .filter_map(|l| {
+            let r = l.stage(Stage::Mpt)?;
+            Some((l.label.clone(), r, summary(r)?))
+        })
+        .collect();
+    let merged = pooled
+        .iter()
+        .find(|p| p.stage == Stage::Mpt)
+        .filter(|_| per_log.len() > 1)
+        .and_then(|p| Some((p, summary(&p.merged)?)));
+    match merged {
+        Some((p, s)) => {
+            let main = (format!("pooled ({} logs)", p.logs.len()), &p.merged, s);
+            Some((main, per_log))
+        }
+        // one log, or logs of different bed rows (not pooled): the first
+        // log in front, the others behind it
+        None => {
+            let mut it = per_log.into_iter();
+            let main = it.next()?;
+            Some((main, it.collect()))
+        }
+    }
+}
+
+/// MODEL.md §18d's figures of a graded log: `W_i*` against `φ` with
+/// Wilcock & Crowe's curve, `p_i/F_i'` against `d_i/d_m'`, and `p(y)` of
+/// every class (graded logs only).
+fn graded_figures(
+    sink: &mut Sink<'_>,
+    logs: &[LogResult],
+    pooled: &[Pooled<'_>],
+    o: &Options,
+    caption: &str,
+) -> Result<(), AnalysisError> {
+    let Some((main, others)) = graded_stages(logs, pooled) else {
+        return Ok(());
+    };
+    render!(sink.fmt, &sink.path("graded_w_star"), SIZE, |root: &_| {
+        graded_w_star_figure(root, &main, &others, caption)
+    })?;
+    render!(sink.fmt, &sink.path("graded_shares"), SIZE, |root: &_| {
+        graded_shares_figure(root, &main, &others, caption)
+    })?;
+    render!(
+        sink.fmt,
+        &sink.path("graded_existence_probability"),
+        SIZE,
+        |root: &_| graded_profile_figure(root, &main, o, caption)
+    )?;
+    Ok(())
+}
+
+/// `W_i*` of each class at its `φ` on Wilcock & Crowe's `W*(φ)`, log–log.
+fn graded_w_star_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    main: &GradedOf<'_>,
+    others: &[GradedOf<'_>],
+    caption: &str,
+) -> R {
+    use crate::analysis::graded::wilcock_crowe_w_star;
+    let g = &main.2;
+    let area = with_caption(
+        root,
+        &format!(
+            "{caption}\nWilcock & Crowe (2003) at ρu*² on the row's surface: d_sm = d_g' = {:.3} mm, F_s' = {:.3}, τ/τ_rm = {:.3}",
+            g.d_g_realised * 1e3,
+            g.sand_fraction,
+            g.tau_over_tau_rm
+        ),
+    )?;
+    let all = std::iter::once(main).chain(others);
+    let phis: Vec<f64> = all
+        .clone()
+        .flat_map(|m| {
+            m.2.classes
+                .iter()
+                .flat_map(|c| [Some(c.wc_phi), c.wc_phi_coupled])
+        })
+        .flatten()
+        .filter(|p| *p > 0.0 && p.is_finite())
+        .collect();
+    let (mut lo, mut hi) = (0.5f64, 2.0f64);
+    for &p in &phis {
+        lo = lo.min(p / 1.5);
+        hi = hi.max(p * 1.5);
+    }
+    let ws: Vec<f64> = all
+        .flat_map(|m| {
+            m.2.classes
+                .iter()
+                .flat_map(|c| [Some(c.w_star), Some(c.wc_w_star), c.w_star_coupled])
+        })
+        .flatten()
+        .filter(|w| *w > 0.0 && w.is_finite())
+        .collect();
+    let w_hi = ws.iter().copied().fold(wilcock_crowe_w_star(hi), f64::max) * 3.0;
+    let w_lo = ws
+        .iter()
+        .copied()
+        .fold(wilcock_crowe_w_star(lo).max(1e-6), f64::min)
+        / 3.0;
+    let mut chart = ChartBuilder::on(&area)
+        .caption(
+            "Fractional transport W_i* against Wilcock & Crowe (MODEL.md §18d)",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((lo..hi).log_scale(), (w_lo..w_hi).log_scale())
+        .s()?;
+    chart
+        .configure_mesh()
+        .x_desc("φ = τ/τ_ri (Wilcock & Crowe's reference stress of the class)")
+        .y_desc("W_i* = (s−1)g·q_i/(F_i'·u*³)")
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .s()?;
+    let curve: Vec<(f64, f64)> = (0..=300)
+        .map(|k| {
+            let phi = lo * (hi / lo).powf(k as f64 / 300.0);
+            (phi, wilcock_crowe_w_star(phi))
+        })
+        .filter(|p| p.1 >= w_lo)
+        .collect();
+    chart
+        .draw_series(LineSeries::new(curve, BLACK.stroke_width(2)))
+        .s()?
+        .label("Wilcock & Crowe W*(φ)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    for (_, _, s) in others {
+        for c in &s.classes {
+            let col = CLASS_C[c.class % CLASS_C.len()];
+            if c.w_star > 0.0 {
+                chart
+                    .draw_series([Circle::new(
+                        (c.wc_phi, c.w_star),
+                        3,
+                        col.mix(0.5).stroke_width(1),
+                    )])
+                    .s()?;
+            }
+        }
+    }
+    for c in &main.2.classes {
+        let col = CLASS_C[c.class % CLASS_C.len()];
+        let name = format!(
+            "{} mm ({}): W* {:.3} at φ {:.2}, {:.2}× Wilcock & Crowe's {:.3}",
+            c.diameter_m * 1e3,
+            main.0,
+            c.w_star,
+            c.wc_phi,
+            c.w_star_over_wc,
+            c.wc_w_star
+        );
+        if c.w_star > 0.0 {
+            chart
+                .draw_series([Circle::new((c.wc_phi, c.w_star), 7, col.filled())])
+                .s()?
+                .label(name)
+                .legend(move |(x, y)| Circle::new((x + 10, y), 6, col.filled()));
+        }
+        if c.wc_w_star > 0.0 {
+            chart
+                .draw_series([Cross::new((c.wc_phi, c.wc_w_star), 6, col.stroke_width(2))])
+                .s()?;
+        }
+        if let (Some(phi), Some(w)) = (c.wc_phi_coupled, c.w_star_coupled) {
+            if w > 0.0 && phi > 0.0 {
+                chart
+                    .draw_series([TriangleMarker::new((phi, w), 7, col.filled())])
+                    .s()?
+                    .label(format!(
+                        "{} mm at the column's sqrt(τ_w/ρ): W* {w:.3} at φ {phi:.2}",
+                        c.diameter_m * 1e3
+                    ))
+                    .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, col.filled()));
+            }
+        }
+    }
+    let note = match (others.is_empty(), main.0.starts_with("pooled")) {
+        (true, _) => "Wilcock & Crowe's W* at the class's φ",
+        (false, true) => "Wilcock & Crowe's W* at the class's φ; small circles: each log",
+        (false, false) => "Wilcock & Crowe's W* at the class's φ; small circles: the other logs",
+    };
+    chart
+        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+        .s()?
+        .label(note)
+        .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .s()
+}
+
+/// `p_i/F_i'` against `d_i/d_m'`: the model's, Wilcock & Crowe's, and
+/// equal mobility at 1.
+fn graded_shares_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    main: &GradedOf<'_>,
+    others: &[GradedOf<'_>],
+    caption: &str,
+) -> R {
+    let g = &main.2;
+    let emr = |x: Option<f64>| x.map_or("n/a".into(), |v| format!("{v:.3}"));
+    let area = with_caption(
+        root,
+        &format!(
+            "{caption}\nequal-mobility ratio (transported mean size / d_m'): model {}, Wilcock & Crowe {}; d_m' = {:.3} mm",
+            emr(g.equal_mobility_ratio),
+            emr(g.wc_equal_mobility_ratio),
+            g.d_m_realised * 1e3
+        ),
+    )?;
+    let pts = |s: &crate::analysis::classes::GradedSummary, wc: bool| -> Vec<(f64, f64)> {
+        s.classes
+            .iter()
+            .map(|c| {
+                let y = if wc {
+                    c.wc_share_over_fraction
+                } else {
+                    c.share_over_fraction
+                };
+                (c.size_ratio, y)
+            })
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .collect()
+    };
+    let (model, wc) = (pts(g, false), pts(g, true));
+    let x_hi = model.iter().chain(&wc).map(|p| p.0).fold(1.0f64, f64::max) * 1.15;
+    let y_hi = model
+        .iter()
+        .chain(&wc)
+        .map(|p| p.1)
+        .chain(others.iter().flat_map(|o| pts(&o.2, false)).map(|p| p.1))
+        .fold(1.2f64, f64::max)
+        * 1.15;
+    let mut chart = ChartBuilder::on(&area)
+        .caption(
+            "Transported over bed fractions p_i/F_i' (MODEL.md §18d)",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_hi, 0.0..y_hi)
+        .s()?;
+    chart
+        .configure_mesh()
+        .x_desc("d_i/d_m' (class diameter over the row's mean size)")
+        .y_desc("p_i/F_i' (share of the transport over the bed fraction)")
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .s()?;
+    let grey = RGBColor(120, 120, 120);
+    chart
+        .draw_series(DashedLineSeries::new(
+            vec![(0.0, 1.0), (x_hi, 1.0)],
+            8,
+            6,
+            grey.stroke_width(1),
+        ))
+        .s()?
+        .label("equal mobility (p_i/F_i' = 1)")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey.stroke_width(1)));
+    for o in others {
+        chart
+            .draw_series(LineSeries::new(
+                pts(&o.2, false),
+                MPT_C.mix(0.4).stroke_width(1),
+            ))
+            .s()?;
+    }
+    line_with_points(&mut chart, &model, MPT_C, format!("model ({})", main.0))?;
+    line_with_points(
+        &mut chart,
+        &wc,
+        RGBColor(0, 0, 0),
+        format!(
+            "Wilcock & Crowe at the same stress (τ/τ_rm = {:.2})",
+            g.tau_over_tau_rm
+        ),
+    )?;
+    for (c, &(x, y)) in g.classes.iter().zip(&model) {
+        chart
+            .draw_series([Text::new(
+                format!("{} mm", c.diameter_m * 1e3),
+                (x + 0.015 * x_hi, y + 0.01 * y_hi),
+                ("sans-serif", 13)
+                    .into_font()
+                    .color(&CLASS_C[c.class % CLASS_C.len()]),
+            )])
+            .s()?;
+    }
+    legend(&mut chart)
+}
+
+/// `p(y)` of every class on one plot, heights in the log's `d` (`d_m`).
+fn graded_profile_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    main: &GradedOf<'_>,
+    o: &Options,
+    caption: &str,
+) -> R {
+    let (label, r, s) = main;
+    let Some(g) = &r.graded else {
+        return Ok(());
+    };
+    let area = with_caption(root, caption)?;
+    let Some(bins) = g.profiles.first().map(|p| p.bins) else {
+        return Ok(());
+    };
+    let curves: Vec<Vec<(f64, f64)>> = g
+        .profiles
+        .iter()
+        .map(|p| {
+            (0..bins.n)
+                .map(|i| (p.p(i), bins.centre(i)))
+                .filter(|q| q.0.is_finite())
+                .collect()
+        })
+        .collect();
+    let x_hi = curves.iter().flatten().map(|p| p.0).fold(1e-9f64, f64::max) * 1.1;
+    let y_hi = curves
+        .iter()
+        .flatten()
+        .filter(|p| p.0 > 0.0)
+        .map(|p| p.1 + bins.width)
+        .fold(bins.lo + 1.0, f64::max)
+        .min(bins.hi());
+    let origin = match o.height_origin {
+        crate::analysis::HeightOrigin::Centres => "above bed-sphere centres",
+        crate::analysis::HeightOrigin::Crest => "above the crests of d_m",
+        crate::analysis::HeightOrigin::ZeroLevel => "above the log-law zero level",
+    };
+    let mut chart = ChartBuilder::on(&area)
+        .caption(
+            format!("Existence probability p(y) per size class ({label})"),
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_hi, bins.lo..y_hi)
+        .s()?;
+    chart
+        .configure_mesh()
+        .x_desc("p_i (1/d_m), each class over its own samples")
+        .y_desc(format!(
+            "y/d_m ({origin}; d_m = {} mm, the log's d)",
+            r.run.d * 1e3
+        ))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .s()?;
+    for ((c, pts), p) in s.classes.iter().zip(&curves).zip(&g.profiles) {
+        let col = CLASS_C[c.class % CLASS_C.len()];
+        line_with_points(
+            &mut chart,
+            pts,
+            col,
+            format!(
+                "{} mm: mean N_i {:.2}, {} samples",
+                c.diameter_m * 1e3,
+                c.n_mean,
+                p.total
+            ),
+        )?;
+    }
+    legend(&mut chart)
 }

@@ -433,6 +433,122 @@ fn a_one_class_log_has_no_classes() {
     assert!(s["definitions"].get("graded").is_none());
 }
 
+/// Every key of a JSON value, at any depth.
+fn keys(v: &Value, out: &mut Vec<String>) {
+    match v {
+        Value::Object(m) => {
+            for (k, x) in m {
+                out.push(k.clone());
+                keys(x, out);
+            }
+        }
+        Value::Array(a) => a.iter().for_each(|x| keys(x, out)),
+        _ => {}
+    }
+}
+
+#[test]
+fn a_one_class_exchange_log_gives_the_one_class_outputs_only() {
+    // an exchange log of one class: every per-class output of a graded log
+    // absent, the tables' columns and the files those of a one-class log
+    let dir = TempDir::new().unwrap();
+    record_ok(
+        dir.path(),
+        &[
+            "--preset",
+            "exchange",
+            "--set",
+            "spt.duration=2",
+            "--set",
+            "mpt.duration=4",
+            "-o",
+            "x.mcap",
+        ],
+    );
+    let o = run_in(
+        dir.path(),
+        &["analyse", "x.mcap", "--skip", "1", "-o", "x.analysis"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.path().join("x.analysis");
+    let mut files: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let mut want: Vec<String> = [
+        "bed_impacts",
+        "collisions",
+        "exchange_n",
+        "exchange_windows",
+        "lives",
+        "profile",
+        "saltations",
+        "window_profiles",
+        "windows",
+    ]
+    .iter()
+    .flat_map(|t| [format!("{t}.csv"), format!("{t}.parquet")])
+    .chain(
+        [
+            "contact_heights",
+            "exchange_series",
+            "fig08_snapshots",
+            "fig09_trajectories",
+            "fig10_existence_probability",
+            "fig11_velocity_profile",
+            "fig12_normalised_profile",
+            "lives_residence_times",
+            "lives_step_lengths",
+            "q_star_formulas",
+            "saltation_heights",
+            "saltation_lengths",
+            "window_convergence",
+        ]
+        .iter()
+        .map(|f| format!("{f}.png")),
+    )
+    .chain(["summary.json".to_string()])
+    .collect();
+    want.sort();
+    assert_eq!(files, want);
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let mut all = Vec::new();
+    keys(&s["logs"][0]["stages"], &mut all);
+    keys(&s["options"], &mut all);
+    for k in &all {
+        assert!(
+            !k.contains("class") && !k.contains("graded") && !k.starts_with("hop_"),
+            "{k} in a one-class summary"
+        );
+    }
+    let head = |t: &str| {
+        let text = std::fs::read_to_string(out.join(format!("{t}.csv"))).unwrap();
+        text.lines().next().unwrap().to_string()
+    };
+    assert_eq!(
+        head("lives"),
+        "stage,log,particle,t_entrained_s,t_deposited_s,residence_s,step_length_d,bed_contacts,shorter_than_one_saltation"
+    );
+    assert_eq!(
+        head("saltations"),
+        "stage,log,particle,t_start_s,t_end_s,duration_s,length_d,height_d,ended_in_stop,started_after_stop,collisions"
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        !stdout.contains("class") && !stdout.contains("counters"),
+        "{stdout}"
+    );
+    // --by class refuses it
+    let o = run_in(
+        dir.path(),
+        &["analyse", "x.mcap", "--by", "class", "-o", "c"],
+    );
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--by class"));
+}
+
 #[test]
 fn a_coupled_graded_log_gives_w_star_at_the_wall_stress_beside_the_nominal() {
     let dir = TempDir::new().unwrap();
@@ -502,8 +618,28 @@ fn by_class_gives_each_class_the_one_class_analysis_in_its_own_diameter() {
             "g.mcap",
         ],
     );
-    // the mixture's analysis, and the one per class beside it
+    // the mixture's analysis (with its figures), and the one per class
     let (s, _) = analyse(dir.path(), "g.mcap", "mix");
+    let o = run_in(
+        dir.path(),
+        &[
+            "analyse",
+            "g.mcap",
+            "--skip",
+            &SKIP.to_string(),
+            "-o",
+            "mixpng",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "graded_w_star",
+        "graded_shares",
+        "graded_existence_probability",
+    ] {
+        let png = std::fs::read(dir.path().join("mixpng").join(format!("{f}.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "{f}");
+    }
     let g = &s["logs"][0]["stages"]["mpt"]["graded"];
     let o = run_in(
         dir.path(),

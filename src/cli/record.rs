@@ -246,14 +246,32 @@ fn print_sizing(cfg: &Config, z: &crate::physics::stages::Sizing) {
         "sizing:  q_B = {:.4e} m²/s (q* = {:.4}, τ* = {}, {}), mean SPT velocity ū_p = {:.4} m/s",
         z.q_b,
         z.q_star,
-        z.tau_star,
+        significant(z.tau_star),
         cfg.sizing.formula.name(),
         z.mean_u_spt
     );
+    // a graded row's spheres are not all d (d_m) wide: L/d is not n_b there
+    let d = cfg.particle.diameter;
+    let unit = if cfg.sediment.is_some() { "d_m" } else { "d" };
     println!(
-        "         N = {} grains, L = {} m = {} d (n_b = {}), implied q = {:.4e} m²/s",
-        z.n_particles, z.length, z.n_bed, z.n_bed, z.implied_q_b
+        "         N = {} grains, L = {} m = {} {unit} (n_b = {}), implied q = {:.4e} m²/s",
+        z.n_particles,
+        significant(z.length),
+        significant(z.length / d),
+        z.n_bed,
+        z.implied_q_b
     );
+}
+
+/// `x` rounded to 6 significant digits and printed in its shortest form, so
+/// that a derived value (τ* = u*²/((s − 1)·g·d), a sum of diameters) does
+/// not print its round-off (0.17145769622833842 → 0.171458, 0.2040000…1 →
+/// 0.204); values with fewer digits print as they are.
+fn significant(x: f64) -> String {
+    match format!("{x:.5e}").parse::<f64>() {
+        Ok(r) if r.is_finite() => format!("{r}"),
+        _ => format!("{x}"),
+    }
 }
 
 /// A stage's event counts, with a warning for event-cap hits and a note on
@@ -390,7 +408,7 @@ fn print_checks(cfg: &Config) {
         println!(
             "check:   {} = {} {} vs {} = {:.4} {}{}",
             c.input,
-            c.value,
+            significant(c.value),
             c.unit,
             c.derived_from,
             c.derived,
@@ -434,4 +452,19 @@ fn quoted(p: &std::path::Path) -> String {
 fn ended_early(out: Output) -> anyhow::Result<std::path::PathBuf> {
     let keep = crate::log::ended::holds_complete_run(out.target());
     Ok(out.commit_ended_early(keep)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::significant;
+
+    #[test]
+    fn significant_drops_round_off_and_keeps_short_values() {
+        assert_eq!(significant(0.17145769622833842), "0.171458");
+        assert_eq!(significant(0.20400000000000001), "0.204");
+        assert_eq!(significant(0.16), "0.16");
+        assert_eq!(significant(47.0), "47");
+        assert_eq!(significant(0.188 / 0.004), "47");
+        assert_eq!(significant(1e-6), "0.000001");
+    }
 }

@@ -177,8 +177,13 @@ impl MsgpackMap<'_> {
 impl MapSink for MsgpackMap<'_> {
     #[inline(always)]
     fn begin(&mut self, fields: u8) {
-        // fixmap: our messages have under 16 fields
-        self.0.push(0x80 | fields);
+        if fields < 16 {
+            // fixmap: most messages have under 16 fields
+            self.0.push(0x80 | fields);
+        } else {
+            // map 16 (a graded, turbulent exchange State has 17)
+            self.0.extend_from_slice(&[0xde, 0, fields]);
+        }
     }
     #[inline(always)]
     fn f64(&mut self, key: &'static str, v: f64) {

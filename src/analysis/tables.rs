@@ -158,20 +158,23 @@ fn write_exchange(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
             ("fraction", F64),
         ],
     );
-    let mut lt = Table::new(
-        "lives",
-        &[
-            ("stage", Str),
-            ("log", Str),
-            ("particle", U64),
-            ("t_entrained_s", F64),
-            ("t_deposited_s", F64),
-            ("residence_s", F64),
-            ("step_length_d", F64),
-            ("bed_contacts", U64),
-            ("shorter_than_one_saltation", Bool),
-        ],
-    );
+    // graded logs (MODEL.md §18d): each life's size class too
+    let graded = logs.iter().any(|l| l.grains.is_some());
+    let mut cols = vec![
+        ("stage", Str),
+        ("log", Str),
+        ("particle", U64),
+        ("t_entrained_s", F64),
+        ("t_deposited_s", F64),
+        ("residence_s", F64),
+        ("step_length_d", F64),
+        ("bed_contacts", U64),
+        ("shorter_than_one_saltation", Bool),
+    ];
+    if graded {
+        cols.push(("class", U64));
+    }
+    let mut lt = Table::new("lives", &cols);
     for (label, r, x) in ex {
         let stage = r.stage.name();
         let spw = r.windows.steps_per_window;
@@ -207,7 +210,7 @@ fn write_exchange(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
             ])?;
         }
         for life in &x.lives {
-            lt.push(row![
+            let mut cells = row![
                 stage = stage,
                 log = label,
                 particle = u64::from(life.id),
@@ -217,7 +220,12 @@ fn write_exchange(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
                 step_length_d = life.step_length / r.run.d,
                 bed_contacts = u64::from(life.contacts),
                 shorter_than_one_saltation = life.short(),
-            ])?;
+            ]
+            .to_vec();
+            if graded {
+                cells.extend(row![class = u64::from(life.class)]);
+            }
+            lt.push(&cells)?;
         }
     }
     write(dir, w)?;
@@ -552,42 +560,50 @@ fn walk_error(dir: &Path, file: &str, own: Option<AnalysisError>, what: String) 
 /// `saltations`: one row per saltation, per log only (the pooled rows would
 /// repeat them), streamed.
 fn write_saltations(dir: &Path, logs: &[LogResult]) -> Result<(), AnalysisError> {
-    let t = Table::new(
-        "saltations",
-        &[
-            ("stage", Str),
-            ("log", Str),
-            ("particle", U64),
-            ("t_start_s", F64),
-            ("t_end_s", F64),
-            ("duration_s", F64),
-            ("length_d", F64),
-            ("height_d", F64),
-            ("ended_in_stop", Bool),
-            ("started_after_stop", Bool),
-            ("collisions", U64),
-        ],
-    );
+    // graded logs (MODEL.md §18d): each saltation's size class too
+    let graded = logs.iter().any(|l| l.grains.is_some());
+    let mut cols = vec![
+        ("stage", Str),
+        ("log", Str),
+        ("particle", U64),
+        ("t_start_s", F64),
+        ("t_end_s", F64),
+        ("duration_s", F64),
+        ("length_d", F64),
+        ("height_d", F64),
+        ("ended_in_stop", Bool),
+        ("started_after_stop", Bool),
+        ("collisions", U64),
+    ];
+    if graded {
+        cols.push(("class", U64));
+    }
+    let t = Table::new("saltations", &cols);
     let mut st = Streamed::new(dir, t);
     for l in logs {
         for r in &l.stages {
             let mut own = None;
             r.saltations
                 .try_for_each(|s| {
+                    let mut cells = row![
+                        stage = r.stage.name(),
+                        log = l.label.as_str(),
+                        particle = u64::from(s.particle),
+                        t_start_s = s.t_start,
+                        t_end_s = s.t_end,
+                        duration_s = s.duration(),
+                        length_d = s.length,
+                        height_d = s.height,
+                        ended_in_stop = s.ended_in_stop,
+                        started_after_stop = s.started_after_stop,
+                        collisions = u64::from(s.collisions),
+                    ]
+                    .to_vec();
+                    if graded {
+                        cells.extend(row![class = u64::from(s.class)]);
+                    }
                     st.table
-                        .push(row![
-                            stage = r.stage.name(),
-                            log = l.label.as_str(),
-                            particle = u64::from(s.particle),
-                            t_start_s = s.t_start,
-                            t_end_s = s.t_end,
-                            duration_s = s.duration(),
-                            length_d = s.length,
-                            height_d = s.height,
-                            ended_in_stop = s.ended_in_stop,
-                            started_after_stop = s.started_after_stop,
-                            collisions = u64::from(s.collisions),
-                        ])
+                        .push(&cells)
                         .and_then(|_| st.maybe_flush())
                         .map_err(|e| {
                             let m = e.to_string();

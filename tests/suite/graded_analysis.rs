@@ -308,6 +308,14 @@ fn a_graded_log_is_analysed_per_class() {
             .sum();
         close(area, n as f64 / samples as f64, 1e-9, "Σ p·Δ of a class");
     }
+    // the saltations and lives tables name each row's class
+    for (table, key) in [("saltations", "hop_count"), ("lives", "lives")] {
+        let rows = csv(&dir.path().join(format!("g.analysis/{table}.csv")));
+        for (i, c) in classes.iter().enumerate() {
+            let n = rows.iter().filter(|r| r["class"] == i.to_string()).count();
+            assert_eq!(n as u64, c[key].as_u64().unwrap(), "{table} of class {i}");
+        }
+    }
     let doc = std::fs::read_to_string(repo_file("docs/analysing.md")).unwrap();
     for col in pair_rows[0].keys().chain(prof[0].keys()) {
         assert!(

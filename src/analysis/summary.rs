@@ -332,7 +332,10 @@ pub struct Summary {
 }
 
 /// The definition of the per-class statistics (MODEL.md §18d).
-const GRADED_DEFINITION: &str = "MODEL.md 18d, graded logs (bedload.grains), MPT stage: per class n_mean = samples_i / steps, q_i = (pi/6) d_i^2 sum_i(u) / (L steps), and the stage's q = sum of q_i; share p_i = q_i / sum q; W_i* = (s-1) g q_i / (F_i' u*^3) against Wilcock & Crowe (2003) at rho u*^2 (and at the coupled sqrt(tau_w/rho) of the column's mean wall stress); pooled only over logs of the same bed row";
+const GRADED_DEFINITION: &str = "MODEL.md 18d, graded logs (bedload.grains), MPT stage: per class n_mean = samples_i / steps, q_i = (pi/6) d_i^2 sum_i(u) / (L steps), and the stage's q = sum of q_i; share p_i = q_i / sum q; W_i* = (s-1) g q_i / (F_i' u*^3) against Wilcock & Crowe (2003) at rho u*^2 (and at the coupled sqrt(tau_w/rho) of the column's mean wall stress); pooled only over logs of the same bed row; per class MODEL.md 16's exchange (entrainments and depositions by the events' class, blocked and capped from the states' blocked_class and capped_class, per second of the span; lives by their entrainment's class, step lengths in d_i), hops (saltations of the class's grains: length in d_i, height = (apex - (d_i + d_m')/2) / d_i, negative heights kept and counted), impacts, stops; collisions_by_pair counts each collision under (min, max) of its two classes; counters = bedload.end's MODEL.md 18b counters";
+
+/// The definition of a `--by class` analysis (MODEL.md §18d).
+const BY_CLASS_DEFINITION: &str = "--by class: the grains of one size class of a graded log (options.class) analysed as a log of one class of diameter d = d_i: heights, bins and lengths in d_i, saltation heights above a mean-size crest ((apex - (d_i + d_m')/2) / d_i), q = (pi/6) d_i^2 sum(u) / L, the class's entrainments, blocked and capped candidates and n_b = n_i, the pick-up formula at theta_i with theta_c xi_i; collision statistics over collisions of two grains of the class; MPT stage only";
 
 fn definitions() -> BTreeMap<&'static str, &'static str> {
     BTreeMap::from([
@@ -374,6 +377,9 @@ pub fn build(logs: &[LogResult], pooled: &[Pooled<'_>], o: &Options) -> Summary 
             if logs.iter().any(|l| l.grains.is_some()) {
                 // graded logs only, so that a one-class summary is unchanged
                 d.insert("graded", GRADED_DEFINITION);
+            }
+            if o.class.is_some() {
+                d.insert("by_class", BY_CLASS_DEFINITION);
             }
             d
         },

@@ -525,6 +525,7 @@ fn a_one_class_exchange_log_gives_the_one_class_outputs_only() {
     let mut all = Vec::new();
     keys(&s["logs"][0]["stages"], &mut all);
     keys(&s["options"], &mut all);
+    keys(&s["definitions"], &mut all);
     for k in &all {
         assert!(
             !k.contains("class") && !k.contains("graded") && !k.starts_with("hop_"),
@@ -678,6 +679,7 @@ fn by_class_gives_each_class_the_one_class_analysis_in_its_own_diameter() {
             serde_json::from_str(&std::fs::read_to_string(sub.join("summary.json")).unwrap())
                 .unwrap();
         assert_eq!(c["options"]["class"], i);
+        assert!(c["definitions"]["by_class"].is_string());
         let stages = c["logs"][0]["stages"].as_object().unwrap();
         assert_eq!(stages.keys().collect::<Vec<_>>(), ["mpt"], "MPT only");
         let m = &stages["mpt"];

@@ -47,7 +47,7 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("exchange.max_particles", "Most grains in motion in the MPT stage (a bound of the option, not physics): an entrainment beyond it is not made and is counted as a cap hit. Unset: 4·n_b. At least the stage's initial N. MODEL §15."),
     ("collision.restitution_tangential", "Tangential restitution e_p of Eq. 12, in [0, 1]."),
     ("collision.restitution_normal", "Normal restitution f_p of Eq. 12, in [0, 1]."),
-    ("collision.max_events_per_grain", "Cap on the events (bed, collision, segment correction) one grain takes part in within one step, against runaway loops (MODEL §5); a grain that reaches it has its further events in the step dropped, and the step is reported."),
+    ("collision.max_events_per_grain", "Cap on the events (bed, collision, segment correction) one grain takes part in within one step, against runaway loops (MODEL §5); a grain that reaches it has its further events in the step dropped, and the step is reported; with bed.exchange = \"rate\", one whose next event is a bed contact (a fine grain pinched between the bed and a coarse one) is deposited there instead of carried into the bed."),
     ("collision.broad_phase", "Pair search: \"cells\" (periodic cell list along x, cost per grain flat in N) or \"all-pairs\" (same results, for checking)."),
     ("pickup.u", "Streamwise pick-up velocity after a stop, in units of u* (MODEL §7; an assumption, the paper does not state it)."),
     ("pickup.v", "Upward pick-up velocity after a stop, in units of u* (MODEL §7; an assumption). Must be > 0."),

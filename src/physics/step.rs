@@ -131,6 +131,9 @@ struct BedHit {
     i: usize,
     r: f64,
     bed_x: f64,
+    /// The grain is at the per-grain event cap: it stops at this contact
+    /// (deposited, with §15's deposition) instead of rebounding.
+    at_cap: bool,
 }
 
 /// A candidate event, valid while both grains' segments are the ones it was
@@ -481,8 +484,23 @@ impl Stepper {
             let cap = p.max_events_per_grain;
             if self.resolved_counts[i] >= cap || (pair && self.resolved_counts[j] >= cap) {
                 // a grain caught in a runaway loop: its further events in
-                // this step are dropped (and the step reported)
+                // this step are dropped (and the step reported); with
+                // deposition, one whose next event is a bed contact (a fine
+                // grain pinched between the bed and a coarse one) is
+                // deposited there rather than carried into the bed
                 report.cap_hit = true;
+                if let (Event::Bed { bed_x }, true) = (c.event, self.deposit_stops) {
+                    self.versions[i] += 1;
+                    let hit = BedHit {
+                        i,
+                        r: c.r,
+                        bed_x,
+                        at_cap: true,
+                    };
+                    self.resolve_bed_contact(sys, p, flow, rng, obs, hit)?;
+                    report.bed_contacts += 1;
+                    self.event_counts[i] += 1;
+                }
                 continue;
             }
             let other = pair.then_some(j);
@@ -492,7 +510,12 @@ impl Stepper {
             }
             match c.event {
                 Event::Bed { bed_x } => {
-                    let hit = BedHit { i, r: c.r, bed_x };
+                    let hit = BedHit {
+                        i,
+                        r: c.r,
+                        bed_x,
+                        at_cap: false,
+                    };
                     self.resolve_bed_contact(sys, p, flow, rng, obs, hit)?;
                     report.bed_contacts += 1;
                     self.event_counts[i] += 1;
@@ -656,11 +679,28 @@ impl Stepper {
         obs: &mut O,
         hit: BedHit,
     ) -> Result<(), StepError<O::Error>> {
-        let BedHit { i, r, bed_x } = hit;
+        let BedHit {
+            i,
+            r,
+            bed_x,
+            at_cap,
+        } = hit;
         let k = self.segments[i].at(r);
         let class = p.class(self.classes[i]);
         let (mut hidden, mut sphere) = (false, None);
         let (rebound, xi): (Rebound, Option<f64>) = match (p.rebound, p.bed.row()) {
+            _ if at_cap => {
+                // no draw: the stop is not a rebound; the angles logged are
+                // the true tangent's, as in geometric mode
+                let r = geometric_rebound(p, class, &k, bed_x);
+                (
+                    Rebound {
+                        continues: false,
+                        ..r
+                    },
+                    None,
+                )
+            }
             (ReboundModel::Stochastic, None) => {
                 let xi: f64 = rng.random();
                 (stochastic_rebound(p, class, k.u, k.v, xi), Some(xi))
@@ -1173,6 +1213,42 @@ mod tests {
         // grain 2 was never hit
         assert_eq!(sys.grains[2].kin.u, 0.0);
         assert_eq!(sys.grains[2].kin.x, x2);
+    }
+
+    #[test]
+    fn with_deposit_stops_a_grain_at_the_cap_is_deposited_at_its_next_bed_contact() {
+        // a grain at the event cap whose next event is a bed contact (a fine
+        // grain pinched between the bed and a coarse one) stops there, with
+        // no draw, instead of being carried into the bed
+        let mut p = params(ReboundModel::Stochastic);
+        p.max_events_per_grain = 0;
+        let v = 0.5;
+        let falling = grain(0, 0.0, D + 0.5 * v * DT, 0.0, -v);
+        let mut sys = system(20.0 * D, vec![falling]);
+        let mut log = Log::default();
+        let mut stepper = Stepper::new();
+        stepper.deposit_stops = true;
+        let mut rng = rand_pcg::Pcg64::new(1, 1);
+        let r = stepper
+            .advance(&mut sys, &p, &Still, &mut rng, &mut log)
+            .unwrap();
+        assert!(r.cap_hit);
+        assert_eq!(log.bed.len(), 1);
+        assert!(log.bed[0].stopped && log.bed[0].xi.is_none());
+        assert_eq!(stepper.deposited(), &[0]);
+        let k = sys.grains[0].kin;
+        assert!(close(k.y, D, D), "{k:?}");
+        assert_eq!(
+            rng.random::<f64>(),
+            rand_pcg::Pcg64::new(1, 1).random::<f64>(),
+            "no draw"
+        );
+        // without deposition the event is dropped and the grain goes on
+        // below the crest (so the comparison can fail)
+        let mut sys = system(20.0 * D, vec![falling]);
+        let mut log = Log::default();
+        let r = Stepper::new().advance(&mut sys, &p, &Still, &mut rng, &mut log);
+        assert!(log.bed.is_empty(), "{r:?}");
     }
 
     #[test]

@@ -11,6 +11,7 @@ mod exchange_log;
 mod graded;
 mod graded_analysis;
 mod graded_log;
+mod graded_report;
 mod interop;
 mod lift;
 mod pin;

@@ -322,7 +322,7 @@ def main() -> int:
 CLASS_KEYS = ["diameter_m", "size_ratio", "fraction", "n_mean", "q", "share", "share_over_fraction", "w_star",
               "wc_phi", "wc_w_star", "wc_share_over_fraction", "w_star_over_wc",
               # the exchange statistics per class (absent from an analyser without them)
-              "entrained_per_s", "blocked_fraction", "deposited_per_s", "lives", "residence_mean_s",
+              "entrainments", "blocked", "capped", "entrained_per_s", "blocked_fraction", "deposited_per_s", "lives", "residence_mean_s",
               "residence_median_s", "step_length_mean_d", "step_length_median_d", "hop_count",
               "hop_length_mean_d", "hop_height_mean_d", "hop_duration_mean_s"]
 MIX_KEYS = ["d_m_realised", "d_g_realised", "sand_fraction", "total_q", "u_star", "tau_rm", "tau_over_tau_rm",
@@ -426,10 +426,10 @@ STRONG = 0.5       # below: strongly size-selective
 def selectivity(m: dict) -> tuple[str, str]:
     """(label, sentence) of a case's mobility from its equal-mobility ratio."""
     if not (m["total_q"] > 0):
-        return "no transport", "no class moves"
+        return "no transport", "(no class moves)"
     e, sd = m["equal_mobility_ratio"], m["equal_mobility_ratio_sd"]
     se = sd / math.sqrt(m["seeds"]) if sd == sd else 0.0
-    detail = f"(equal-mobility ratio {fmt(e)} ± {fmt(se, 2)}, standard error of {m['seeds']} seeds)"
+    detail = f"(equal-mobility ratio {fmt(e)} ± {fmt(se, 2)}, standard error of {seeds_text(m['seeds'])})"
     if e - 2 * se >= EQUAL_BAND:
         return "near equal mobility", detail
     if e + 2 * se < STRONG:
@@ -437,6 +437,10 @@ def selectivity(m: dict) -> tuple[str, str]:
     if e + 2 * se < EQUAL_BAND:
         return "size-selective", detail
     return "undecided by the seeds", detail + f", within two standard errors of a band's edge"
+
+
+def seeds_text(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
 
 
 def wc_label(e: float) -> str:
@@ -480,8 +484,9 @@ def bimodal_values(logs: list[dict]) -> dict[str, list[float]]:
         f, c = r["classes"][0], r["classes"][-1]
 
         def cand(x):
-            e, b = x["entrained_per_s"], x["blocked_fraction"]
-            return e / (1 - b) if e == e and b == b and b < 1 else math.nan
+            """Candidates per s: entrained, blocked and capped (λ_i's realisation)."""
+            e, k = x["entrained_per_s"], x["entrainments"]
+            return e * (k + x["blocked"] + x["capped"]) / k if k > 0 else math.nan
         v = {"n_total": r["n_total"], "n_coarse": c["n_mean"], "n_fine": f["n_mean"],
              "cand_fine": cand(f), "cand_coarse": cand(c),
              "blocked_fine": f["blocked_fraction"], "blocked_coarse": c["blocked_fraction"],
@@ -549,12 +554,30 @@ def bimodal_section(logs: list[dict], means: dict, args) -> tuple[list[str], lis
     return lines, table
 
 
+def hiding_factor(size_ratio: float, hiding: str) -> float:
+    """ξ_i of MODEL.md §18c (Egiazaroff, Ashida & Michiue below d_i/d_m' = 0.4), 1 without hiding."""
+    if hiding == "none":
+        return 1.0
+    if size_ratio >= 0.4:
+        return (math.log10(19) / math.log10(19 * size_ratio)) ** 2
+    return 0.85 / size_ratio
+
+
+def threshold_ratio(c: dict, m: dict, hiding: str) -> float:
+    """The stress at which the pick-up law starts to entrain class i (θ_i = k_p·θ_c·ξ_i, MODEL.md
+    §18c, at the defaults k_p = 0.7, θ_c = 0.05), over Wilcock & Crowe's τ_rm (the analyser's)."""
+    tau = ATLAS.PICKUP_THRESHOLD * hiding_factor(c["size_ratio"], hiding) * 1000.0 * (S - 1) * G * c["diameter_m"]
+    return tau / m["tau_rm"]
+
+
 def class_table(m: dict, case: str) -> list[str]:
-    lines = ["| class | d_i (mm) | d_i/d_m' | F_i' | ⟨N_i⟩ | W_i* | W*(W&C) | φ | W_i*/W*(W&C) | p_i/F_i' | "
-             "p_i/F_i' (W&C) | blocked | step (d_i) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    hiding = (parse_case(case) or ("", 0, "egiazaroff"))[2]
+    lines = ["| class | d_i (mm) | d_i/d_m' | F_i' | F_s' | τ/τ_rm | pick-up from τ/τ_rm | ⟨N_i⟩ | W_i* | W*(W&C) | φ | "
+             "W_i*/W*(W&C) | p_i/F_i' | p_i/F_i' (W&C) | blocked | step (d_i) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for i, c in enumerate(m["classes"]):
         lines.append(f"| {i} | {fmt(1e3 * c['diameter_m'])} | {fmt(c['size_ratio'])} | {fmt(c['fraction'])} | "
+                     f"{fmt(m['sand_fraction'])} | {fmt(m['tau_over_tau_rm'])} | {fmt(threshold_ratio(c, m, hiding))} | "
                      f"{fmt(c['n_mean'])} | {fmt(c['w_star'])} ± {fmt(c['w_star_sd'], 2)} | {fmt(c['wc_w_star'])} | "
                      f"{fmt(c['wc_phi'])} | {fmt(c['w_star_over_wc'])} | {fmt(c['share_over_fraction'])} | "
                      f"{fmt(c['wc_share_over_fraction'])} | {fmt(c['blocked_fraction'])} | "
@@ -593,7 +616,7 @@ def mixture_section(name: str, label: str, means: dict, out: Path, rel) -> list[
              + " / ".join(fmt(1e3 * c["diameter_m"]) for c in m0["classes"]) + " mm.", ""]
     for t, h, m in cases:
         lines += [f"**τ/τ_rm = {fmt(m['tau_over_tau_rm'])}, hiding `{h}`** (u* = {fmt(m['u_star'], 4)} m/s, "
-                  f"{m['seeds']} seeds, ⟨N⟩ = {fmt(m['n_total'])}): equal-mobility ratio "
+                  f"{seeds_text(m['seeds'])}, ⟨N⟩ = {fmt(m['n_total'])}): equal-mobility ratio "
                   f"{fmt(m['equal_mobility_ratio'])} ± {fmt(m['equal_mobility_ratio_sd'], 2)} "
                   f"(W&C {fmt(m['wc_equal_mobility_ratio'])}).", ""]
         lines += class_table(m, case_name(name, t, h)) + [""]
@@ -651,11 +674,12 @@ def mixture_summary(name: str, means: dict) -> str:
         labels = {}
         for m in moving:
             labels.setdefault(selectivity(m)[0], []).append(fmt(m["tau_over_tau_rm"]))
-        part = f"With `{h}`: "
+        bits = []
         if still:
-            part += "no transport at τ/τ_rm = " + "/".join(fmt(m["tau_over_tau_rm"]) for m in still) + "; "
+            bits.append("no transport at τ/τ_rm = " + "/".join(fmt(m["tau_over_tau_rm"]) for m in still))
+        bits += [f"{lab} at τ/τ_rm = {'/'.join(ts)}" for lab, ts in labels.items()]
+        part = f"With `{h}`: " + "; ".join(bits)
         if moving:
-            part += "; ".join(f"{lab} at τ/τ_rm = {'/'.join(ts)}" for lab, ts in labels.items())
             em = [m["equal_mobility_ratio"] for m in moving]
             wc = [m["wc_equal_mobility_ratio"] for m in moving]
             more = sum(1 for m in moving if m["equal_mobility_ratio"] < m["wc_equal_mobility_ratio"])
@@ -793,8 +817,8 @@ def build_report(logs: list[dict], failed: list[dict], out: Path, report_dir: Pa
         "The bed's composition is fixed (no armouring, no bed evolution); the grains are spheres in one plane.",
         "",
     ]
-    bl, _ = bimodal_section(logs, means, args)
-    lines += bl
+    bl, table = bimodal_section(logs, means, args)
+    lines += glance(table, means, failed) + bl
     lines += [
         "## Mixtures across Wilcock & Crowe's range",
         "",
@@ -813,7 +837,7 @@ def build_report(logs: list[dict], failed: list[dict], out: Path, report_dir: Pa
         "when the mean ± two standard errors (seed spread) lies in the band. W_i*/W*(W&C) is given for the",
         "classes that moved; the tables give φ, τ/τ_rm and F_s' beside every value.",
         "",
-        "### At a glance",
+        "### The mixtures at a glance",
         "",
     ] + overview_table(means, {r["case"] for r in failed}) + [""]
     lines += ratio_figure(means, out, rel)
@@ -870,6 +894,47 @@ def failed_section(failed: list[dict]) -> list[str]:
     return lines + ["", "`output/failed.csv` lists them with the error text.", ""]
 
 
+def glance(table: list[list], means: dict, failed: list[dict]) -> list[str]:
+    """The headline: the bimodal comparison, the mixtures' verdicts, the failed runs."""
+    lines = ["## At a glance", ""]
+    if table:
+        agree = [t for t in table if t[-1] == "agrees" or t[-1].startswith("inside")]
+        differ = [t for t in table if t[-1].startswith("differs") or t[-1].startswith("outside")]
+        lines.append(f"- **Bimodal bed against §18d**: {len(agree)} of {len(agree) + len(differ)} quantities agree "
+                     "within the seed spread" + ("." if not differ else "; not: " + ", ".join(t[1] for t in differ)
+                                                 + "."))
+    mix = [m for c, m in means.items() if parse_case(c)]
+    if mix:
+        labels: dict[str, list[str]] = {}
+        for m in mix:
+            labels.setdefault(selectivity(m)[0], []).append(m["case"])
+        moving = [m for m in mix if m["total_q"] > 0]
+        more = sum(1 for m in moving if m["equal_mobility_ratio"] < m["wc_equal_mobility_ratio"])
+        order = ["no transport", "strongly size-selective", "size-selective", "undecided by the seeds",
+                 "near equal mobility"]
+        lines.append(f"- **Mixtures** ({len(mix)} cases): " + "; ".join(
+            f"{lab} in {len(labels.get(lab, []))}" for lab in order) + f". Where anything moves, the model is more "
+            f"size-selective than Wilcock & Crowe at the same stress in {more} of {len(moving)} cases.")
+        none_q = [m for m in mix if not (m["total_q"] > 0)]
+        if none_q:
+            lines.append("- **No transport** in " + ", ".join(m["case"] for m in sorted(none_q, key=lambda m: m["case"]))
+                         + ": the pick-up law's threshold lies above the stress for every class (the tables' "
+                         "*pick-up from τ/τ_rm*).")
+        pairs = [(means.get(case_name(n, t, "egiazaroff")), means.get(case_name(n, t, "none")))
+                 for n, _, _ in MIXTURES for t in TARGETS]
+        pairs = [(e, n) for e, n in pairs if e and n and e["total_q"] > 0 and n["total_q"] > 0]
+        if pairs:
+            toward = sum(1 for e, n in pairs if abs(1 - e["equal_mobility_ratio"]) < abs(1 - n["equal_mobility_ratio"]))
+            qr = [e["total_q"] / n["total_q"] for e, n in pairs]
+            lines.append(f"- **Hiding** (`egiazaroff` against `none`, {len(pairs)} stresses where both move): total "
+                         f"transport ×{fmt(min(qr))}–{fmt(max(qr))}; the equal-mobility ratio closer to 1 in {toward} "
+                         f"of {len(pairs)}.")
+    if failed:
+        lines.append(f"- **{len(failed)} runs failed** (see *Runs that failed*): "
+                     + ", ".join(f"{r['case']} seed {r['seed']}" for r in failed) + ".")
+    return lines + [""]
+
+
 def limits_section() -> list[str]:
     return [
         "## What the comparison limits",
@@ -877,9 +942,13 @@ def limits_section() -> list[str]:
         "- Wilcock & Crowe's relation is a fit to 3-D flume beds whose surface could armour; here the bed",
         "  row's composition is fixed and one row of spheres in one plane carries every class, each class",
         "  counted over a slot as wide as itself (MODEL.md §18a).",
-        "- The model's threshold of motion is its pick-up law's, k_p·θ_c·ξ_i with θ_c = 0.05, not",
-        "  Wilcock & Crowe's τ_ri: at τ/τ_rm ≈ 1 the relation still gives transport where the model gives",
-        "  none, and how the two thresholds differ is as much the result as the rates above them.",
+        "- The model's threshold of motion is its pick-up law's, θ_i = k_p·θ_c·ξ_i (k_p = 0.7, θ_c = 0.05,",
+        "  MODEL.md §18c), not Wilcock & Crowe's τ_ri (φ = 1). The column *pick-up from τ/τ_rm* gives, per",
+        "  class, the stress at which the pick-up law starts: on Ashida & Michiue's branch (d_i < 0.4 d_m')",
+        "  it is the same stress, k_p·θ_c·0.85·ρ(s − 1)·g·d_m', for every class, so with hiding no sand",
+        "  moves below it however fine; the relation's τ_rm is 0.021–0.036·ρ(s − 1)·g·d_g'. How the two",
+        "  thresholds differ is as much the result as the rates above them. A grain can still move below",
+        "  its own threshold: rebounds and collisions keep grains of the initial N or those knocked along.",
         "- Grains leave the bed only by rebound and by the pick-up velocity (0, u*); there is no lift and",
         "  no turbulence in these runs. The 16-mm grains sit in a flow 0.0605 m deep (h/d ≈ 3.8).",
         "",

@@ -308,6 +308,14 @@ fn a_graded_log_is_analysed_per_class() {
             .sum();
         close(area, n as f64 / samples as f64, 1e-9, "Σ p·Δ of a class");
     }
+    // the saltations and lives tables name each row's class
+    for (table, key) in [("saltations", "hop_count"), ("lives", "lives")] {
+        let rows = csv(&dir.path().join(format!("g.analysis/{table}.csv")));
+        for (i, c) in classes.iter().enumerate() {
+            let n = rows.iter().filter(|r| r["class"] == i.to_string()).count();
+            assert_eq!(n as u64, c[key].as_u64().unwrap(), "{table} of class {i}");
+        }
+    }
     let doc = std::fs::read_to_string(repo_file("docs/analysing.md")).unwrap();
     for col in pair_rows[0].keys().chain(prof[0].keys()) {
         assert!(
@@ -517,6 +525,7 @@ fn a_one_class_exchange_log_gives_the_one_class_outputs_only() {
     let mut all = Vec::new();
     keys(&s["logs"][0]["stages"], &mut all);
     keys(&s["options"], &mut all);
+    keys(&s["definitions"], &mut all);
     for k in &all {
         assert!(
             !k.contains("class") && !k.contains("graded") && !k.starts_with("hop_"),
@@ -670,6 +679,7 @@ fn by_class_gives_each_class_the_one_class_analysis_in_its_own_diameter() {
             serde_json::from_str(&std::fs::read_to_string(sub.join("summary.json")).unwrap())
                 .unwrap();
         assert_eq!(c["options"]["class"], i);
+        assert!(c["definitions"]["by_class"].is_string());
         let stages = c["logs"][0]["stages"].as_object().unwrap();
         assert_eq!(stages.keys().collect::<Vec<_>>(), ["mpt"], "MPT only");
         let m = &stages["mpt"];

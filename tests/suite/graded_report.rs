@@ -21,12 +21,20 @@ fn the_graded_report_plan_parses_and_every_entry_validates() {
     let mut stresses: BTreeMap<String, BTreeSet<u64>> = BTreeMap::new();
     for e in &entries {
         let c = &e.config;
-        assert!(!c.log.scene, "{}: the report writes no viewer channels", e.case);
+        assert!(
+            !c.log.scene,
+            "{}: the report writes no viewer channels",
+            e.case
+        );
         assert_eq!(c.mpt.duration, 120.0, "{}", e.case);
         assert_eq!(c.bed.exchange, ExchangeMode::Rate);
         let sed = c.sediment.as_ref().expect("a graded case");
         let d_m = sed.mean_diameter();
-        assert!((c.particle.diameter - d_m).abs() <= 1e-12 * d_m, "{}", e.case);
+        assert!(
+            (c.particle.diameter - d_m).abs() <= 1e-12 * d_m,
+            "{}",
+            e.case
+        );
         let s = c.particle.density_ratio;
         let tau = c.flow.shear_velocity.powi(2) / ((s - 1.0) * c.fluid.gravity * d_m);
         assert!(
@@ -51,7 +59,11 @@ fn the_graded_report_plan_parses_and_every_entry_validates() {
             .filter(|(_, k)| k.diameter < 0.002)
             .map(|(f, _)| f)
             .sum();
-        assert!((0.1 - 1e-9..=0.35 + 1e-9).contains(&sand), "{}: sand {sand}", e.case);
+        assert!(
+            (0.1 - 1e-9..=0.35 + 1e-9).contains(&sand),
+            "{}: sand {sand}",
+            e.case
+        );
         let hiding = match sed.hiding {
             HidingModel::Egiazaroff => "egiazaroff",
             HidingModel::None => "none",
@@ -70,7 +82,10 @@ fn the_graded_report_plan_parses_and_every_entry_validates() {
         assert_eq!(u.len(), 4, "{mix}: {u:?}");
         for (k, x) in u.iter().enumerate() {
             let ratio = (x / u[0]).powi(2);
-            assert!((ratio - (k + 1) as f64).abs() < 2e-3, "{mix}: τ ratios {u:?}");
+            assert!(
+                (ratio - (k + 1) as f64).abs() < 2e-3,
+                "{mix}: τ ratios {u:?}"
+            );
         }
     }
 }
@@ -162,7 +177,10 @@ fn a_graded_report_slice_runs_end_to_end() {
             moved += 1;
         }
     }
-    assert!(moved > 0, "sand at τ/τ_rm ≈ 4 without hiding moves:\n{classes}");
+    assert!(
+        moved > 0,
+        "sand at τ/τ_rm ≈ 4 without hiding moves:\n{classes}"
+    );
 
     // the verdict line follows from the equal-mobility ratio of mixtures.csv
     let mixtures = std::fs::read_to_string(out.join("mixtures.csv")).unwrap();
@@ -172,7 +190,9 @@ fn a_graded_report_slice_runs_end_to_end() {
         .map(|l| l.split(',').collect::<Vec<_>>())
         .find(|r| r[0] == case)
         .unwrap_or_else(|| panic!("no {case} in mixtures.csv:\n{mixtures}"));
-    let emr: f64 = field(&header, &row, "equal_mobility_ratio").parse().unwrap();
+    let emr: f64 = field(&header, &row, "equal_mobility_ratio")
+        .parse()
+        .unwrap();
     assert_eq!(emr, graded["equal_mobility_ratio"].as_f64().unwrap());
     let label = if emr >= 0.8 {
         "near equal mobility"
@@ -187,7 +207,10 @@ fn a_graded_report_slice_runs_end_to_end() {
         .lines()
         .find(|l| l.starts_with("- verdict s35 τ/τ_rm = ") && l.contains("`none`"))
         .unwrap_or_else(|| panic!("no verdict line for {case}:\n{md}"));
-    assert!(verdict.contains(&format!("`none`: {label} (equal-mobility ratio ")), "{verdict}");
+    assert!(
+        verdict.contains(&format!("`none`: {label} (equal-mobility ratio ")),
+        "{verdict}"
+    );
     assert!(verdict.contains("W_i*/W*(W&C)"), "{verdict}");
     assert!(md.contains("| s35 | "), "the overview table:\n{md}");
 
@@ -209,7 +232,10 @@ fn a_graded_report_slice_runs_end_to_end() {
     ] {
         assert!(md.contains(q), "no row {q}:\n{md}");
     }
-    assert!(md.contains("compared quantities agree within the seed spread"), "{md}");
+    assert!(
+        md.contains("compared quantities agree within the seed spread"),
+        "{md}"
+    );
     assert!(out.join("s35-mobility.svg").exists());
 }
 

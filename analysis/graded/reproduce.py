@@ -32,11 +32,11 @@ import importlib.util
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -186,24 +186,23 @@ def plan_text(ustars: dict, tau_rm: dict, cases: set[str] | None = None, seeds: 
 
 
 def plan_values(plan_path: Path) -> tuple[dict, dict]:
-    """The u* of every mixture and target, and each mixture's probed τ_rm, from plan.toml."""
-    plan = tomllib.loads(plan_path.read_text())
+    """The u* of every mixture and target, and each mixture's probed τ_rm, from plan.toml (the
+    lines this script writes; the whole text is then compared with the plan it would write)."""
     ustars, tau_rm = {}, {}
-    text = plan_path.read_text().splitlines()
-    for c in plan.get("cases", []):
-        p = parse_case(c["name"])
-        if p is None:
-            continue
-        mix, t, _ = p
-        for o in c["overrides"]:
-            if o.startswith("flow.shear_velocity="):
-                ustars[(mix, t)] = float(o.split("=", 1)[1])
-    # the τ_rm comments, in case order
-    names = [c["name"] for c in plan.get("cases", [])]
-    comments = [ln for ln in text if ln.startswith("# τ_rm = ")]
-    mixes = [parse_case(n) for n in names if parse_case(n) is not None]
-    for p, ln in zip(mixes, comments):
-        tau_rm[p[0]] = float(ln.split("=", 1)[1].split()[0])
+    comment, name = None, None
+    for line in plan_path.read_text().splitlines():
+        if line.startswith("# τ_rm = "):
+            comment = float(line.split("=", 1)[1].split()[0])
+        elif line.startswith("name = "):
+            name = line.split("=", 1)[1].strip().strip('"')
+        elif line.startswith("overrides = ") and name:
+            p = parse_case(name)
+            u = re.search(r'"flow\.shear_velocity=([-0-9.e]+)"', line)
+            if p and u:
+                ustars[(p[0], p[1])] = float(u.group(1))
+                if comment is not None:
+                    tau_rm[p[0]] = comment
+            comment, name = None, None
     return ustars, tau_rm
 
 
@@ -856,6 +855,15 @@ def failure_kind(note: str) -> str:
     return "other"
 
 
+def invariant_where(note: str) -> str:
+    """`t = … s, centre at y = … mm` of an invariant's error text (the text itself if it has neither)."""
+    t = re.search(r"t = ([-0-9.e]+) s", note)
+    y = re.search(r"centre at y = ([-0-9.e]+) m", note)
+    if not (t and y):
+        return note
+    return f"t = {float(t.group(1)):.1f} s, centre at y = {1e3 * float(y.group(1)):.3f} mm"
+
+
 def write_failed(failed: list[dict], out: Path) -> None:
     with open(out / "failed.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -886,7 +894,7 @@ def failed_section(failed: list[dict]) -> list[str]:
                   "run. MODEL.md §18b names one way into the bed row (with `bed.rebound = \"stochastic\"` a small "
                   "grain can leave into a large sphere's arc and meet the bed again from inside the envelope); "
                   "which way these grains went is not established here: "
-                  + ", ".join(f"{r['case']} seed {r['seed']} ({r.get('note', '').split(',')[0].split(': ', 1)[-1]})"
+                  + ", ".join(f"{r['case']} seed {r['seed']} ({invariant_where(r.get('note', ''))})"
                               for r in kinds["invariant"]) + "."]
     if "other" in kinds:
         lines += [f"- **Other** ({len(kinds['other'])} runs): "

@@ -16,7 +16,7 @@ use crate::log::metadata::{
 };
 use crate::log::scene::{
     bed_scene, flow_scene, graded_bed_scene, BedLook, ClassCount, Distributions, ExchangeCount,
-    Framing, GrainFrames, NotePlace, StageNote, Time, Trails,
+    Framing, GrainFrames, NotePlace, PlotGrain, StageNote, Time, Trails,
 };
 use crate::log::topics::{
     time_to_nanos, Stage, FORMAT_VERSION, META_END, META_GRAINS, META_RUN, META_SIZING, SCHEMA_BED,
@@ -164,6 +164,12 @@ struct StageChannels {
     collision: Option<Channel>,
     scene_particles: Option<Channel>,
     scene_flow: Option<Channel>,
+    /// The plotted values of the frames and of the bed contacts (viewer
+    /// frames on): `/STAGE/scene/plots`, `/STAGE/scene/contacts`.
+    scene_plots: Option<(Channel, Channel)>,
+    /// The plotted values of the particle collisions (MPT, viewer frames
+    /// on): `/mpt/scene/collisions`.
+    scene_collisions: Option<Channel>,
 }
 
 /// The run sink of a recording: the log, the caller's hooks, and what the
@@ -200,6 +206,8 @@ struct StageRecorder<'a, W: Write + Seek + Send + 'static, H: ?Sized> {
     graded: Option<Vec<f64>>,
     scene_every: u64,
     frames: GrainFrames,
+    /// The grains of the frame's `/STAGE/scene/plots` message.
+    plot_grains: Vec<PlotGrain>,
     /// The grains' trails in the scene frames.
     trails: Trails,
     /// The running distributions of the viewer channel
@@ -282,7 +290,14 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
             sphere: self.graded.as_ref().and(e.sphere),
             hidden: self.graded.as_ref().map(|_| e.hidden),
         };
-        self.log.write(self.ch.bed, e.t, &msg)
+        self.log.write(self.ch.bed, e.t, &msg)?;
+        if let Some((_, ch)) = self.ch.scene_plots {
+            let stamp = Time::from_nanos(time_to_nanos(e.t));
+            self.log.write_encoded(ch, e.t, |out| {
+                crate::log::scene::write_bed_event(out, stamp, e.y, e.u_out, e.v_out)
+            })?;
+        }
+        Ok(())
     }
 
     fn particle_collision(&mut self, e: &ParticleContact) -> Result<(), LogError> {
@@ -308,10 +323,17 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
             class_i: self.graded.as_ref().map(|_| e.class_i),
             class_j: self.graded.as_ref().map(|_| e.class_j),
         };
-        match self.ch.collision {
-            Some(ch) => self.log.write(ch, e.t, &msg),
-            None => Ok(()), // SPT has a single grain: no collisions can occur
+        let Some(ch) = self.ch.collision else {
+            return Ok(()); // SPT has a single grain: no collisions can occur
+        };
+        self.log.write(ch, e.t, &msg)?;
+        if let Some(ch) = self.ch.scene_collisions {
+            let stamp = Time::from_nanos(time_to_nanos(e.t));
+            self.log.write_encoded(ch, e.t, |out| {
+                crate::log::scene::write_collision_event(out, stamp, msg.yi)
+            })?;
         }
+        Ok(())
     }
 
     fn pickup(&mut self, e: &PickupEvent) -> Result<(), LogError> {
@@ -383,7 +405,11 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
             let d = self.cfg.particle.diameter;
             let stamp = Time::from_nanos(time_to_nanos(f.t));
             self.log
-                .write_json(sc, f.t, &flow_scene(stamp, 0.0, f.y, &msg.u, 4, d))?;
+                .write_json(
+                    sc,
+                    f.t,
+                    &flow_scene(stamp, 0.0, (f.y, &msg.u), (msg.tau_wall, msg.drag), 4, d),
+                )?;
         }
         Ok(())
     }
@@ -476,6 +502,22 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
                 self.log.write_encoded(ch, t, |out| {
                     frames.write_classed(out, stamp, gone, grains, trails)
                 })?;
+                if let Some((ch, _)) = self.ch.scene_plots {
+                    // the plotted values, rounded (scene::plots)
+                    let s = &self.state;
+                    self.plot_grains.clear();
+                    self.plot_grains
+                        .extend((0..s.y.len()).map(|k| PlotGrain {
+                            x: s.x[k],
+                            y: s.y[k],
+                            u: s.u[k],
+                            fluct: (s.uf.len() == s.y.len()).then(|| (s.uf[k], s.vf[k])),
+                        }));
+                    let g = &self.plot_grains;
+                    self.log.write_encoded(ch, t, |out| {
+                        crate::log::scene::write_plots(out, stamp, g)
+                    })?;
+                }
                 if let (Some((c, place, ch)), Some(d)) = (&mut self.class_count, &self.graded) {
                     // MODEL §18d: N_i and q_i = A3·d_i²·Σu/L of the frame
                     let mut sum_u = vec![0.0; d.len()];
@@ -651,6 +693,19 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
             } else {
                 None
             },
+            scene_plots: if cfg.log.scene {
+                Some((
+                    log.add_channel(&stage.scene_plots_topic(), SCHEMA_SCENE)?,
+                    log.add_channel(&stage.scene_contacts_topic(), SCHEMA_SCENE)?,
+                ))
+            } else {
+                None
+            },
+            scene_collisions: if cfg.log.scene && stage == Stage::Mpt {
+                Some(log.add_channel(&stage.scene_collisions_topic(), SCHEMA_SCENE)?)
+            } else {
+                None
+            },
         };
         let (mut count, mut class_count) = (None, None);
         let mut distributions = None;
@@ -706,6 +761,7 @@ impl<'r, W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> RunSink for 
                 None => GrainFrames::new(cfg.particle.diameter, cfg.log.scene_labels),
             },
             class_count,
+            plot_grains: Vec::new(),
             trails: Trails::new(),
             distributions,
             framed: Vec::new(),

@@ -45,8 +45,9 @@ pub struct ConvertArgs {
     /// `/mpt/state,/mpt/bed`.
     #[arg(long, value_delimiter = ',', num_args = 1..)]
     pub topics: Option<Vec<String>>,
-    /// Keep every K-th message of each state channel and of each grains'
-    /// scene (the first one in the range included); events, flow profiles
+    /// Keep every K-th message of each state channel, of each grains'
+    /// scene and of its plotted values (`/STAGE/scene/plots`; the first one
+    /// in the range included); events, flow profiles
     /// and the other scene channels are kept whole. The stride is recorded
     /// in the `bedload.convert` metadata and written in the bed scene's note.
     #[arg(long, value_name = "K", default_value_t = 1)]

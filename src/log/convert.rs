@@ -51,8 +51,9 @@ pub struct ConvertOptions {
     pub topics: Option<Vec<String>>,
     /// Keep the scene (viewer) channels.
     pub scene: bool,
-    /// Keep every `every`-th message of each state channel and of each
-    /// grains' scene channel (1: all); events, flow profiles and the other
+    /// Keep every `every`-th message of each state channel, of each
+    /// grains' scene channel and of its plotted values (1: all); events,
+    /// flow profiles and the other
     /// scene channels are kept whole.
     pub every: u64,
     /// Overwrite an existing output.
@@ -660,7 +661,9 @@ fn copy<W: std::io::Write + Send + 'static>(
                 let grains = scene
                     && c.stage
                         .is_some_and(|s| c.topic == s.scene_particles_topic());
-                if o.every > 1 && (grains || c.schema_name == SCHEMA_STATE) {
+                // the plotted values of the frames go with the frames
+                let plots = scene && c.stage.is_some_and(|s| c.topic == s.scene_plots_topic());
+                if o.every > 1 && (grains || plots || c.schema_name == SCHEMA_STATE) {
                     let k = seen.entry(c.id).or_default();
                     *k += 1;
                     if (*k - 1) % o.every != 0 {

@@ -9,18 +9,23 @@
 //! plus the flow panels of a coupled run (the profile line in the
 //! 3-D view, `U(y)` of the current `/mpt/flow` message, `tau_wall` and
 //! `drag` over time) and the fluctuations of a turbulent one (`uf`, `vf`).
-//! The 3-D camera and grid come from `Framing`: the log's `L`, `d` and,
+//! The plots read no data channel: they read the viewer channels'
+//! rounded copies (`scene::plots`; the flow's on `/mpt/scene/flow`), in
+//! mm and cm/s, so that legends show short numbers and tick labels are
+//! whole numbers. The 3-D camera and grid come from `Framing`: the log's `L`, `d` and,
 //! when the profile is drawn, the flow depth. Panel ids are stable: the
 //! viewer test reads the panels by id.
 
 use serde_json::{json, Value};
 
 use super::scene::{
-    class_key, class_legend, speed_legend, Framing, CLASSES_ENTITY, DIST_IMPACT, DIST_P, DIST_U,
-    DIST_WINDOW_S, EXCHANGE_ENTITY, HEIGHT_BIN_D, HEIGHT_TOP_D, VELOCITY_BIN, VELOCITY_RANGE,
+    class_key, class_legend, speed_legend, Framing, BED_EVENT,
+    FLOW_ENTITY, CLASSES_ENTITY, COLLISION_EVENT,
+    DIST_IMPACT, DIST_P, DIST_U, DIST_WINDOW_S, EXCHANGE_ENTITY, HEIGHT_BIN_D, HEIGHT_TOP_D,
+    PLOTS_ENTITY, VELOCITY_BIN, VELOCITY_RANGE,
 };
 use super::topics::{
-    Stage, TOPIC_MPT_FLOW, TOPIC_MPT_SCENE_CLASSES, TOPIC_MPT_SCENE_DISTRIBUTIONS,
+    Stage, TOPIC_MPT_SCENE_CLASSES, TOPIC_MPT_SCENE_DISTRIBUTIONS,
     TOPIC_MPT_SCENE_EXCHANGE, TOPIC_MPT_SCENE_FLOW,
 };
 
@@ -414,15 +419,21 @@ impl Grains {
         }
     }
 
-    /// One series per grain of `state.FIELD`, labelled short (so that the
-    /// legend has room for the values).
-    fn series(&self, field: &str, prefix: &str) -> Vec<Series> {
-        let (s, grain) = (&self.s, self.grain);
+    /// The plotted values' topic, `/STAGE/scene/plots`.
+    fn plots(&self) -> String {
+        format!("{}/scene/plots", self.s)
+    }
+
+    /// One series per grain of the plotted values' `KEY_I` (the state's
+    /// field at index `I`, rounded: `scene::plots`), labelled short (so
+    /// that the legend has room for the values).
+    fn series(&self, key: &str, prefix: &str) -> Vec<Series> {
+        let grain = self.grain;
         self.indices
             .iter()
             .map(|i| {
                 series(
-                    format!("{s}/state.{field}[{i}]"),
+                    meta_path(&self.plots(), PLOTS_ENTITY, &format!("{key}_{i}")),
                     &format!("{prefix}{grain} {i}"),
                 )
             })
@@ -430,73 +441,98 @@ impl Grains {
     }
 }
 
-/// Every grain now, and the heights and velocities of the grains followed.
+/// The path of the values under `key` of the entity `id` of a viewer
+/// channel's `topic` (one per item when the key repeats).
+fn meta_path(topic: &str, id: &str, key: &str) -> String {
+    format!("{topic}.entities[:]{{id==\"{id}\"}}.metadata[:]{{key==\"{key}\"}}.value")
+}
+
+/// The flow depth in mm, for the titles of heights in mm.
+fn depth_mm(spec: &LayoutSpec) -> f64 {
+    (spec.depth * 1e4).round() / 10.0
+}
+
+/// The top of an axis of heights in mm from 0 to the depth: the depth up
+/// to the whole mm, so that the top tick label is a whole number (the
+/// viewer writes the axis's ends as tick labels; 61 for h = 60.5 mm).
+fn depth_axis_mm(spec: &LayoutSpec) -> f64 {
+    depth_mm(spec).ceil()
+}
+
+/// Every grain now, and the heights and velocities of the grains followed,
+/// from the plotted values of the frames (`/STAGE/scene/plots`: heights in
+/// mm, velocities in cm/s, rounded).
 fn grain_panels(spec: &LayoutSpec, g: &Grains, p: &mut Panels) {
-    let (s, which) = (&g.s, g.which);
+    let (topic, which) = (g.plots(), g.which);
     let mut now = current_xy(
         &format!(
-            "every grain now: height y (m, 0 to h = {} m) against x (m, 0 to {}), {s}/state",
-            round3(spec.depth),
+            "every grain now: height y (mm, 0 to h = {} mm) against x (m, 0 to {}), {topic}",
+            depth_mm(spec),
             spec.l_named()
         ),
-        &format!("{s}/state.x[:]"),
-        &format!("{s}/state.y[:]"),
+        &meta_path(&topic, PLOTS_ENTITY, "x"),
+        &meta_path(&topic, PLOTS_ENTITY, "y"),
         false,
     );
-    now["paths"][0]["label"] = json!("y (m) at x (m)");
+    now["paths"][0]["label"] = json!("y (mm) at x (m)");
     fix_axis(&mut now, "X", 0.0, spec.length);
-    fix_axis(&mut now, "Y", 0.0, spec.depth);
+    fix_axis(&mut now, "Y", 0.0, depth_axis_mm(spec));
     p.add("Plot!grains", now);
     let w = spec.hop_window();
     p.add(
         "Plot!heights",
         plot(
-            &format!("heights y (m) of {which}, last {w} s, {s}/state"),
-            &g.series("y", "y (m) "),
+            &format!("heights y (mm) of {which}, last {w} s, {topic}"),
+            &g.series("y", "y (mm) "),
             Some(w),
         ),
     );
     p.add(
         "Plot!velocities",
         plot(
-            &format!("velocities u (m/s) of {which}, last {w} s, {s}/state"),
-            &g.series("u", "u (m/s) "),
+            &format!("velocities u (cm/s) of {which}, last {w} s, {topic}"),
+            &g.series("u", "u (cm/s) "),
             Some(w),
         ),
     );
 }
 
-/// The events' heights and the bed contacts' velocities out.
+/// The events' heights and the bed contacts' velocities out, from the
+/// plotted values of the events (`/STAGE/scene/contacts`,
+/// `/mpt/scene/collisions`: heights in mm, velocities in cm/s, rounded).
 fn event_panels(spec: &LayoutSpec, p: &mut Panels) {
-    let s = format!("/{}", spec.stage.name());
-    let labelled = |path: String, label: &str| Series {
+    let contacts = spec.stage.scene_contacts_topic();
+    let labelled = |topic: &str, id: &str, key: &str, label: &str| Series {
         label: label.to_string(),
-        ..points(path)
+        ..points(meta_path(topic, id, key))
     };
-    let mut heights = vec![labelled(format!("{s}/bed.y"), "bed contact y (m)")];
-    let mut which = "bed contacts";
+    let mut heights = vec![labelled(&contacts, BED_EVENT, "y", "bed contact y (mm)")];
+    let mut which = format!("bed contacts, {contacts}");
     if spec.stage == Stage::Mpt {
+        let collisions = spec.stage.scene_collisions_topic();
         heights.push(labelled(
-            format!("{s}/collision.yi"),
-            "particle collision yi (m)",
+            &collisions,
+            COLLISION_EVENT,
+            "yi",
+            "particle collision yi (mm)",
         ));
-        which = "bed contacts, particle collisions";
+        which = format!("bed contacts, particle collisions, {contacts}, {collisions}");
     }
     let w = spec.event_window();
     let mut h = plot(
-        &format!("event heights y (m, 0 to h): {which}; last {w} s"),
+        &format!("event heights y (mm, 0 to h): {which}; last {w} s"),
         &heights,
         Some(w),
     );
-    fix_axis(&mut h, "Y", 0.0, spec.depth);
+    fix_axis(&mut h, "Y", 0.0, depth_axis_mm(spec));
     p.add("Plot!event_heights", h);
     p.add(
         "Plot!event_velocities",
         plot(
-            &format!("bed contacts: velocities out (m/s); last {w} s"),
+            &format!("bed contacts: velocities out (cm/s); last {w} s, {contacts}"),
             &[
-                labelled(format!("{s}/bed.u_out"), "u_out (m/s)"),
-                labelled(format!("{s}/bed.v_out"), "v_out (m/s)"),
+                labelled(&contacts, BED_EVENT, "u_out", "u_out (cm/s)"),
+                labelled(&contacts, BED_EVENT, "v_out", "v_out (cm/s)"),
             ],
             Some(w),
         ),
@@ -579,12 +615,12 @@ fn distribution_panels(spec: &LayoutSpec, p: &mut Panels) {
 /// The fluctuations `u'` and `v'` of the grains followed, in two plots
 /// (MODEL.md §13: their scales differ).
 fn fluctuations_panels(spec: &LayoutSpec, g: &Grains) -> (Value, Value) {
-    let (s, which) = (&g.s, g.which);
+    let (topic, which) = (g.plots(), g.which);
     let w = spec.hop_window();
-    let panel = |field: &str, name: &str| {
+    let panel = |key: &str, name: &str| {
         plot(
-            &format!("fluctuation seen {name} (m/s) of {which}, last {w} s, {s}/state"),
-            &g.series(field, &format!("{name} (m/s) ")),
+            &format!("fluctuation seen {name} (cm/s) of {which}, last {w} s, {topic}"),
+            &g.series(key, &format!("{name} (cm/s) ")),
             Some(w),
         )
     };
@@ -592,27 +628,29 @@ fn fluctuations_panels(spec: &LayoutSpec, g: &Grains) -> (Value, Value) {
 }
 
 /// The coupled column's mean flow now and its stress partition (MODEL.md
-/// §12).
+/// §12), from the values `/mpt/scene/flow` carries with each `/mpt/flow`
+/// message, rounded (heights in mm).
 fn coupled_panels(spec: &LayoutSpec, p: &mut Panels) {
+    let topic = TOPIC_MPT_SCENE_FLOW;
     let mut profile = current_xy(
         &format!(
-            "mean flow now: height y (m, 0 to h = {} m) against U (m/s), {TOPIC_MPT_FLOW}",
-            round3(spec.depth)
+            "mean flow now: height y (mm, 0 to h = {} mm) against U (m/s), {topic}",
+            depth_mm(spec)
         ),
-        &format!("{TOPIC_MPT_FLOW}.u[:]"),
-        &format!("{TOPIC_MPT_FLOW}.y[:]"),
+        &meta_path(topic, FLOW_ENTITY, "U"),
+        &meta_path(topic, FLOW_ENTITY, "y"),
         true,
     );
-    profile["paths"][0]["label"] = json!("y (m) at U (m/s)");
-    fix_axis(&mut profile, "Y", 0.0, spec.depth);
+    profile["paths"][0]["label"] = json!("y (mm) at U (m/s)");
+    fix_axis(&mut profile, "Y", 0.0, depth_axis_mm(spec));
     p.add("Plot!profile", profile);
     p.add(
         "Plot!stress",
         plot(
-            &format!("stress partition (Pa): tau_wall, drag, {TOPIC_MPT_FLOW}"),
+            &format!("stress partition (Pa): tau_wall, drag, {topic}"),
             &[
-                series(format!("{TOPIC_MPT_FLOW}.tau_wall"), "tau_wall (Pa)"),
-                series(format!("{TOPIC_MPT_FLOW}.drag"), "drag (Pa)"),
+                series(meta_path(topic, FLOW_ENTITY, "tau_wall"), "tau_wall (Pa)"),
+                series(meta_path(topic, FLOW_ENTITY, "drag"), "drag (Pa)"),
             ],
             None,
         ),
@@ -691,8 +729,8 @@ fn class_panels(diameters: &[f64]) -> (Value, Value) {
         panel("N", "grains in motion N_i", "(grains)"),
         panel(
             "q",
-            "transport rate q_i = A3·d_i²·Σu/L (m²/s) of the frame",
-            "(m²/s)",
+            "transport rate q_i = A3·d_i²·Σu/L (cm²/s) of the frame",
+            "(cm²/s)",
         ),
     )
 }
@@ -799,10 +837,10 @@ mod tests {
         }
         let text = both.to_string();
         assert!(text.contains("\"/mpt/scene/flow\":{\"visible\":true}"));
-        assert!(text.contains("/mpt/flow.tau_wall") && text.contains("/mpt/state.uf[0]"));
-        assert!(!base.to_string().contains("/mpt/flow"));
+        assert!(text.contains("{key==\\\"tau_wall\\\"}") && text.contains("{key==\\\"uf_0\\\"}"));
+        assert!(!base.to_string().contains("/mpt/scene/flow"));
         let spt = layout(&spec(Stage::Spt, 0.2, false, true)).to_string();
-        assert!(spt.contains("/spt/state.uf[0]") && !spt.contains("/mpt/"));
+        assert!(spt.contains("/spt/scene/plots.") && spt.contains("uf_0") && !spt.contains("/mpt/"));
         assert!(!spt.contains("collision"));
         // every panel of the configs is placed in the layout tree, once
         for v in [&base, &both, &exchange] {
@@ -855,6 +893,38 @@ mod tests {
     }
 
     #[test]
+    fn every_plot_reads_rounded_values_of_a_viewer_channel_not_a_data_channel() {
+        let mut variants = Vec::new();
+        for (coupled, turbulent) in [(false, false), (true, true)] {
+            variants.push(spec(Stage::Mpt, 0.188, coupled, turbulent));
+            variants.push(spec(Stage::Spt, 0.2, false, turbulent));
+        }
+        variants.push(LayoutSpec {
+            exchange: true,
+            classes: vec![0.002, 0.008],
+            ..spec(Stage::Mpt, 0.204, true, false)
+        });
+        for s in &variants {
+            let v = layout(s);
+            for (id, panel) in v["configById"].as_object().unwrap() {
+                let x = panel["xAxisPath"]["value"].as_str();
+                let paths = panel["paths"].as_array().into_iter().flatten();
+                for path in paths.map(|p| p["value"].as_str().unwrap()).chain(x) {
+                    let topic = path.split('.').next().unwrap();
+                    assert!(topic.contains("/scene/"), "{id} plots {path}");
+                    assert!(path.ends_with(".value"), "{id} plots {path}");
+                }
+            }
+            // heights in mm and velocities in cm/s
+            let c = &v["configById"];
+            assert!(c["Plot!heights"]["paths"].to_string().contains("y (mm) "));
+            assert!(c["Plot!velocities"]["paths"].to_string().contains("u (cm/s) "));
+            let events = c["Plot!event_velocities"]["paths"].to_string();
+            assert!(events.contains("u_out (cm/s)"), "{events}");
+        }
+    }
+
+    #[test]
     fn natural_ranges_are_fixed_units_labelled_and_the_spt_names_its_grain() {
         let both = layout(&spec(Stage::Mpt, 0.188, true, true));
         let c = &both["configById"];
@@ -863,15 +933,17 @@ mod tests {
             (grains["minXValue"].as_f64(), grains["maxXValue"].as_f64()),
             (Some(0.0), Some(0.188))
         );
-        assert_eq!(grains["maxYValue"].as_f64(), Some(0.0605));
-        assert_eq!(c["Plot!profile"]["maxYValue"].as_f64(), Some(0.0605));
+        // heights in mm, from 0 to the depth up to the whole mm
+        assert_eq!(grains["maxYValue"].as_f64(), Some(61.0));
+        assert_eq!(c["Plot!profile"]["maxYValue"].as_f64(), Some(61.0));
+        assert_eq!(c["Plot!event_heights"]["maxYValue"].as_f64(), Some(61.0));
         assert_eq!(c["Plot!event_heights"]["minYValue"].as_f64(), Some(0.0));
         // u' and v' apart, each labelled with its unit
         let u = c["Plot!fluctuations"]["paths"].to_string();
         let v = c["Plot!fluctuations_v"]["paths"].to_string();
-        assert!(u.contains("state.uf[2]") && !u.contains("state.vf"), "{u}");
-        assert!(v.contains("state.vf[2]") && !v.contains("state.uf"), "{v}");
-        assert!(v.contains("v' (m/s) grain 0"), "{v}");
+        assert!(u.contains("uf_2") && !u.contains("vf_"), "{u}");
+        assert!(v.contains("vf_2") && !v.contains("uf_"), "{v}");
+        assert!(v.contains("v' (cm/s) grain 0"), "{v}");
         // every series of every plot has a label with a unit in brackets
         // (N and the event marks: counts, named)
         for (id, panel) in c.as_object().unwrap() {

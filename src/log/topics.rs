@@ -57,6 +57,9 @@ const FLOW: &str = "flow";
 const SCENE: &str = "scene/";
 const SCENE_PARTICLES: &str = "scene/particles";
 const SCENE_BED: &str = "scene/bed";
+const SCENE_PLOTS: &str = "scene/plots";
+const SCENE_CONTACTS: &str = "scene/contacts";
+const SCENE_COLLISIONS: &str = "scene/collisions";
 
 /// What a channel carries, decided once from its topic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -126,6 +129,21 @@ impl Stage {
     /// `/STAGE/scene/bed`.
     pub fn scene_bed_topic(self) -> String {
         self.topic(SCENE_BED)
+    }
+    /// `/STAGE/scene/plots`: the plotted values of the particle frames,
+    /// rounded (`scene::plots`).
+    pub fn scene_plots_topic(self) -> String {
+        self.topic(SCENE_PLOTS)
+    }
+    /// `/STAGE/scene/contacts`: the plotted values of the bed contacts,
+    /// rounded (`scene::plots`).
+    pub fn scene_contacts_topic(self) -> String {
+        self.topic(SCENE_CONTACTS)
+    }
+    /// `/mpt/scene/collisions`: the plotted values of the particle
+    /// collisions, rounded (`scene::plots`).
+    pub fn scene_collisions_topic(self) -> String {
+        self.topic(SCENE_COLLISIONS)
     }
 
     /// `bedload.stage.STAGE`.

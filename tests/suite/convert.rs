@@ -560,9 +560,10 @@ fn convert_every_thins_states_and_grain_frames_and_says_so() {
     let (a, b) = (data_messages(&js), data_messages(&thin));
     for (topic, msgs) in &a {
         let kept = &b[topic];
-        if topic.ends_with("/state") || topic.ends_with("/scene/particles") {
+        let framed = topic.ends_with("/scene/particles") || topic.ends_with("/scene/plots");
+        if topic.ends_with("/state") || framed {
             let want: Vec<_> = msgs.iter().step_by(3).cloned().collect();
-            if topic.ends_with("/state") {
+            if topic.ends_with("/state") || topic.ends_with("/scene/plots") {
                 assert!(*kept == want, "{topic}: every third message");
             } else {
                 let times = |m: &[(u64, Vec<u8>)]| m.iter().map(|m| m.0).collect::<Vec<_>>();

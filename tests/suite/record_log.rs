@@ -33,13 +33,18 @@ fn every_channel_reads_back_validates_and_keeps_its_order() {
         "/mpt/collision",
         "/mpt/pickup",
         "/mpt/scene/bed",
+        "/mpt/scene/collisions",
+        "/mpt/scene/contacts",
         "/mpt/scene/distributions",
         "/mpt/scene/particles",
+        "/mpt/scene/plots",
         "/mpt/state",
         "/spt/bed",
         "/spt/pickup",
         "/spt/scene/bed",
+        "/spt/scene/contacts",
         "/spt/scene/particles",
+        "/spt/scene/plots",
         "/spt/state",
     ];
     assert_eq!(topics, want);
@@ -221,6 +226,13 @@ fn every_channel_reads_back_validates_and_keeps_its_order() {
     assert!(collisions > 0, "4 s of MPT at the paper's N has collisions");
     assert_eq!(counts["/spt/scene/bed"], 1);
     assert_eq!(counts["/mpt/scene/particles"], mpt.totals.steps / 5 + 1);
+    // the plotted values: one per frame, per bed contact, per collision
+    for st in ["spt", "mpt"] {
+        let n = |t: &str| counts[&format!("/{st}/{t}")];
+        assert_eq!(n("scene/plots"), n("scene/particles"), "{st}");
+        assert_eq!(n("scene/contacts"), n("bed"), "{st}");
+    }
+    assert_eq!(counts["/mpt/scene/collisions"], collisions);
 }
 
 #[test]

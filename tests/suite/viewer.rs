@@ -546,3 +546,126 @@ fn the_exchange_viewer_channel_counts_what_the_data_channels_hold() {
         .values()
         .all(|c| c.topic != "/mpt/scene/exchange"));
 }
+
+/// The values of the entity `id` under `key` in a viewer message.
+fn meta_values(data: &[u8], id: &str, key: &str) -> Vec<String> {
+    let v: Value = serde_json::from_slice(data).unwrap();
+    v["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["id"] == id)
+        .flat_map(|e| e["metadata"].as_array().unwrap().clone())
+        .filter(|kv| kv["key"] == key)
+        .map(|kv| kv["value"].as_str().unwrap().to_string())
+        .collect()
+}
+
+/// `v` to `decimals` places as the plotted values write it (no `-0`).
+fn fixed(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.parse::<f64>().unwrap() == 0.0 {
+        format!("{:.decimals$}", 0.0)
+    } else {
+        s
+    }
+}
+
+/// The plotted values (`/STAGE/scene/plots`, `/STAGE/scene/contacts`,
+/// `/mpt/scene/collisions`, the flow's on `/mpt/scene/flow`) are the data
+/// channels' values of the same instant, rounded in their units: heights
+/// to 0.1 mm, velocities to 0.1 cm/s, x to the mm, stresses to 0.001 Pa,
+/// one message per frame and per event.
+#[test]
+fn the_plotted_values_are_the_data_channels_rounded() {
+    use super::pin::decode_data;
+    use std::collections::BTreeMap;
+    let cfg = bedload::config::Config::build(
+        "combined",
+        None,
+        &["spt.duration=0.5".into(), "mpt.duration=1".into()],
+    )
+    .unwrap();
+    let (_, bytes) = record_to_bytes(&cfg);
+    let mut all: Vec<_> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .collect();
+    // at one instant, the data before the viewer's copies
+    all.sort_by_key(|m| (m.log_time, m.channel.topic.contains("/scene/")));
+    // by stage (both start at t = 0)
+    let (mut state, mut bed) = (BTreeMap::new(), BTreeMap::new());
+    let (mut coll, mut flow) = (None, None);
+    let mut checked = [0usize; 4];
+    let mm = |y: f64| fixed(y * 1e3, 1);
+    let cm = |u: f64| fixed(u * 1e2, 1);
+    let f64s = |v: &Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    for m in &all {
+        let topic = m.channel.topic.as_str();
+        let stage = &topic[..4];
+        let data = || decode_data(&m.channel.message_encoding, &m.data);
+        match topic {
+            "/spt/state" | "/mpt/state" => {
+                state.insert(stage, data());
+            }
+            "/spt/bed" | "/mpt/bed" => {
+                bed.insert(stage, data());
+            }
+            "/mpt/collision" => coll = Some(data()),
+            "/mpt/flow" => flow = Some(data()),
+            "/spt/scene/plots" | "/mpt/scene/plots" => {
+                let s = &state[stage];
+                assert_eq!(
+                    s["t"].as_f64().map(|t| (t * 1e9).round() as u64),
+                    Some(m.log_time)
+                );
+                let (y, u, uf) = (f64s(&s["y"]), f64s(&s["u"]), f64s(&s["uf"]));
+                let x = f64s(&s["x"]);
+                let get = |k: &str| meta_values(&m.data, "grains", k);
+                assert_eq!(get("y"), y.iter().map(|&v| mm(v)).collect::<Vec<_>>());
+                let xs: Vec<String> = x.iter().map(|&v| fixed(v, 3)).collect();
+                assert_eq!(get("x"), xs);
+                for i in 0..y.len().min(3) {
+                    assert_eq!(get(&format!("y_{i}")), [mm(y[i])], "{topic}");
+                    assert_eq!(get(&format!("u_{i}")), [cm(u[i])], "{topic}");
+                    assert_eq!(get(&format!("uf_{i}")), [cm(uf[i])], "{topic}");
+                }
+                checked[0] += 1;
+            }
+            "/spt/scene/contacts" | "/mpt/scene/contacts" => {
+                let b = bed.remove(stage).expect("its bed contact first");
+                let get = |k: &str| meta_values(&m.data, "bed", k);
+                assert_eq!(get("y"), [mm(b["y"].as_f64().unwrap())]);
+                assert_eq!(get("u_out"), [cm(b["u_out"].as_f64().unwrap())]);
+                assert_eq!(get("v_out"), [cm(b["v_out"].as_f64().unwrap())]);
+                checked[1] += 1;
+            }
+            "/mpt/scene/collisions" => {
+                let c = coll.take().expect("its collision first");
+                let yi = meta_values(&m.data, "collision", "yi");
+                assert_eq!(yi, [mm(c["yi"].as_f64().unwrap())]);
+                checked[2] += 1;
+            }
+            "/mpt/scene/flow" => {
+                let f = flow.take().expect("its flow profile first");
+                let get = |k: &str| meta_values(&m.data, "flow", k);
+                for k in ["tau_wall", "drag"] {
+                    assert_eq!(get(k), [fixed(f[k].as_f64().unwrap(), 3)], "{k}");
+                }
+                let ys: Vec<String> = f64s(&f["y"]).iter().map(|&v| mm(v)).collect();
+                let us: Vec<String> = f64s(&f["u"]).iter().map(|&v| fixed(v, 3)).collect();
+                assert_eq!(get("y"), ys);
+                assert_eq!(get("U"), us);
+                checked[3] += 1;
+            }
+            _ => {}
+        }
+    }
+    assert!(checked.iter().all(|&n| n > 0), "{checked:?}");
+}

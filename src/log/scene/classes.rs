@@ -69,20 +69,25 @@ pub const LEGEND_LINE: usize = ExchangeCount::LINE + 1;
 /// The line of the per-class count.
 pub const CLASS_COUNT_LINE: usize = ExchangeCount::LINE + 2;
 
+/// cm²/s per m²/s: the unit of [`ClassCount`]'s `q_i`.
+pub const Q_CM2_S: f64 = 1e4;
+
 /// The id of the [`ClassCount`] entity.
 pub const CLASSES_ENTITY: &str = "classes";
 
 /// The grains in motion per class at a particle frame of a graded run
 /// (MODEL.md §18d): one entity `classes` on `/mpt/scene/classes`, its
-/// numbers in the metadata (`N_i`, grains of class `i`; `q_i`, m²/s, the
-/// frame's `A3·d_i²·Σu/L` over them), which a Plot panel reads, and a line
-/// of text in the 3-D panel. Viewer only: the state's `class` array holds
-/// the same.
+/// numbers in the metadata (`N_i`, grains of class `i`; `q_i`, the
+/// frame's `A3·d_i²·Σu/L` over them in cm²/s, to four significant digits
+/// as the summary prints a rate: in m²/s a plot's tick labels would be
+/// decimals of five places), which a Plot panel reads, and a line of text
+/// in the 3-D panel. Viewer only: the state's `class` array holds the
+/// same.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ClassCount {
     /// `N_i`.
     pub n: Vec<u32>,
-    /// `q_i`, m²/s.
+    /// `q_i`, m²/s (written in cm²/s).
     pub q: Vec<f64>,
 }
 
@@ -98,7 +103,7 @@ impl ClassCount {
             });
             metadata.push(KeyValue {
                 key: class_key("q", i),
-                value: q.to_string(),
+                value: round_sig(q * Q_CM2_S, 4).to_string(),
             });
             let d = diameters.get(i).map_or(String::new(), |&d| mm(d));
             parts.push(format!("{d} mm: N = {n}"));

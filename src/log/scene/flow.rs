@@ -44,6 +44,9 @@ pub struct LineScene {
     pub entities: Vec<LineEntity>,
 }
 
+/// The id of the flow line's entity on `/mpt/scene/flow`.
+pub const FLOW_ENTITY: &str = "flow";
+
 /// Drawing scale of the mean flow profile: metres of x per m/s of `U`.
 pub const FLOW_SCALE: f64 = 0.05;
 
@@ -64,9 +67,43 @@ const FLOW_COLOR: Color = Color {
 /// the grains: the point `(x0 + FLOW_SCALE·U(y), 0, y)` for every
 /// `every`-th cell, with the axis `x = x0` and a label giving the scale,
 /// [`FLOW_LABEL_D`] grain diameters (`d`, m) above the line's top, so that
-/// the line does not cross it.
-pub fn flow_scene(t: Time, x0: f64, y: &[f64], u: &[f64], every: usize, d: f64) -> LineScene {
+/// the line does not cross it. Its metadata carries the values the
+/// layout's flow plots read, rounded (`scene::plots`): after the drawing
+/// scale, `tau_wall` and `drag` (Pa, to 0.001 Pa, as the summary prints
+/// them) and, cell by cell, `y` (mm, to 0.1 mm) and `U` (m/s, to
+/// 0.001 m/s) of every cell.
+pub fn flow_scene(
+    t: Time,
+    x0: f64,
+    (y, u): (&[f64], &[f64]),
+    (tau_wall, drag): (f64, f64),
+    every: usize,
+    d: f64,
+) -> LineScene {
     let every = every.max(1);
+    let mut metadata = Vec::with_capacity(3 + 2 * y.len());
+    metadata.push(KeyValue {
+        key: "scale_m_per_m_s",
+        value: FLOW_SCALE.to_string(),
+    });
+    metadata.push(KeyValue {
+        key: "tau_wall",
+        value: Fixed(tau_wall, 3).to_string(),
+    });
+    metadata.push(KeyValue {
+        key: "drag",
+        value: Fixed(drag, 3).to_string(),
+    });
+    for (&y, &u) in y.iter().zip(u) {
+        metadata.push(KeyValue {
+            key: "y",
+            value: mm(y).to_string(),
+        });
+        metadata.push(KeyValue {
+            key: "U",
+            value: Fixed(u, 3).to_string(),
+        });
+    }
     let pts: Vec<Vector3> = y
         .iter()
         .zip(u)
@@ -106,13 +143,10 @@ pub fn flow_scene(t: Time, x0: f64, y: &[f64], u: &[f64], every: usize, d: f64) 
         entities: vec![LineEntity {
             timestamp: t,
             frame_id: "world",
-            id: "flow",
+            id: FLOW_ENTITY,
             lifetime: Time { sec: 0, nsec: 0 },
             frame_locked: false,
-            metadata: vec![KeyValue {
-                key: "scale_m_per_m_s",
-                value: FLOW_SCALE.to_string(),
-            }],
+            metadata,
             arrows: [],
             cubes: [],
             spheres: [],

@@ -7,20 +7,22 @@
 //! scenes are in its submodules: the flow line and its profile
 //! (`flow.rs`), the bed with the stage's note and the exchange's count
 //! (`bed.rs`), the grains with their trails (`grains.rs`), a graded run's
-//! classes (`classes.rs`), and the running distributions
-//! (`distributions.rs`).
+//! classes (`classes.rs`), the running distributions
+//! (`distributions.rs`), and the plotted values, rounded (`plots.rs`).
 
 mod bed;
 mod classes;
 mod distributions;
 mod flow;
 mod grains;
+mod plots;
 
 pub use bed::*;
 pub use classes::*;
 pub use distributions::*;
 pub use flow::*;
 pub use grains::*;
+pub use plots::*;
 
 use serde::{Deserialize, Serialize};
 

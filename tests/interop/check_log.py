@@ -101,8 +101,11 @@ TOPICS = {
     "scene/particles": (SCENE, (JSON,)),
     "scene/bed": (SCENE, (JSON,)),
     "scene/flow": (SCENE, (JSON,)),  # /mpt only, coupled runs
+    "scene/plots": (SCENE, (JSON,)),  # the plotted values of the frames
+    "scene/contacts": (SCENE, (JSON,)),  # the plotted values of the bed contacts
+    "scene/collisions": (SCENE, (JSON,)),  # /mpt only: of the particle collisions
 }
-MPT_ONLY = {"collision", "flow", "scene/flow"}
+MPT_ONLY = {"collision", "flow", "scene/flow", "scene/collisions"}
 
 F, I, B, LF, LI = "f64", "int", "bool", "[f64]", "[int]"
 FIELDS = {

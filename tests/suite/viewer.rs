@@ -6,7 +6,9 @@
 //! data topic (its Data Source Info panel lists each with its schema and
 //! message count), lists no problem, that the plotted values at t = 5 s
 //! (the legends of the windowed heights and fluctuations plots, the event
-//! plots and the stress plot) are the log's own values, bit for bit, that
+//! plots and the stress plot) are the log's own values rounded in their
+//! units (mm, cm/s), of five digits at most, that the heights and
+//! velocities plots' tick labels are at most three digits wide, that
 //! the distributions' plots name the sample and contact counts of the last
 //! second of the log in their legends, that the 3-D panel's title states
 //! the colour scale and the trails, and that the panel draws the grains,
@@ -63,9 +65,62 @@ fn run_look(
 /// The value the viewer's Plot legend shows for the series labelled
 /// `label` (its path when it has no label): the line after it.
 fn legend_value(panel: &str, label: &str) -> Option<f64> {
+    legend_text(panel, label)?.parse().ok()
+}
+
+/// The text of that value, as the legend shows it.
+fn legend_text<'a>(panel: &'a str, label: &str) -> Option<&'a str> {
     let mut lines = panel.lines().map(str::trim);
     lines.find(|l| *l == label)?;
-    lines.next()?.parse().ok()
+    lines.next()
+}
+
+/// A height (m) as the plotted values write it: mm, to 0.1 mm.
+fn mm_text(y: f64) -> String {
+    fixed(y * 1e3, 1)
+}
+
+/// A velocity (m/s) as the plotted values write it: cm/s, to 0.1 cm/s.
+fn cm_text(u: f64) -> String {
+    fixed(u * 1e2, 1)
+}
+
+/// The width in pixels of the widest y tick label of a Plot panel's
+/// screenshot: from the first column right of the panel's border (column
+/// 0) with ink (grey below 180) between the title bar and the x axis's
+/// labels, to the first four columns without ink (the plot area starts
+/// after them). The viewer fits that strip to its widest label, and the
+/// border covers the label's first pixel column: a label of five glyphs
+/// (`0.030`) is 28 pixels wide there, and its leading `0` reads as part
+/// of the border; one of at most three digits at most 17.
+fn tick_label_width(png_path: &std::path::Path) -> usize {
+    let file = std::fs::File::open(png_path)
+        .unwrap_or_else(|e| panic!("no screenshot {}: {e}", png_path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let (w, h, step) = (
+        info.width as usize,
+        info.height as usize,
+        info.color_type.samples(),
+    );
+    assert!(step >= 3 && h > 60 && w > 100, "{:?} {w}x{h}", info.color_type);
+    let grey = |x: usize, y: usize| {
+        let p = &buf[(y * w + x) * step..];
+        (u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2])) / 3
+    };
+    let ink: Vec<bool> = (0..80)
+        .map(|x| (30..h - 20).any(|y| grey(x, y) < 180))
+        .collect();
+    let first = (1..70)
+        .find(|&x| ink[x])
+        .unwrap_or_else(|| panic!("no tick labels in {}", png_path.display()));
+    let end = (first..76)
+        .find(|&x| !ink[x..x + 4].iter().any(|&i| i))
+        .unwrap_or(76);
+    end - first
 }
 
 /// Pixels of a screenshot that `hue` accepts (by r, g, b): the panel
@@ -168,7 +223,13 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
             continue;
         }
         match m.channel.topic.as_str() {
-            "/mpt/state" => state = Some(serde_json::from_slice::<State>(&m.data).unwrap()),
+            "/mpt/state" => {
+                // the plotted values are the particle frames'
+                let s = serde_json::from_slice::<State>(&m.data).unwrap();
+                if s.step % u64::from(cfg.log.scene_every) == 0 {
+                    state = Some(s);
+                }
+            }
             "/mpt/bed" => bed = Some(serde_json::from_slice::<BedCollision>(&m.data).unwrap()),
             "/mpt/collision" => {
                 coll = Some(serde_json::from_slice::<ParticleCollision>(&m.data).unwrap())
@@ -179,34 +240,50 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
     }
     let (state, bed) = (state.expect("a state"), bed.expect("a bed contact"));
     let (coll, flow) = (coll.expect("a collision"), flow.expect("a flow profile"));
-    let checks: [(&str, &str, f64); 9] = [
-        ("Plot!heights", "y (m) grain 2", state.y[2]),
-        ("Plot!velocities", "u (m/s) grain 0", state.u[0]),
-        ("Plot!fluctuations", "u' (m/s) grain 1", state.uf[1]),
-        ("Plot!fluctuations_v", "v' (m/s) grain 0", state.vf[0]),
-        ("Plot!event_heights", "bed contact y (m)", bed.y),
-        ("Plot!event_heights", "particle collision yi (m)", coll.yi),
-        ("Plot!event_velocities", "v_out (m/s)", bed.v_out),
-        ("Plot!stress", "tau_wall (Pa)", flow.tau_wall),
-        ("Plot!stress", "drag (Pa)", flow.drag),
+    // the legends show the log's values rounded in their units (heights
+    // in mm, velocities in cm/s, the stresses to 0.001 Pa), few digits
+    // (the data channels' own values have up to 17)
+    let checks: [(&str, &str, String); 9] = [
+        ("Plot!heights", "y (mm) grain 2", mm_text(state.y[2])),
+        ("Plot!velocities", "u (cm/s) grain 0", cm_text(state.u[0])),
+        ("Plot!fluctuations", "u' (cm/s) grain 1", cm_text(state.uf[1])),
+        ("Plot!fluctuations_v", "v' (cm/s) grain 0", cm_text(state.vf[0])),
+        ("Plot!event_heights", "bed contact y (mm)", mm_text(bed.y)),
+        (
+            "Plot!event_heights",
+            "particle collision yi (mm)",
+            mm_text(coll.yi),
+        ),
+        ("Plot!event_velocities", "v_out (cm/s)", cm_text(bed.v_out)),
+        ("Plot!stress", "tau_wall (Pa)", fixed(flow.tau_wall, 3)),
+        ("Plot!stress", "drag (Pa)", fixed(flow.drag, 3)),
     ];
     for (id, label, want) in checks {
         let panel = report["panels"][id]
             .as_str()
             .unwrap_or_else(|| panic!("no panel {id} in the page"));
-        let shown = legend_value(panel, label)
+        let shown = legend_text(panel, label)
             .unwrap_or_else(|| panic!("no value for {label} in {id}: {panel:?}"));
-        assert_eq!(
-            shown.to_bits(),
-            want.to_bits(),
-            "{id} {label}: shown {shown}, logged {want}"
+        assert_eq!(shown, want, "{id} {label}: shown {shown}, logged {want}");
+        let digits = shown.chars().filter(char::is_ascii_digit).count();
+        assert!(digits <= 5, "{id} {label}: {shown} has {digits} digits");
+    }
+    // the tick labels of the heights and velocities plots are whole: at
+    // most three digits wide, no decimal whose leading 0 the border covers
+    for id in ["Plot!heights", "Plot!event_heights", "Plot!velocities"] {
+        let shot = out_dir.join(format!("panel-{}.png", id.replace('!', "_")));
+        let width = tick_label_width(&shot);
+        assert!(
+            width <= 17,
+            "{id}: tick labels {width} px wide (more than three digits) in {}",
+            shot.display()
         );
     }
     // the two x-y plots of the current message: their series are listed,
     // labelled with their units
     for (id, path) in [
-        ("Plot!grains", "y (m) at x (m)"),
-        ("Plot!profile", "y (m) at U (m/s)"),
+        ("Plot!grains", "y (mm) at x (m)"),
+        ("Plot!profile", "y (mm) at U (m/s)"),
     ] {
         let panel = report["panels"][id].as_str().unwrap_or("");
         assert!(panel.contains(path), "{id}: {panel:?}");
@@ -348,8 +425,8 @@ fn exchange_log_in_the_viewer(look: &std::path::Path, dir: &std::path::Path) {
     let shown = legend_value(panel, "N (grains)").unwrap_or_else(|| panic!("no N in {panel:?}"));
     assert_eq!(shown, n, "N(t) panel at 5 s: {panel:?}");
     let heights = report["panels"]["Plot!heights"].as_str().unwrap_or("");
-    let y0 = legend_value(heights, "y (m) index 0").unwrap_or_else(|| panic!("{heights:?}"));
-    assert_eq!(y0.to_bits(), state.y[0].to_bits(), "{heights:?}");
+    let y0 = legend_text(heights, "y (mm) index 0").unwrap_or_else(|| panic!("{heights:?}"));
+    assert_eq!(y0, mm_text(state.y[0]), "{heights:?}");
 }
 
 /// The layouts shipped in `viewer/` are `bedload layout`'s output, byte for

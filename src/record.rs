@@ -404,12 +404,11 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
             // the mean flow profile drawn at x = 0 (scale: scene::FLOW_SCALE)
             let d = self.cfg.particle.diameter;
             let stamp = Time::from_nanos(time_to_nanos(f.t));
-            self.log
-                .write_json(
-                    sc,
-                    f.t,
-                    &flow_scene(stamp, 0.0, (f.y, &msg.u), (msg.tau_wall, msg.drag), 4, d),
-                )?;
+            self.log.write_json(
+                sc,
+                f.t,
+                &flow_scene(stamp, 0.0, (f.y, &msg.u), (msg.tau_wall, msg.drag), 4, d),
+            )?;
         }
         Ok(())
     }
@@ -506,13 +505,12 @@ impl<W: Write + Seek + Send + 'static, H: RecordHooks + ?Sized> Observer
                     // the plotted values, rounded (scene::plots)
                     let s = &self.state;
                     self.plot_grains.clear();
-                    self.plot_grains
-                        .extend((0..s.y.len()).map(|k| PlotGrain {
-                            x: s.x[k],
-                            y: s.y[k],
-                            u: s.u[k],
-                            fluct: (s.uf.len() == s.y.len()).then(|| (s.uf[k], s.vf[k])),
-                        }));
+                    self.plot_grains.extend((0..s.y.len()).map(|k| PlotGrain {
+                        x: s.x[k],
+                        y: s.y[k],
+                        u: s.u[k],
+                        fluct: (s.uf.len() == s.y.len()).then(|| (s.uf[k], s.vf[k])),
+                    }));
                     let g = &self.plot_grains;
                     self.log.write_encoded(ch, t, |out| {
                         crate::log::scene::write_plots(out, stamp, g)

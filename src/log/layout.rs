@@ -19,14 +19,13 @@
 use serde_json::{json, Value};
 
 use super::scene::{
-    class_key, class_legend, speed_legend, Framing, BED_EVENT,
-    FLOW_ENTITY, CLASSES_ENTITY, COLLISION_EVENT,
-    DIST_IMPACT, DIST_P, DIST_U, DIST_WINDOW_S, EXCHANGE_ENTITY, HEIGHT_BIN_D, HEIGHT_TOP_D,
-    PLOTS_ENTITY, VELOCITY_BIN, VELOCITY_RANGE,
+    class_key, class_legend, speed_legend, Framing, BED_EVENT, CLASSES_ENTITY, COLLISION_EVENT,
+    DIST_IMPACT, DIST_P, DIST_U, DIST_WINDOW_S, EXCHANGE_ENTITY, FLOW_ENTITY, HEIGHT_BIN_D,
+    HEIGHT_TOP_D, PLOTS_ENTITY, VELOCITY_BIN, VELOCITY_RANGE,
 };
 use super::topics::{
-    Stage, TOPIC_MPT_SCENE_CLASSES, TOPIC_MPT_SCENE_DISTRIBUTIONS,
-    TOPIC_MPT_SCENE_EXCHANGE, TOPIC_MPT_SCENE_FLOW,
+    Stage, TOPIC_MPT_SCENE_CLASSES, TOPIC_MPT_SCENE_DISTRIBUTIONS, TOPIC_MPT_SCENE_EXCHANGE,
+    TOPIC_MPT_SCENE_FLOW,
 };
 
 /// Width of the following window of the heights, velocities and
@@ -840,7 +839,9 @@ mod tests {
         assert!(text.contains("{key==\\\"tau_wall\\\"}") && text.contains("{key==\\\"uf_0\\\"}"));
         assert!(!base.to_string().contains("/mpt/scene/flow"));
         let spt = layout(&spec(Stage::Spt, 0.2, false, true)).to_string();
-        assert!(spt.contains("/spt/scene/plots.") && spt.contains("uf_0") && !spt.contains("/mpt/"));
+        assert!(
+            spt.contains("/spt/scene/plots.") && spt.contains("uf_0") && !spt.contains("/mpt/")
+        );
         assert!(!spt.contains("collision"));
         // every panel of the configs is placed in the layout tree, once
         for v in [&base, &both, &exchange] {
@@ -918,7 +919,9 @@ mod tests {
             // heights in mm and velocities in cm/s
             let c = &v["configById"];
             assert!(c["Plot!heights"]["paths"].to_string().contains("y (mm) "));
-            assert!(c["Plot!velocities"]["paths"].to_string().contains("u (cm/s) "));
+            assert!(c["Plot!velocities"]["paths"]
+                .to_string()
+                .contains("u (cm/s) "));
             let events = c["Plot!event_velocities"]["paths"].to_string();
             assert!(events.contains("u_out (cm/s)"), "{events}");
         }

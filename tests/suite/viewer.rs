@@ -106,7 +106,11 @@ fn tick_label_width(png_path: &std::path::Path) -> usize {
         info.height as usize,
         info.color_type.samples(),
     );
-    assert!(step >= 3 && h > 60 && w > 100, "{:?} {w}x{h}", info.color_type);
+    assert!(
+        step >= 3 && h > 60 && w > 100,
+        "{:?} {w}x{h}",
+        info.color_type
+    );
     let grey = |x: usize, y: usize| {
         let p = &buf[(y * w + x) * step..];
         (u32::from(p[0]) + u32::from(p[1]) + u32::from(p[2])) / 3
@@ -246,8 +250,16 @@ fn lichtblick_decodes_and_plots_a_json_log_with_the_shipped_layout() {
     let checks: [(&str, &str, String); 9] = [
         ("Plot!heights", "y (mm) grain 2", mm_text(state.y[2])),
         ("Plot!velocities", "u (cm/s) grain 0", cm_text(state.u[0])),
-        ("Plot!fluctuations", "u' (cm/s) grain 1", cm_text(state.uf[1])),
-        ("Plot!fluctuations_v", "v' (cm/s) grain 0", cm_text(state.vf[0])),
+        (
+            "Plot!fluctuations",
+            "u' (cm/s) grain 1",
+            cm_text(state.uf[1]),
+        ),
+        (
+            "Plot!fluctuations_v",
+            "v' (cm/s) grain 0",
+            cm_text(state.vf[0]),
+        ),
         ("Plot!event_heights", "bed contact y (mm)", mm_text(bed.y)),
         (
             "Plot!event_heights",

@@ -73,9 +73,9 @@ fn write_entity(
     let id_at = json.find("\\u0001").expect("the id's mark");
     let meta_at = json.find("\"metadata\":[]").expect("empty metadata") + "\"metadata\":[".len();
     out.extend_from_slice(b"{\"deletions\":[],\"entities\":[");
-    out.extend_from_slice(json[..id_at].as_bytes());
+    out.extend_from_slice(&json.as_bytes()[..id_at]);
     out.extend_from_slice(id.as_bytes());
-    out.extend_from_slice(json[id_at + 6..meta_at].as_bytes());
+    out.extend_from_slice(&json.as_bytes()[id_at + 6..meta_at]);
     let mut first = true;
     pairs(&mut |k, v| {
         if !first {
@@ -84,7 +84,7 @@ fn write_entity(
         first = false;
         let _ = write!(out, "{{\"key\":\"{k}\",\"value\":\"{v}\"}}");
     });
-    out.extend_from_slice(json[meta_at..].as_bytes());
+    out.extend_from_slice(&json.as_bytes()[meta_at..]);
     out.extend_from_slice(b"]}");
 }
 

@@ -202,10 +202,12 @@ fn a_graded_log_carries_its_classes_bed_row_and_counters() {
                 .map(|(_, u)| u.as_f64().unwrap())
                 .sum();
             let q = bedload::formulas::transport_rate(*d, sum_u, g.sizes.length.unwrap());
+            // in cm²/s to four significant digits (a viewer's legend)
             let logged: f64 = kv[format!("q_{i}").as_str()].parse().unwrap();
+            let q_cm2 = q * 1e4;
             assert!(
-                (logged - q).abs() <= 1e-12 * q.abs().max(1e-12),
-                "{logged} {q}"
+                (logged - q_cm2).abs() <= 5e-4 * q_cm2.abs() + 1e-15,
+                "{logged} cm²/s against {q_cm2}"
             );
         }
     }

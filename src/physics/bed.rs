@@ -176,10 +176,44 @@ pub fn visible_offsets(
     theta_in: f64,
     mirrored: bool,
 ) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    RAY_SCRATCH.with_borrow_mut(|scratch| {
+        visible_offsets_into(row, k, x_k, grain_d, theta_in, mirrored, scratch, &mut out);
+    });
+    out
+}
+
+/// The sheltering spheres and the cut offsets of [`visible_offsets`],
+/// kept between calls.
+#[derive(Debug, Default)]
+struct RayScratch {
+    shelters: Vec<Shelter>,
+    /// The shelters whose disks reach the offsets `[−r, r]`.
+    near: Vec<Shelter>,
+    cuts: Vec<f64>,
+    visible: Vec<(f64, f64)>,
+}
+
+thread_local! {
+    static RAY_SCRATCH: std::cell::RefCell<RayScratch> = std::cell::RefCell::default();
+}
+
+/// [`visible_offsets`] into `out` (cleared first), with scratch space.
+#[allow(clippy::too_many_arguments)]
+fn visible_offsets_into(
+    row: &BedRow,
+    k: usize,
+    x_k: f64,
+    grain_d: f64,
+    theta_in: f64,
+    mirrored: bool,
+    scratch: &mut RayScratch,
+    out: &mut Vec<(f64, f64)>,
+) {
     let (sin, cos) = theta_in.sin_cos();
     let rays = Rays { sin, cos };
     let r = contact_distance(grain_d, row.sphere_diameters()[k]);
-    let d_max = row.sphere_diameters().iter().fold(0.0f64, |a, &b| a.max(b));
+    let d_max = row.largest_sphere_diameter();
     let r_max = contact_distance(grain_d, d_max);
     let sgn = if mirrored { -1.0 } else { 1.0 };
     let length = row.length();
@@ -197,7 +231,13 @@ pub fn visible_offsets(
     } else {
         (x_k - upstream - length, x_k + downstream)
     };
-    let mut shelters = Vec::new();
+    let RayScratch {
+        shelters,
+        near,
+        cuts,
+        ..
+    } = scratch;
+    shelters.clear();
     let mut far_top = f64::NEG_INFINITY;
     for (m, x_m) in row.spheres_between(lo, hi) {
         let dx = sgn * (x_m - x_k);
@@ -219,6 +259,15 @@ pub fn visible_offsets(
         let bm = b - s.dx * sin;
         bm.abs() < s.reach && s.dx * cos - (s.reach * s.reach - bm * bm).sqrt() < t_k
     };
+    // a shelter whose band of offsets `|b − dx·sin| < reach` misses
+    // `[−r, r]` (by more than round-off) hides no ray that reaches arc k
+    near.clear();
+    near.extend(shelters.iter().copied().filter(|s| {
+        let beta = s.dx * sin;
+        let slack = 1e-9 * r;
+        beta - s.reach < r + slack && beta + s.reach > -r - slack
+    }));
+    let near = &*near;
     let visible = |b: f64| {
         if b.abs() > r || b < far_top {
             return false;
@@ -228,14 +277,15 @@ pub fn visible_offsets(
             return false;
         }
         let t_k = -(r * r - b * b).max(0.0).sqrt();
-        !shelters.iter().any(|s| hidden_by(b, t_k, s))
+        !near.iter().any(|s| hidden_by(b, t_k, s))
     };
     // the offsets where visibility can change
-    let mut cuts = vec![-r, r, -r * sin];
+    cuts.clear();
+    cuts.extend_from_slice(&[-r, r, -r * sin]);
     if far_top.is_finite() {
         cuts.push(far_top);
     }
-    for s in &shelters {
+    for s in shelters.iter() {
         let beta = s.dx * sin;
         cuts.push(beta - s.reach);
         cuts.push(beta + s.reach);
@@ -251,7 +301,7 @@ pub fn visible_offsets(
     cuts.retain(|b| b.abs() <= r);
     cuts.sort_by(f64::total_cmp);
     cuts.dedup();
-    let mut out: Vec<(f64, f64)> = Vec::new();
+    out.clear();
     let push = |out: &mut Vec<(f64, f64)>, a: f64, b: f64| match out.last_mut() {
         // touching pieces, or pieces apart by round-off, are one
         Some(last) if a - last.1 <= 1e-12 * r => last.1 = last.1.max(b),
@@ -259,11 +309,11 @@ pub fn visible_offsets(
     };
     for (i, &c) in cuts.iter().enumerate() {
         if visible(c) {
-            push(&mut out, c, c);
+            push(out, c, c);
         }
         if let Some(&next) = cuts.get(i + 1) {
             if visible(0.5 * (c + next)) {
-                push(&mut out, c, next);
+                push(out, c, next);
             }
         }
     }
@@ -272,7 +322,6 @@ pub fn visible_offsets(
     if width > 1e-12 * r {
         out.retain(|(a, b)| b - a > 1e-12 * r);
     }
-    out
 }
 
 /// The rebound angle `α` of a bed contact in a mixture (MODEL.md §18b,
@@ -290,7 +339,28 @@ pub fn graded_plane_angle(
 ) -> (f64, bool) {
     let theta_in = incidence_angle(contact.u, contact.v);
     let mirrored = contact.u < 0.0;
-    let visible = visible_offsets(row, k, x_k, grain_d, theta_in, mirrored);
+    RAY_SCRATCH.with_borrow_mut(|scratch| {
+        let mut visible = std::mem::take(&mut scratch.visible);
+        visible_offsets_into(row, k, x_k, grain_d, theta_in, mirrored, scratch, &mut visible);
+        let angle = plane_angle_over(row, k, x_k, grain_d, contact, theta_in, xi, &visible);
+        scratch.visible = visible;
+        angle
+    })
+}
+
+/// [`graded_plane_angle`] over the visible offsets found.
+#[allow(clippy::too_many_arguments)]
+fn plane_angle_over(
+    row: &BedRow,
+    k: usize,
+    x_k: f64,
+    grain_d: f64,
+    contact: &Kinematics,
+    theta_in: f64,
+    xi: f64,
+    visible: &[(f64, f64)],
+) -> (f64, bool) {
+    let mirrored = contact.u < 0.0;
     if visible.is_empty() {
         let sgn = if mirrored { -1.0 } else { 1.0 };
         return ((-(sgn * (contact.x - x_k))).atan2(contact.y), true);
@@ -299,7 +369,7 @@ pub fn graded_plane_angle(
     let b = if width > 0.0 {
         let mut left = xi * width;
         let mut b = visible[visible.len() - 1].1;
-        for &(lo, hi) in &visible {
+        for &(lo, hi) in visible {
             if left <= hi - lo {
                 b = lo + left;
                 break;

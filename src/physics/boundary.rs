@@ -6,7 +6,14 @@
 /// Minimum-image streamwise separation `dx` in a periodic domain of length `l`.
 #[inline]
 pub fn minimum_image(dx: f64, l: f64) -> f64 {
-    dx - l * (dx / l).round()
+    // Well inside half a period (with room for the division's rounding)
+    // `(dx / l).round()` is ±0 and the result is `dx`, or +0 for dx = −0
+    // (`+ 0.0`): the same bits without the rounding call.
+    if dx.abs() < 0.4375 * l {
+        dx + 0.0
+    } else {
+        dx - l * (dx / l).round()
+    }
 }
 
 /// Wrap `x` into `[0, l)`: a grain leaving through `x = l` re-enters at `x − l`.

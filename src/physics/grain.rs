@@ -283,7 +283,7 @@ impl Bed {
     /// The bed of a graded sediment's row (MODEL.md §18a).
     pub fn graded(row: BedRow) -> Bed {
         Bed {
-            diameter: row.sphere_diameters().iter().fold(0.0f64, |a, &b| a.max(b)),
+            diameter: row.largest_sphere_diameter(),
             crest: 0.5 * row.smallest_diameter(),
             row: Some(std::sync::Arc::new(row)),
         }
@@ -499,6 +499,10 @@ pub struct BedRow {
     class_diameters: Vec<f64>,
     /// `L = Σ_k d_(k)`, m.
     length: f64,
+    /// The largest sphere's diameter, m.
+    largest_sphere: f64,
+    /// The largest class diameter, m.
+    largest_class: f64,
 }
 
 impl BedRow {
@@ -529,9 +533,12 @@ impl BedRow {
             total.add(d);
         }
         let length = total.value();
+        let largest = |d: &[f64]| d.iter().fold(0.0f64, |a, &b| a.max(b));
         BedRow {
             order,
             centres,
+            largest_sphere: largest(&diameters),
+            largest_class: largest(class_diameters),
             diameters,
             class_diameters: class_diameters.to_vec(),
             length,
@@ -554,6 +561,12 @@ impl BedRow {
     /// The centres `x_k`, m.
     pub fn centres(&self) -> &[f64] {
         &self.centres
+    }
+
+    /// The largest sphere's diameter, m.
+    #[inline]
+    pub fn largest_sphere_diameter(&self) -> f64 {
+        self.largest_sphere
     }
 
     /// The spheres' diameters `d_(k)`, m.
@@ -667,8 +680,7 @@ impl BedRow {
     /// `|x − x_k| < R_jk`, the owner the sphere of the largest
     /// `R_jk² − (x − x_k)²`, ties to the lower `k`.
     pub fn envelope(&self, x: f64, grain_d: f64) -> EnvelopePoint {
-        let largest = self.class_diameters.iter().fold(0.0f64, |a, &b| a.max(b));
-        let reach = contact_distance(grain_d, largest);
+        let reach = contact_distance(grain_d, self.largest_class);
         let mut best: Option<(f64, EnvelopePoint)> = None;
         for (k, xk) in self.spheres_between(x - reach, x + reach) {
             let r = contact_distance(grain_d, self.diameters[k]);

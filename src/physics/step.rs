@@ -192,15 +192,21 @@ pub struct Stepper {
     /// Each grain's class index this step (in `sys.grains` order).
     classes: Vec<u8>,
     is_deposited: Vec<bool>,
+    /// Grains in order of `x` (scratch of the overlap count).
+    order: Vec<usize>,
     /// What a graded bed's contacts counted so far (MODEL.md §18b; all
     /// zero on a uniform bed).
     pub graded: GradedCounts,
 }
 
 /// Broad phase: grains binned by their streamwise position at the start of
-/// the step into periodic cells at least as wide as the reach `d + 2R`,
-/// where `R` bounds how far any grain moves in the step. Two grains can
-/// touch only if their cells are adjacent. A grain whose segment, after an
+/// the step into periodic cells, and within a cell by class. `R` bounds how
+/// far any grain moves in the step (the bound); grains of classes `a` and
+/// `b` can touch only if their cells are at most `K_ab` apart, `K_ab` the
+/// cells that cover their reach `(d_a + d_b)/2 + 2R`. One class: cells at
+/// least as wide as the reach, `K = 1`. Several: cells about half as wide
+/// as the smallest class's reach, so that a fine grain looks no farther
+/// than its own reach with each class. A grain whose segment, after an
 /// event, leaves the bound is "escaped" and checked against every grain.
 #[derive(Debug, Default)]
 struct CellList {
@@ -208,50 +214,104 @@ struct CellList {
     n_cells: usize,
     width: f64,
     bound: f64,
-    cell_of: Vec<u32>,
+    /// Classes binned apart (1 on a uniform bed).
+    n_classes: usize,
+    /// `K_ab` at `a · n_classes + b`.
+    span: Vec<usize>,
+    /// Bin (`cell · n_classes + class`) of each grain.
+    bin_of: Vec<u32>,
     starts: Vec<u32>,
+    fill: Vec<u32>,
     items: Vec<u32>,
     escaped: Vec<u32>,
     is_escaped: Vec<bool>,
 }
 
+/// Cells per smallest reach on a graded bed.
+const GRADED_CELLS_PER_REACH: f64 = 2.0;
+
 impl CellList {
-    fn build(&mut self, mode: BroadPhase, segments: &[Segment], length: f64, d: f64) {
+    fn build(
+        &mut self,
+        mode: BroadPhase,
+        segments: &[Segment],
+        classes: &[u8],
+        p: &Params,
+        length: f64,
+    ) {
         let n = segments.len();
         self.escaped.clear();
         self.is_escaped.clear();
         self.is_escaped.resize(n, false);
+        let d = p.classes.largest_diameter();
         let max_disp = segments
             .iter()
             .map(|s| (s.end.x - s.start.x).abs())
             .fold(0.0, f64::max);
         self.bound = 2.0 * max_disp + 0.25 * d;
-        let reach = d + 2.0 * self.bound;
-        let n_cells = (length / reach).floor() as usize;
+        let n_classes = p.classes.len();
+        let reach = |a: usize, b: usize| {
+            contact_distance(p.class(a as u8).diameter, p.class(b as u8).diameter)
+                + 2.0 * self.bound
+        };
+        let n_cells = if n_classes == 1 {
+            (length / reach(0, 0)).floor() as usize
+        } else {
+            (length * GRADED_CELLS_PER_REACH / reach(0, 0)).floor() as usize
+        };
         // below a few dozen grains checking every pair is cheaper than binning
         if mode == BroadPhase::AllPairs || n_cells < 3 || n < 24 {
             self.n_cells = 0;
             return;
         }
-        self.n_cells = n_cells;
-        self.width = length / n_cells as f64;
-        self.cell_of.clear();
-        self.starts.clear();
-        self.starts.resize(n_cells + 1, 0);
-        for s in segments {
-            let c = ((wrap(s.start.x, length) / self.width) as usize).min(n_cells - 1);
-            self.cell_of.push(c as u32);
-            self.starts[c + 1] += 1;
+        let width = length / n_cells as f64;
+        self.span.clear();
+        for a in 0..n_classes {
+            for b in 0..n_classes {
+                self.span.push(if n_classes == 1 {
+                    1
+                } else {
+                    // the fewest cells k with k · width ≥ reach
+                    let r = reach(a, b);
+                    let mut k = (r / width).ceil().max(1.0) as usize;
+                    while k > 1 && (k - 1) as f64 * width >= r {
+                        k -= 1;
+                    }
+                    while (k as f64) * width < r {
+                        k += 1;
+                    }
+                    k
+                });
+            }
         }
-        for c in 0..n_cells {
-            self.starts[c + 1] += self.starts[c];
+        let widest = self.span.iter().copied().max().unwrap_or(1);
+        if n_cells < 2 * widest + 1 {
+            self.n_cells = 0;
+            return;
+        }
+        self.n_cells = n_cells;
+        self.width = width;
+        self.n_classes = n_classes;
+        let bins = n_cells * n_classes;
+        self.bin_of.clear();
+        self.starts.clear();
+        self.starts.resize(bins + 1, 0);
+        for (s, &class) in segments.iter().zip(classes) {
+            let c = ((wrap(s.start.x, length) / self.width) as usize).min(n_cells - 1);
+            let bin = c * n_classes + usize::from(class);
+            self.bin_of.push(bin as u32);
+            self.starts[bin + 1] += 1;
+        }
+        for b in 0..bins {
+            self.starts[b + 1] += self.starts[b];
         }
         self.items.clear();
         self.items.resize(n, 0);
-        let mut fill = self.starts.clone();
-        for (i, &c) in self.cell_of.iter().enumerate() {
-            self.items[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.starts);
+        for (i, &b) in self.bin_of.iter().enumerate() {
+            self.items[self.fill[b as usize] as usize] = i as u32;
+            self.fill[b as usize] += 1;
         }
     }
 
@@ -276,12 +336,19 @@ impl CellList {
             out.extend(0..n as u32);
             return;
         }
-        let c = self.cell_of[p] as usize;
-        for dc in [self.n_cells - 1, 0, 1] {
-            let cc = (c + dc) % self.n_cells;
-            out.extend_from_slice(
-                &self.items[self.starts[cc] as usize..self.starts[cc + 1] as usize],
-            );
+        let nc = self.n_classes;
+        let bin = self.bin_of[p] as usize;
+        let (c, class) = (bin / nc, bin % nc);
+        for other in 0..nc {
+            let k = self.span[class * nc + other];
+            // cells c − k … c + k, the lowest first
+            for dc in 0..=2 * k {
+                let cc = (c + self.n_cells - k + dc) % self.n_cells;
+                let b = cc * nc + other;
+                out.extend_from_slice(
+                    &self.items[self.starts[b] as usize..self.starts[b + 1] as usize],
+                );
+            }
         }
         out.extend_from_slice(&self.escaped);
     }
@@ -338,22 +405,54 @@ impl Stepper {
 
     /// The pairs of grains (not deposited) closer than their contact
     /// distance at the end of the step (MODEL.md §18b: unequal grains can
-    /// meet while their velocities already separate), by a sweep along `x`.
-    fn overlapping_pairs(&self, sys: &System, p: &Params) -> u64 {
-        let mut order: Vec<usize> = (0..sys.grains.len())
-            .filter(|&i| !self.is_deposited[i])
-            .collect();
+    /// meet while their velocities already separate): each pair of the
+    /// step's cells once, or with no cells by a sweep along `x`.
+    fn overlapping_pairs(&mut self, sys: &System, p: &Params) -> u64 {
+        let overlap = |i: usize, j: usize| {
+            let (gi, gj) = (&sys.grains[i], &sys.grains[j]);
+            let d = contact_distance(p.class(gi.class).diameter, p.class(gj.class).diameter);
+            let dx = minimum_image(gi.kin.x - gj.kin.x, sys.length);
+            let dy = gi.kin.y - gj.kin.y;
+            u64::from(dx * dx + dy * dy < d * d)
+        };
+        let n = sys.grains.len();
+        let mut count = 0;
+        if self.cells.n_cells > 0 {
+            // every grain ends within the cells' reach of its neighbours
+            // (an escaped one is paired with every grain)
+            let mut nbr = std::mem::take(&mut self.neighbours);
+            for i in 0..n {
+                if self.is_deposited[i] {
+                    continue;
+                }
+                let escaped_i = self.cells.is_escaped[i];
+                self.cells.neighbours(i, n, &mut nbr);
+                let from_cells = nbr.len() - if escaped_i { 0 } else { self.cells.escaped.len() };
+                for (at, &j) in nbr.iter().enumerate() {
+                    let j = j as usize;
+                    // an escaped grain is counted from the escaped list alone
+                    let repeat = !escaped_i && at < from_cells && self.cells.is_escaped[j];
+                    if j > i && !repeat && !self.is_deposited[j] {
+                        count += overlap(i, j);
+                    }
+                }
+            }
+            self.neighbours = nbr;
+            return count;
+        }
+        let mut order = std::mem::take(&mut self.order);
+        order.clear();
+        order.extend((0..n).filter(|&i| !self.is_deposited[i]));
         order.sort_by(|&a, &b| sys.grains[a].kin.x.total_cmp(&sys.grains[b].kin.x));
         let reach = p.classes.largest_diameter();
-        let n = order.len();
-        let mut count = 0;
+        let m = order.len();
         for (a, &i) in order.iter().enumerate() {
             let gi = &sys.grains[i];
             // the following grains in x, across x = L to the first ones
-            for step in 1..n {
-                let j = order[(a + step) % n];
+            for step in 1..m {
+                let j = order[(a + step) % m];
                 let gj = &sys.grains[j];
-                let ahead = if a + step < n {
+                let ahead = if a + step < m {
                     gj.kin.x - gi.kin.x
                 } else {
                     gj.kin.x + sys.length - gi.kin.x
@@ -361,12 +460,10 @@ impl Stepper {
                 if ahead >= reach {
                     break;
                 }
-                let d = contact_distance(p.class(gi.class).diameter, p.class(gj.class).diameter);
-                let dx = minimum_image(gi.kin.x - gj.kin.x, sys.length);
-                let dy = gi.kin.y - gj.kin.y;
-                count += u64::from(dx * dx + dy * dy < d * d);
+                count += overlap(i, j);
             }
         }
+        self.order = order;
         count
     }
 
@@ -441,12 +538,8 @@ impl Stepper {
         for i in 0..n {
             self.push_bed_candidate(p, i, 0.0);
         }
-        self.cells.build(
-            p.broad_phase,
-            &self.segments,
-            sys.length,
-            p.classes.largest_diameter(),
-        );
+        self.cells
+            .build(p.broad_phase, &self.segments, &self.classes, p, sys.length);
         let mut nbr = std::mem::take(&mut self.neighbours);
         for i in 0..n {
             self.cells.neighbours(i, n, &mut nbr);

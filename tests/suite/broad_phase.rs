@@ -40,3 +40,40 @@ fn cells_and_all_pairs_give_the_same_event_stream() {
         assert!(x == y, "first difference on {} at {} ns", x.0, x.1);
     }
 }
+
+#[test]
+fn graded_cells_and_all_pairs_give_the_same_event_stream() {
+    // the bimodal bed at about 270 grains per metre: the cells are binned
+    // by class, each pair of classes looking as far as its own reach
+    let cfg = |mode| {
+        let mut c = bedload::config::Config::build(
+            "graded",
+            None,
+            &[
+                "spt.duration=2".to_string(),
+                "mpt.duration=1.5".to_string(),
+                "sizing.length=0.6".to_string(),
+                "sizing.n_particles=160".to_string(),
+                "seed=11".to_string(),
+            ],
+        )
+        .unwrap();
+        c.log.scene = false;
+        c.collision.broad_phase = mode;
+        c
+    };
+    let (cells_summary, cells) = record_to_bytes(&cfg(BroadPhase::Cells));
+    let (all_summary, all) = record_to_bytes(&cfg(BroadPhase::AllPairs));
+    let mpt = cells_summary.mpt.unwrap();
+    assert!(
+        mpt.totals.collisions > 50,
+        "a case with many collisions: {}",
+        mpt.totals.collisions
+    );
+    assert_eq!(cells_summary, all_summary);
+    let (a, b) = (messages(&cells), messages(&all));
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert!(x == y, "first difference on {} at {} ns", x.0, x.1);
+    }
+}

@@ -218,7 +218,7 @@ struct CellList {
     n_classes: usize,
     /// `K_ab` at `a · n_classes + b`.
     span: Vec<usize>,
-    /// Bin (`cell · n_classes + class`) of each grain.
+    /// Bin (`class · n_cells + cell`) of each grain.
     bin_of: Vec<u32>,
     starts: Vec<u32>,
     fill: Vec<u32>,
@@ -298,7 +298,8 @@ impl CellList {
         self.starts.resize(bins + 1, 0);
         for (s, &class) in segments.iter().zip(classes) {
             let c = ((wrap(s.start.x, length) / self.width) as usize).min(n_cells - 1);
-            let bin = c * n_classes + usize::from(class);
+            // class-major: one class's cells side by side
+            let bin = usize::from(class) * n_cells + c;
             self.bin_of.push(bin as u32);
             self.starts[bin + 1] += 1;
         }
@@ -336,18 +337,24 @@ impl CellList {
             out.extend(0..n as u32);
             return;
         }
-        let nc = self.n_classes;
+        let (nc, n_cells) = (self.n_classes, self.n_cells);
         let bin = self.bin_of[p] as usize;
-        let (c, class) = (bin / nc, bin % nc);
+        let (class, c) = (bin / n_cells, bin % n_cells);
+        let cells = |other: usize, from: usize, to: usize| {
+            let base = other * n_cells;
+            &self.items[self.starts[base + from] as usize..self.starts[base + to] as usize]
+        };
         for other in 0..nc {
             let k = self.span[class * nc + other];
-            // cells c − k … c + k, the lowest first
-            for dc in 0..=2 * k {
-                let cc = (c + self.n_cells - k + dc) % self.n_cells;
-                let b = cc * nc + other;
-                out.extend_from_slice(
-                    &self.items[self.starts[b] as usize..self.starts[b + 1] as usize],
-                );
+            // cells c − k … c + k, the lowest first (across x = L in two runs)
+            if c >= k && c + k < n_cells {
+                out.extend_from_slice(cells(other, c - k, c + k + 1));
+            } else if c < k {
+                out.extend_from_slice(cells(other, n_cells + c - k, n_cells));
+                out.extend_from_slice(cells(other, 0, c + k + 1));
+            } else {
+                out.extend_from_slice(cells(other, c - k, n_cells));
+                out.extend_from_slice(cells(other, 0, c + k + 1 - n_cells));
             }
         }
         out.extend_from_slice(&self.escaped);

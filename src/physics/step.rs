@@ -192,8 +192,12 @@ pub struct Stepper {
     /// Each grain's class index this step (in `sys.grains` order).
     classes: Vec<u8>,
     is_deposited: Vec<bool>,
-    /// Grains in order of `x` (scratch of the overlap count).
+    /// Grains in order of `x`, and the cells of the end positions
+    /// (scratch of the overlap count).
     order: Vec<usize>,
+    end_starts: Vec<u32>,
+    end_fill: Vec<u32>,
+    end_items: Vec<u32>,
     /// What a graded bed's contacts counted so far (MODEL.md §18b; all
     /// zero on a uniform bed).
     pub graded: GradedCounts,
@@ -412,8 +416,9 @@ impl Stepper {
 
     /// The pairs of grains (not deposited) closer than their contact
     /// distance at the end of the step (MODEL.md §18b: unequal grains can
-    /// meet while their velocities already separate): each pair of the
-    /// step's cells once, or with no cells by a sweep along `x`.
+    /// meet while their velocities already separate): by cells of the
+    /// end positions, or in a domain narrower than three of them by a
+    /// sweep along `x`.
     fn overlapping_pairs(&mut self, sys: &System, p: &Params) -> u64 {
         let overlap = |i: usize, j: usize| {
             let (gi, gj) = (&sys.grains[i], &sys.grains[j]);
@@ -423,35 +428,51 @@ impl Stepper {
             u64::from(dx * dx + dy * dy < d * d)
         };
         let n = sys.grains.len();
+        let reach = p.classes.largest_diameter();
+        let n_cells = (sys.length / reach).floor() as usize;
         let mut count = 0;
-        if self.cells.n_cells > 0 {
-            // every grain ends within the cells' reach of its neighbours
-            // (an escaped one is paired with every grain)
-            let mut nbr = std::mem::take(&mut self.neighbours);
-            for i in 0..n {
-                if self.is_deposited[i] {
-                    continue;
-                }
-                let escaped_i = self.cells.is_escaped[i];
-                self.cells.neighbours(i, n, &mut nbr);
-                let from_cells = nbr.len() - if escaped_i { 0 } else { self.cells.escaped.len() };
-                for (at, &j) in nbr.iter().enumerate() {
-                    let j = j as usize;
-                    // an escaped grain is counted from the escaped list alone
-                    let repeat = !escaped_i && at < from_cells && self.cells.is_escaped[j];
-                    if j > i && !repeat && !self.is_deposited[j] {
-                        count += overlap(i, j);
+        if n_cells >= 3 {
+            // the end positions binned into cells at least as wide as the
+            // largest contact distance: a pair can overlap only in one
+            // cell or in two neighbouring ones, each pair counted once
+            let width = sys.length / n_cells as f64;
+            let cell_of = |i: usize| ((sys.grains[i].kin.x / width) as usize).min(n_cells - 1);
+            let (starts, items) = (&mut self.end_starts, &mut self.end_items);
+            starts.clear();
+            starts.resize(n_cells + 1, 0);
+            for i in (0..n).filter(|&i| !self.is_deposited[i]) {
+                starts[cell_of(i) + 1] += 1;
+            }
+            for c in 0..n_cells {
+                starts[c + 1] += starts[c];
+            }
+            items.clear();
+            items.resize(starts[n_cells] as usize, 0);
+            let mut fill = std::mem::take(&mut self.end_fill);
+            fill.clear();
+            fill.extend_from_slice(starts);
+            for i in (0..n).filter(|&i| !self.is_deposited[i]) {
+                let c = cell_of(i);
+                items[fill[c] as usize] = i as u32;
+                fill[c] += 1;
+            }
+            self.end_fill = fill;
+            for c in 0..n_cells {
+                let here = &items[starts[c] as usize..starts[c + 1] as usize];
+                let next = (c + 1) % n_cells;
+                let ahead = &items[starts[next] as usize..starts[next + 1] as usize];
+                for (a, &i) in here.iter().enumerate() {
+                    for &j in here[a + 1..].iter().chain(ahead) {
+                        count += overlap(i as usize, j as usize);
                     }
                 }
             }
-            self.neighbours = nbr;
             return count;
         }
         let mut order = std::mem::take(&mut self.order);
         order.clear();
         order.extend((0..n).filter(|&i| !self.is_deposited[i]));
         order.sort_by(|&a, &b| sys.grains[a].kin.x.total_cmp(&sys.grains[b].kin.x));
-        let reach = p.classes.largest_diameter();
         let m = order.len();
         for (a, &i) in order.iter().enumerate() {
             let gi = &sys.grains[i];

@@ -341,7 +341,16 @@ pub fn graded_plane_angle(
     let mirrored = contact.u < 0.0;
     RAY_SCRATCH.with_borrow_mut(|scratch| {
         let mut visible = std::mem::take(&mut scratch.visible);
-        visible_offsets_into(row, k, x_k, grain_d, theta_in, mirrored, scratch, &mut visible);
+        visible_offsets_into(
+            row,
+            k,
+            x_k,
+            grain_d,
+            theta_in,
+            mirrored,
+            scratch,
+            &mut visible,
+        );
         let angle = plane_angle_over(row, k, x_k, grain_d, contact, theta_in, xi, &visible);
         scratch.visible = visible;
         angle

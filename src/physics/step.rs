@@ -207,7 +207,7 @@ pub struct Stepper {
 }
 
 /// Broad phase: grains binned by their streamwise position at the start of
-/// the step into periodic cells, and within a cell by class. `R` bounds how
+/// the step into periodic cells, each class's cells apart. `R` bounds how
 /// far any grain moves in the step (the bound); grains of classes `a` and
 /// `b` can touch only if their cells are at most `K_ab` apart, `K_ab` the
 /// cells that cover their reach `(d_a + d_b)/2 + 2R`. One class: cells at

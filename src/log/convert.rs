@@ -206,6 +206,29 @@ fn retag_run(map: &mut BTreeMap<String, String>, enc: Encoding) {
 }
 
 /// `bedload.convert`: the source and the options.
+/// `log.scene_every` of a `bedload.run` record's config: the steps between
+/// scene frames.
+fn run_scene_every(run: &BTreeMap<String, String>) -> Option<u64> {
+    let config: serde_json::Value = serde_json::from_str(run.get("config")?).ok()?;
+    config["log"]["scene_every"].as_u64().filter(|&f| f > 0)
+}
+
+/// The stride of the plotted values (`/STAGE/scene/plots`, one with each
+/// scene frame) under `--every K`: the one that keeps them about as dense
+/// as the kept states (every `K`-th), not as the kept frames, which are
+/// `scene_every` times sparser again and would plot hops as scattered
+/// points. `input_every` is the stride of an earlier conversion of the
+/// input (its plotted values then lie `scene_every·max(1, input_every /
+/// scene_every)` steps apart, its states `input_every`). Without the run's
+/// record the values go with the frames.
+fn plots_stride(every: u64, input_every: u64, scene_every: Option<u64>) -> u64 {
+    let Some(f) = scene_every else {
+        return every;
+    };
+    let plots_apart = f * (input_every / f).max(1);
+    (every * input_every / plots_apart).max(1)
+}
+
 fn convert_metadata(input: &Path, len: u64, o: &ConvertOptions) -> BTreeMap<String, String> {
     let opt = |t: Option<f64>| t.map(|t| t.to_string()).unwrap_or_default();
     BTreeMap::from([
@@ -603,6 +626,9 @@ fn copy<W: std::io::Write + Send + 'static>(
     // grains deleted in the grain frames left out since the last kept one
     let mut seen: BTreeMap<u16, u64> = BTreeMap::new();
     let mut gone: BTreeMap<u16, Vec<serde_json::Value>> = BTreeMap::new();
+    // for the plotted values' stride: the run's steps per scene frame and
+    // the stride an earlier conversion thinned the input by
+    let (mut scene_every, mut input_every) = (None, 1u64);
     loop {
         if let Some(s) = sample {
             if reader.chunk_totals().compressed_bytes >= s.input_bytes {
@@ -619,6 +645,11 @@ fn copy<W: std::io::Write + Send + 'static>(
         };
         match item {
             Item::Metadata(mut m) => {
+                if m.name == META_RUN {
+                    scene_every = run_scene_every(&m.map);
+                } else if m.name == META_CONVERT {
+                    input_every = m.map.get("every").and_then(|e| e.parse().ok()).unwrap_or(1);
+                }
                 if keep_metadata(&m.name, &mut m.map, o.stage, o.encoding) {
                     let run = m.name == META_RUN;
                     log.write_metadata(&m.name, m.map).map_err(out_err)?;
@@ -661,12 +692,16 @@ fn copy<W: std::io::Write + Send + 'static>(
                 let grains = scene
                     && c.stage
                         .is_some_and(|s| c.topic == s.scene_particles_topic());
-                // the plotted values of the frames go with the frames
                 let plots = scene && c.stage.is_some_and(|s| c.topic == s.scene_plots_topic());
                 if o.every > 1 && (grains || plots || c.schema_name == SCHEMA_STATE) {
+                    let stride = if plots {
+                        plots_stride(o.every, input_every, scene_every)
+                    } else {
+                        o.every
+                    };
                     let k = seen.entry(c.id).or_default();
                     *k += 1;
-                    if (*k - 1) % o.every != 0 {
+                    if (*k - 1) % stride != 0 {
                         if grains {
                             gone.entry(c.id).or_default().extend(deletions(msg.data));
                         }
@@ -785,6 +820,27 @@ fn open_channel<W: std::io::Write + Send + 'static>(
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_plotted_values_keep_the_kept_states_density() {
+        // frames every 5 steps: --every 25 keeps every 5th (25 steps apart)
+        assert_eq!(super::plots_stride(25, 1, Some(5)), 5);
+        assert_eq!(super::plots_stride(3, 1, Some(5)), 1);
+        assert_eq!(super::plots_stride(10, 1, Some(1)), 10);
+        // a log thinned by 25 has its values 25 steps apart: a second
+        // --every 2 keeps every 2nd
+        assert_eq!(super::plots_stride(2, 25, Some(5)), 2);
+        // thinned by 2, values still 5 apart (states 2): --every 5 keeps every 2nd
+        assert_eq!(super::plots_stride(5, 2, Some(5)), 2);
+        // without the run's record, with the frames
+        assert_eq!(super::plots_stride(7, 1, None), 7);
+        let run = BTreeMap::from([(
+            "config".to_string(),
+            r#"{"log":{"scene_every":5}}"#.to_string(),
+        )]);
+        assert_eq!(super::run_scene_every(&run), Some(5));
+        assert_eq!(super::run_scene_every(&BTreeMap::new()), None);
+    }
     use super::*;
 
     fn opts(every: u64, from: Option<f64>) -> ConvertOptions {

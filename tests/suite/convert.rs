@@ -560,10 +560,19 @@ fn convert_every_thins_states_and_grain_frames_and_says_so() {
     let (a, b) = (data_messages(&js), data_messages(&thin));
     for (topic, msgs) in &a {
         let kept = &b[topic];
-        let framed = topic.ends_with("/scene/particles") || topic.ends_with("/scene/plots");
+        if topic.ends_with("/scene/plots") {
+            // the plotted values about as dense as the kept states: with a
+            // frame every `scene_every` steps, every (3 / scene_every)-th
+            let stride = (3 / u64::from(cfg.log.scene_every)).max(1) as usize;
+            let want: Vec<_> = msgs.iter().step_by(stride).cloned().collect();
+            assert!(*kept == want, "{topic}: every {stride}th message");
+            assert!(msgs.len() > 6, "{topic}: {} messages", msgs.len());
+            continue;
+        }
+        let framed = topic.ends_with("/scene/particles");
         if topic.ends_with("/state") || framed {
             let want: Vec<_> = msgs.iter().step_by(3).cloned().collect();
-            if topic.ends_with("/state") || topic.ends_with("/scene/plots") {
+            if topic.ends_with("/state") {
                 assert!(*kept == want, "{topic}: every third message");
             } else {
                 let times = |m: &[(u64, Vec<u8>)]| m.iter().map(|m| m.0).collect::<Vec<_>>();

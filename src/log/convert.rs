@@ -693,7 +693,16 @@ fn copy<W: std::io::Write + Send + 'static>(
                     && c.stage
                         .is_some_and(|s| c.topic == s.scene_particles_topic());
                 let plots = scene && c.stage.is_some_and(|s| c.topic == s.scene_plots_topic());
-                if o.every > 1 && (grains || plots || c.schema_name == SCHEMA_STATE) {
+                // the events' plotted copies are viewer messages, thinned like
+                // the frames (the events themselves are kept whole): a long
+                // log's millions of contacts would otherwise fill the viewer's
+                // cache before its plots load
+                let event_copies = scene
+                    && c.stage.is_some_and(|s| {
+                        c.topic == s.scene_contacts_topic() || c.topic == s.scene_collisions_topic()
+                    });
+                if o.every > 1 && (grains || plots || event_copies || c.schema_name == SCHEMA_STATE)
+                {
                     let stride = if plots {
                         plots_stride(o.every, input_every, scene_every)
                     } else {

@@ -570,9 +570,10 @@ fn convert_every_thins_states_and_grain_frames_and_says_so() {
             continue;
         }
         let framed = topic.ends_with("/scene/particles");
-        if topic.ends_with("/state") || framed {
+        let copies = topic.ends_with("/scene/contacts") || topic.ends_with("/scene/collisions");
+        if topic.ends_with("/state") || framed || copies {
             let want: Vec<_> = msgs.iter().step_by(3).cloned().collect();
-            if topic.ends_with("/state") {
+            if topic.ends_with("/state") || copies {
                 assert!(*kept == want, "{topic}: every third message");
             } else {
                 let times = |m: &[(u64, Vec<u8>)]| m.iter().map(|m| m.0).collect::<Vec<_>>();

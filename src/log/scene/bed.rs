@@ -466,7 +466,7 @@ pub const THINNED_KEY: &str = "every";
 /// The note's line for a log thinned by `convert --every`.
 pub fn thinned_line(every: u64) -> String {
     format!(
-        "Thinned by bedload convert --every {every}: every {every}th state message and grain frame kept (events and flow profiles whole)"
+        "Thinned by bedload convert --every {every}: every {every}th state message and grain frame kept (events and flow profiles whole; the event plots every {every}th)"
     )
 }
 

@@ -188,8 +188,15 @@ pub fn visible_offsets(
 #[derive(Debug, Default)]
 struct RayScratch {
     shelters: Vec<Shelter>,
-    /// The shelters whose disks reach the offsets `[−r, r]`.
+    /// The shelters whose disks reach the offsets `[−r, r]` and may be met
+    /// after arc `k` along a ray.
     near: Vec<Shelter>,
+    /// The shelters whose disks reach the offsets `[−r, r]` and lie wholly
+    /// before arc `k` along every ray, as (reach, `dx·sin θ_in`), ordered
+    /// by reach and then offset.
+    bands: Vec<(f64, f64)>,
+    /// The runs of `bands` of one reach.
+    band_runs: Vec<(usize, usize)>,
     cuts: Vec<f64>,
     visible: Vec<(f64, f64)>,
 }
@@ -234,6 +241,8 @@ fn visible_offsets_into(
     let RayScratch {
         shelters,
         near,
+        bands,
+        band_runs,
         cuts,
         ..
     } = scratch;
@@ -262,12 +271,46 @@ fn visible_offsets_into(
     // a shelter whose band of offsets `|b − dx·sin| < reach` misses
     // `[−r, r]` (by more than round-off) hides no ray that reaches arc k
     near.clear();
-    near.extend(shelters.iter().copied().filter(|s| {
+    bands.clear();
+    // `t_k ≥ t_first` for every ray (`sqrt` is monotone), and a disk whose
+    // centre is met before `t_first` is entered before `t_k` by every ray
+    // of its band: there `hidden_by` is the band test alone, the same bits
+    let t_first = -(r * r).sqrt();
+    for s in shelters.iter() {
         let beta = s.dx * sin;
         let slack = 1e-9 * r;
-        beta - s.reach < r + slack && beta + s.reach > -r - slack
-    }));
+        if !(beta - s.reach < r + slack && beta + s.reach > -r - slack) {
+            continue;
+        }
+        if s.dx * cos < t_first {
+            bands.push((s.reach, beta));
+        } else {
+            near.push(*s);
+        }
+    }
+    bands.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    band_runs.clear();
+    let mut start = 0;
+    while start < bands.len() {
+        let reach = bands[start].0.to_bits();
+        let end = start + bands[start..].partition_point(|&(q, _)| q.to_bits() == reach);
+        band_runs.push((start, end));
+        start = end;
+    }
     let near = &*near;
+    let bands = &*bands;
+    let band_runs = &*band_runs;
+    // `b − β` falls as `β` grows, so in a run of one reach the bands with
+    // `b − β < reach` follow the others, and `|b − β| < reach` holds for
+    // one of them exactly when it holds for the first
+    let in_a_band = |b: f64| {
+        band_runs.iter().any(|&(i, j)| {
+            let run = &bands[i..j];
+            let reach = run[0].0;
+            let n = run.partition_point(|&(_, beta)| b - beta >= reach);
+            n < run.len() && b - run[n].1 > -reach
+        })
+    };
     let visible = |b: f64| {
         if b.abs() > r || b < far_top {
             return false;
@@ -277,7 +320,7 @@ fn visible_offsets_into(
             return false;
         }
         let t_k = -(r * r - b * b).max(0.0).sqrt();
-        !near.iter().any(|s| hidden_by(b, t_k, s))
+        !(near.iter().any(|s| hidden_by(b, t_k, s)) || in_a_band(b))
     };
     // the offsets where visibility can change
     cuts.clear();
@@ -878,6 +921,185 @@ mod tests {
                 (a0 - b0).abs() < 1e-15 && (a1 - b1).abs() < 1e-15,
                 "{a:?} {b:?}"
             );
+        }
+    }
+
+    #[test]
+    fn the_far_shelters_band_test_is_the_full_test_to_the_bit() {
+        // a bimodal row as the graded preset's, contacts at shallow and
+        // steep incidence, both directions, on small and large spheres
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let order: Vec<u8> = (0..120).map(|_| u8::from(next() < 0.3)).collect();
+        let row = BedRow::from_order(&[0.002, 0.008], order);
+        let mut reference = RayScratch::default();
+        let (mut tested, mut hidden) = (0, 0);
+        for _ in 0..3000 {
+            let k = (next() * 120.0) as usize % 120;
+            let x_k = row.centres()[k] + if next() < 0.2 { row.length() } else { 0.0 };
+            let grain_d = if next() < 0.5 { 0.002 } else { 0.008 };
+            let theta = if next() < 0.7 {
+                next() * 5f64.to_radians()
+            } else {
+                next() * FRAC_PI_2
+            };
+            let mirrored = next() < 0.5;
+            let have = visible_offsets(&row, k, x_k, grain_d, theta, mirrored);
+            let mut want = Vec::new();
+            visible_offsets_every_shelter(
+                &row,
+                k,
+                x_k,
+                grain_d,
+                theta,
+                mirrored,
+                &mut reference,
+                &mut want,
+            );
+            let bits = |v: &[(f64, f64)]| -> Vec<(u64, u64)> {
+                v.iter().map(|(a, b)| (a.to_bits(), b.to_bits())).collect()
+            };
+            assert_eq!(
+                bits(&have),
+                bits(&want),
+                "k {k}, d {grain_d}, θ {theta}, mirrored {mirrored}: {have:?} vs {want:?}"
+            );
+            tested += 1;
+            hidden += usize::from(have.is_empty());
+        }
+        assert!(tested == 3000 && hidden > 100 && hidden < 2900, "{hidden}");
+    }
+
+    /// The visible offsets with every shelter tested at every cut by the
+    /// full test (the entry points compared), the reference of the band
+    /// test of the far shelters.
+    #[allow(clippy::too_many_arguments)]
+    fn visible_offsets_every_shelter(
+        row: &BedRow,
+        k: usize,
+        x_k: f64,
+        grain_d: f64,
+        theta_in: f64,
+        mirrored: bool,
+        scratch: &mut RayScratch,
+        out: &mut Vec<(f64, f64)>,
+    ) {
+        let (sin, cos) = theta_in.sin_cos();
+        let rays = Rays { sin, cos };
+        let r = contact_distance(grain_d, row.sphere_diameters()[k]);
+        let d_max = row.largest_sphere_diameter();
+        let r_max = contact_distance(grain_d, d_max);
+        let sgn = if mirrored { -1.0 } else { 1.0 };
+        let length = row.length();
+        let downstream = r + r_max;
+        let window = 2.0 * length + r + r_max;
+        let spec_upstream = if sin > 0.0 {
+            r + r_max + r_max * cos / sin
+        } else {
+            f64::INFINITY
+        };
+        let upstream = spec_upstream.min(window);
+        // in the ray frame upstream is dx < 0; unmirrored that is x < x_k
+        let (lo, hi) = if mirrored {
+            (x_k - downstream, x_k + upstream + length)
+        } else {
+            (x_k - upstream - length, x_k + downstream)
+        };
+        let RayScratch {
+            shelters,
+            near,
+            cuts,
+            ..
+        } = scratch;
+        shelters.clear();
+        let mut far_top = f64::NEG_INFINITY;
+        for (m, x_m) in row.spheres_between(lo, hi) {
+            let dx = sgn * (x_m - x_k);
+            if m == k && dx.abs() < 0.5 * length {
+                continue; // the contacted sphere itself
+            }
+            let reach = contact_distance(grain_d, row.sphere_diameters()[m]);
+            if dx >= -upstream {
+                if dx < downstream {
+                    shelters.push(Shelter { dx, reach });
+                }
+            } else if spec_upstream > window && dx >= -upstream - length {
+                // the first period beyond the window: the top of the shadow of
+                // every image farther upstream
+                far_top = far_top.max(dx * sin + reach);
+            }
+        }
+        let hidden_by = |b: f64, t_k: f64, s: &Shelter| {
+            let bm = b - s.dx * sin;
+            bm.abs() < s.reach && s.dx * cos - (s.reach * s.reach - bm * bm).sqrt() < t_k
+        };
+        // a shelter whose band of offsets `|b − dx·sin| < reach` misses
+        // `[−r, r]` (by more than round-off) hides no ray that reaches arc k
+        near.clear();
+        near.extend(shelters.iter().copied().filter(|s| {
+            let beta = s.dx * sin;
+            let slack = 1e-9 * r;
+            beta - s.reach < r + slack && beta + s.reach > -r - slack
+        }));
+        let near = &*near;
+        let visible = |b: f64| {
+            if b.abs() > r || b < far_top {
+                return false;
+            }
+            let (_, py) = rays.entry(b, r);
+            if py < -1e-12 * r {
+                return false;
+            }
+            let t_k = -(r * r - b * b).max(0.0).sqrt();
+            !near.iter().any(|s| hidden_by(b, t_k, s))
+        };
+        // the offsets where visibility can change
+        cuts.clear();
+        cuts.extend_from_slice(&[-r, r, -r * sin]);
+        if far_top.is_finite() {
+            cuts.push(far_top);
+        }
+        for s in shelters.iter() {
+            let beta = s.dx * sin;
+            cuts.push(beta - s.reach);
+            cuts.push(beta + s.reach);
+            // the circles' upper crossing: the entry point passes into disk m
+            if s.dx != 0.0 {
+                let xc = (r * r - s.reach * s.reach + s.dx * s.dx) / (2.0 * s.dx);
+                if xc.abs() <= r {
+                    let yc = (r * r - xc * xc).sqrt();
+                    cuts.push(xc * sin + yc * cos);
+                }
+            }
+        }
+        cuts.retain(|b| b.abs() <= r);
+        cuts.sort_by(f64::total_cmp);
+        cuts.dedup();
+        out.clear();
+        let push = |out: &mut Vec<(f64, f64)>, a: f64, b: f64| match out.last_mut() {
+            // touching pieces, or pieces apart by round-off, are one
+            Some(last) if a - last.1 <= 1e-12 * r => last.1 = last.1.max(b),
+            _ => out.push((a, b)),
+        };
+        for (i, &c) in cuts.iter().enumerate() {
+            if visible(c) {
+                push(out, c, c);
+            }
+            if let Some(&next) = cuts.get(i + 1) {
+                if visible(0.5 * (c + next)) {
+                    push(out, c, next);
+                }
+            }
+        }
+        // pieces of round-off width beside a piece of real width are no pieces
+        let width: f64 = out.iter().map(|(a, b)| b - a).sum();
+        if width > 1e-12 * r {
+            out.retain(|(a, b)| b - a > 1e-12 * r);
         }
     }
 }

@@ -192,11 +192,11 @@ struct RayScratch {
     /// after arc `k` along a ray.
     near: Vec<Shelter>,
     /// The shelters whose disks reach the offsets `[−r, r]` and lie wholly
-    /// before arc `k` along every ray, as (reach, `dx·sin θ_in`), ordered
-    /// by reach and then offset.
-    bands: Vec<(f64, f64)>,
-    /// The runs of `bands` of one reach.
-    band_runs: Vec<(usize, usize)>,
+    /// before arc `k` along every ray: for each reach, the offsets
+    /// `dx·sin θ_in` of their centres in ascending order (the first
+    /// `band_groups` entries are in use).
+    bands: Vec<(f64, Vec<f64>)>,
+    band_groups: usize,
     cuts: Vec<f64>,
     visible: Vec<(f64, f64)>,
 }
@@ -242,7 +242,7 @@ fn visible_offsets_into(
         shelters,
         near,
         bands,
-        band_runs,
+        band_groups,
         cuts,
         ..
     } = scratch;
@@ -271,7 +271,10 @@ fn visible_offsets_into(
     // a shelter whose band of offsets `|b − dx·sin| < reach` misses
     // `[−r, r]` (by more than round-off) hides no ray that reaches arc k
     near.clear();
-    bands.clear();
+    for (_, group) in bands.iter_mut() {
+        group.clear();
+    }
+    *band_groups = 0;
     // `t_k ≥ t_first` for every ray (`sqrt` is monotone), and a disk whose
     // centre is met before `t_first` is entered before `t_k` by every ray
     // of its band: there `hidden_by` is the band test alone, the same bits
@@ -283,36 +286,57 @@ fn visible_offsets_into(
             continue;
         }
         if s.dx * cos < t_first {
-            bands.push((s.reach, beta));
+            let used = &mut bands[..*band_groups];
+            match used.iter_mut().find(|(q, _)| q.to_bits() == s.reach.to_bits()) {
+                Some((_, group)) => group.push(beta),
+                None => {
+                    if *band_groups == bands.len() {
+                        bands.push((s.reach, Vec::new()));
+                    }
+                    bands[*band_groups].0 = s.reach;
+                    bands[*band_groups].1.push(beta);
+                    *band_groups += 1;
+                }
+            }
         } else {
             near.push(*s);
         }
     }
-    bands.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    band_runs.clear();
-    let mut start = 0;
-    while start < bands.len() {
-        let reach = bands[start].0.to_bits();
-        let end = start + bands[start..].partition_point(|&(q, _)| q.to_bits() == reach);
-        band_runs.push((start, end));
-        start = end;
+    // the row's spheres come in ascending `x`, so the offsets of one reach
+    // come in order (descending when mirrored)
+    let bands = &mut bands[..*band_groups];
+    for (_, group) in bands.iter_mut() {
+        if mirrored {
+            group.reverse();
+        }
+        if !group.is_sorted_by(|a, b| a <= b) {
+            group.sort_unstable_by(f64::total_cmp);
+        }
     }
     let near = &*near;
     let bands = &*bands;
-    let band_runs = &*band_runs;
-    // `b − β` falls as `β` grows, so in a run of one reach the bands with
+    // `b − β` falls as `β` grows, so in a group of one reach the bands with
     // `b − β < reach` follow the others, and `|b − β| < reach` holds for
-    // one of them exactly when it holds for the first
-    let in_a_band = |b: f64| {
-        band_runs.iter().any(|&(i, j)| {
-            let run = &bands[i..j];
-            let reach = run[0].0;
-            let n = run.partition_point(|&(_, beta)| b - beta >= reach);
-            n < run.len() && b - run[n].1 > -reach
+    // one of them exactly when it holds for the first. The offsets `b`
+    // are tested in ascending order, so the first of each group only moves
+    // on.
+    let mut first = [0usize; 16];
+    let mut first_more = vec![0usize; bands.len().saturating_sub(16)];
+    let mut in_a_band = |b: f64| {
+        bands.iter().enumerate().any(|(g, (reach, group))| {
+            let n = if g < 16 {
+                &mut first[g]
+            } else {
+                &mut first_more[g - 16]
+            };
+            while *n < group.len() && b - group[*n] >= *reach {
+                *n += 1;
+            }
+            *n < group.len() && b - group[*n] > -*reach
         })
     };
-    let visible = |b: f64| {
-        if b.abs() > r || b < far_top {
+    let mut visible = |b: f64| {
+        if b.abs() > r || b < far_top || in_a_band(b) {
             return false;
         }
         let (_, py) = rays.entry(b, r);
@@ -320,7 +344,7 @@ fn visible_offsets_into(
             return false;
         }
         let t_k = -(r * r - b * b).max(0.0).sqrt();
-        !(near.iter().any(|s| hidden_by(b, t_k, s)) || in_a_band(b))
+        !near.iter().any(|s| hidden_by(b, t_k, s))
     };
     // the offsets where visibility can change
     cuts.clear();
@@ -342,7 +366,8 @@ fn visible_offsets_into(
         }
     }
     cuts.retain(|b| b.abs() <= r);
-    cuts.sort_by(f64::total_cmp);
+    // (equal under `total_cmp` is the same bits: unstable is stable here)
+    cuts.sort_unstable_by(f64::total_cmp);
     cuts.dedup();
     out.clear();
     let push = |out: &mut Vec<(f64, f64)>, a: f64, b: f64| match out.last_mut() {

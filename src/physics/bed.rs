@@ -287,7 +287,10 @@ fn visible_offsets_into(
         }
         if s.dx * cos < t_first {
             let used = &mut bands[..*band_groups];
-            match used.iter_mut().find(|(q, _)| q.to_bits() == s.reach.to_bits()) {
+            match used
+                .iter_mut()
+                .find(|(q, _)| q.to_bits() == s.reach.to_bits())
+            {
                 Some((_, group)) => group.push(beta),
                 None => {
                     if *band_groups == bands.len() {

@@ -603,26 +603,17 @@ impl Stepper {
                 continue; // computed on a segment that has changed since
             }
             let cap = p.max_events_per_grain;
-            if self.resolved_counts[i] >= cap || (pair && self.resolved_counts[j] >= cap) {
+            let at_cap = self.resolved_counts[i] >= cap || (pair && self.resolved_counts[j] >= cap);
+            if at_cap {
                 // a grain caught in a runaway loop: its further events in
                 // this step are dropped (and the step reported); with
                 // deposition, one whose next event is a bed contact (a fine
                 // grain pinched between the bed and a coarse one) is
                 // deposited there rather than carried into the bed
                 report.cap_hit = true;
-                if let (Event::Bed { bed_x }, true) = (c.event, self.deposit_stops) {
-                    self.versions[i] += 1;
-                    let hit = BedHit {
-                        i,
-                        r: c.r,
-                        bed_x,
-                        at_cap: true,
-                    };
-                    self.resolve_bed_contact(sys, p, flow, rng, obs, hit)?;
-                    report.bed_contacts += 1;
-                    self.event_counts[i] += 1;
+                if !(self.deposit_stops && matches!(c.event, Event::Bed { .. })) {
+                    continue;
                 }
-                continue;
             }
             let other = pair.then_some(j);
             for g in std::iter::once(i).chain(other) {
@@ -635,7 +626,7 @@ impl Stepper {
                         i,
                         r: c.r,
                         bed_x,
-                        at_cap: false,
+                        at_cap,
                     };
                     self.resolve_bed_contact(sys, p, flow, rng, obs, hit)?;
                     report.bed_contacts += 1;

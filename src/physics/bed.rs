@@ -187,16 +187,18 @@ pub fn visible_offsets(
 /// kept between calls.
 #[derive(Debug, Default)]
 struct RayScratch {
+    /// The spheres that may shelter arc `k`: every one near it, and of
+    /// those far upstream the two of each class that bound its shadow.
     shelters: Vec<Shelter>,
     /// The shelters whose disks reach the offsets `[−r, r]` and may be met
     /// after arc `k` along a ray.
     near: Vec<Shelter>,
     /// The shelters whose disks reach the offsets `[−r, r]` and lie wholly
-    /// before arc `k` along every ray: for each reach, the offsets
-    /// `dx·sin θ_in` of their centres in ascending order (the first
-    /// `band_groups` entries are in use).
-    bands: Vec<(f64, Vec<f64>)>,
-    band_groups: usize,
+    /// before arc `k` along every ray.
+    far: Vec<Shelter>,
+    /// Each class's nearest and farthest sphere far upstream (unwrapped
+    /// indices).
+    ends: Vec<(usize, i64, i64)>,
     cuts: Vec<f64>,
     visible: Vec<(f64, f64)>,
 }
@@ -206,6 +208,20 @@ thread_local! {
 }
 
 /// [`visible_offsets`] into `out` (cleared first), with scratch space.
+///
+/// A sphere whose centre lies before `t = −R_jk` along the rays
+/// (`dx·cos θ_in < −R_jk`) is entered before arc `k` by every ray of its
+/// band `|b − dx·sin θ_in| < R_jm`: it hides exactly that band. Those far
+/// spheres are a run of touching spheres, so their bands overlap (by at
+/// least `d_j`) into one interval, and within one class the band's ends
+/// move monotonically along the row. Far upstream (beyond `e`, where no
+/// sphere is near arc `k` along a ray or meets its circle) only the
+/// nearest and the farthest sphere of each class are gathered, and every
+/// far sphere whose band ends within round-off of the shadow's ends: they
+/// hold the ends of the shadow, every other far sphere's band and cuts lie
+/// well inside it, and an offset outside it is hidden by a far band
+/// exactly when it is by one of theirs. An offset well inside is hidden.
+/// The result is the test of every sphere's own band to the bit.
 #[allow(clippy::too_many_arguments)]
 fn visible_offsets_into(
     row: &BedRow,
@@ -241,17 +257,20 @@ fn visible_offsets_into(
     let RayScratch {
         shelters,
         near,
-        bands,
-        band_groups,
+        far,
+        ends,
         cuts,
         ..
     } = scratch;
     shelters.clear();
     let mut far_top = f64::NEG_INFINITY;
-    for (m, x_m) in row.spheres_between(lo, hi) {
+    let mut consider = |m: usize, x_m: f64, shelters: &mut Vec<Shelter>| {
+        if !(x_m > lo && x_m < hi) {
+            return;
+        }
         let dx = sgn * (x_m - x_k);
         if m == k && dx.abs() < 0.5 * length {
-            continue; // the contacted sphere itself
+            return; // the contacted sphere itself
         }
         let reach = contact_distance(grain_d, row.sphere_diameters()[m]);
         if dx >= -upstream {
@@ -263,82 +282,137 @@ fn visible_offsets_into(
             // every image farther upstream
             far_top = far_top.max(dx * sin + reach);
         }
+    };
+    // the unwrapped row in the ray frame: `up` steps upstream, and `dx`
+    // does not grow along it
+    let up: i64 = if mirrored { 1 } else { -1 };
+    let dx_of = |j: i64| sgn * (row.unwrapped(j).1 - x_k);
+    // the first sphere upstream with `dx < −limit`
+    let beyond = |limit: f64| {
+        let mut j = row.index_near(x_k - sgn * limit);
+        while dx_of(j) < -limit {
+            j -= up;
+        }
+        while dx_of(j) >= -limit {
+            j += up;
+        }
+        j
+    };
+    // beyond `e` a sphere is far (`dx·cos < −R_jk`) and its circle misses
+    // arc k's (`|dx| > R_jk + R_jm`): it has no upper crossing; nothing
+    // beyond `upstream + L` counts
+    let e = ((r / cos).max(r + r_max) * (1.0 + 1e-6)).min(upstream + length);
+    let far_zone = beyond(e);
+    let mut j = far_zone - up;
+    while dx_of(j) < downstream {
+        let (m, x_m) = row.unwrapped(j);
+        consider(m, x_m, shelters);
+        j -= up;
+    }
+    let outside = beyond(upstream);
+    ends.clear();
+    for class in 0..row.class_count() {
+        let Some(nearest) = row.next_of_class(class, far_zone, up > 0) else {
+            continue;
+        };
+        if (outside - nearest) * up > 0 {
+            let farthest = row
+                .next_of_class(class, outside - up, up < 0)
+                .expect("the class has a sphere");
+            ends.push((class, nearest, farthest));
+            for j in [nearest, farthest] {
+                let (m, x_m) = row.unwrapped(j);
+                consider(m, x_m, shelters);
+            }
+        }
+        if spec_upstream > window {
+            let j = row
+                .next_of_class(class, outside, up > 0)
+                .expect("the class has a sphere");
+            let (m, x_m) = row.unwrapped(j);
+            consider(m, x_m, shelters);
+        }
+    }
+    // `t_k ≥ t_first` for every ray (`sqrt` is monotone), and a disk whose
+    // centre is met before `t_first` is entered before `t_k` by every ray
+    // of its band: there `hidden_by` is the band test alone, the same bits
+    let t_first = -(r * r).sqrt();
+    // the far shadow, the union of every far band
+    let (mut shadow_lo, mut shadow_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in shelters.iter() {
+        if s.dx * cos < t_first {
+            shadow_lo = shadow_lo.min(s.dx * sin - s.reach);
+            shadow_hi = shadow_hi.max(s.dx * sin + s.reach);
+        }
+    }
+    // within `2δ` of the shadow's ends every far sphere is gathered: there
+    // offsets apart by round-off, and the bands' own rounding, decide (at
+    // grazing incidence all the bands of a class end within round-off;
+    // at `θ_in = 0` they are one band, the nearest's)
+    let delta = 1e-13 * r;
+    let band_of = |j: i64| {
+        let (m, _) = row.unwrapped(j);
+        (
+            dx_of(j) * sin,
+            contact_distance(grain_d, row.sphere_diameters()[m]),
+        )
+    };
+    for &(class, nearest, farthest) in ends.iter().filter(|_| sin > 0.0) {
+        let mut j = nearest;
+        loop {
+            j = row
+                .next_of_class(class, j + up, up > 0)
+                .expect("the class has a sphere");
+            let (beta, reach) = band_of(j);
+            if (outside - j) * up <= 0 || beta + reach < shadow_hi - 2.0 * delta {
+                break;
+            }
+            let (m, x_m) = row.unwrapped(j);
+            consider(m, x_m, shelters);
+        }
+        let mut j = farthest;
+        loop {
+            j = row
+                .next_of_class(class, j - up, up < 0)
+                .expect("the class has a sphere");
+            let (beta, reach) = band_of(j);
+            if (j - nearest) * up <= 0 || beta - reach > shadow_lo + 2.0 * delta {
+                break;
+            }
+            let (m, x_m) = row.unwrapped(j);
+            consider(m, x_m, shelters);
+        }
     }
     let hidden_by = |b: f64, t_k: f64, s: &Shelter| {
         let bm = b - s.dx * sin;
         bm.abs() < s.reach && s.dx * cos - (s.reach * s.reach - bm * bm).sqrt() < t_k
     };
-    // a shelter whose band of offsets `|b − dx·sin| < reach` misses
-    // `[−r, r]` (by more than round-off) hides no ray that reaches arc k
     near.clear();
-    for (_, group) in bands.iter_mut() {
-        group.clear();
-    }
-    *band_groups = 0;
-    // `t_k ≥ t_first` for every ray (`sqrt` is monotone), and a disk whose
-    // centre is met before `t_first` is entered before `t_k` by every ray
-    // of its band: there `hidden_by` is the band test alone, the same bits
-    let t_first = -(r * r).sqrt();
+    far.clear();
     for s in shelters.iter() {
         let beta = s.dx * sin;
+        // a shelter whose band misses `[−r, r]` (by more than round-off)
+        // hides no ray that reaches arc k
         let slack = 1e-9 * r;
         if !(beta - s.reach < r + slack && beta + s.reach > -r - slack) {
             continue;
         }
         if s.dx * cos < t_first {
-            let used = &mut bands[..*band_groups];
-            match used
-                .iter_mut()
-                .find(|(q, _)| q.to_bits() == s.reach.to_bits())
-            {
-                Some((_, group)) => group.push(beta),
-                None => {
-                    if *band_groups == bands.len() {
-                        bands.push((s.reach, Vec::new()));
-                    }
-                    bands[*band_groups].0 = s.reach;
-                    bands[*band_groups].1.push(beta);
-                    *band_groups += 1;
-                }
-            }
+            far.push(*s);
         } else {
             near.push(*s);
         }
     }
-    // the row's spheres come in ascending `x`, so the offsets of one reach
-    // come in order (descending when mirrored)
-    let bands = &mut bands[..*band_groups];
-    for (_, group) in bands.iter_mut() {
-        if mirrored {
-            group.reverse();
-        }
-        if !group.is_sorted_by(|a, b| a <= b) {
-            group.sort_unstable_by(f64::total_cmp);
-        }
-    }
     let near = &*near;
-    let bands = &*bands;
-    // `b − β` falls as `β` grows, so in a group of one reach the bands with
-    // `b − β < reach` follow the others, and `|b − β| < reach` holds for
-    // one of them exactly when it holds for the first. The offsets `b`
-    // are tested in ascending order, so the first of each group only moves
-    // on.
-    let mut first = [0usize; 16];
-    let mut first_more = vec![0usize; bands.len().saturating_sub(16)];
-    let mut in_a_band = |b: f64| {
-        bands.iter().enumerate().any(|(g, (reach, group))| {
-            let n = if g < 16 {
-                &mut first[g]
-            } else {
-                &mut first_more[g - 16]
-            };
-            while *n < group.len() && b - group[*n] >= *reach {
-                *n += 1;
-            }
-            *n < group.len() && b - group[*n] > -*reach
-        })
+    let far = &*far;
+    let in_a_band = |b: f64| {
+        (shadow_lo + delta < b && b < shadow_hi - delta)
+            || far.iter().any(|s| {
+                let bm = b - s.dx * sin;
+                bm < s.reach && bm > -s.reach
+            })
     };
-    let mut visible = |b: f64| {
+    let visible = |b: f64| {
         if b.abs() > r || b < far_top || in_a_band(b) {
             return false;
         }
@@ -953,9 +1027,11 @@ mod tests {
     }
 
     #[test]
-    fn the_far_shelters_band_test_is_the_full_test_to_the_bit() {
-        // a bimodal row as the graded preset's, contacts at shallow and
-        // steep incidence, both directions, on small and large spheres
+    fn the_far_shadow_is_the_full_test_to_the_bit() {
+        // a bimodal row as the graded preset's and a five-class row as the
+        // graded report's widest mixture; contacts on every sphere and its
+        // images, at θ_in = 0, at grazing incidence down to round-off, and
+        // at any angle, both directions
         let mut state = 0x2545_f491_4f6c_dd1du64;
         let mut next = move || {
             state ^= state << 13;
@@ -963,49 +1039,78 @@ mod tests {
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
-        let order: Vec<u8> = (0..120).map(|_| u8::from(next() < 0.3)).collect();
-        let row = BedRow::from_order(&[0.002, 0.008], order);
-        let mut reference = RayScratch::default();
-        let (mut tested, mut hidden) = (0, 0);
-        for _ in 0..3000 {
-            let k = (next() * 120.0) as usize % 120;
-            let x_k = row.centres()[k] + if next() < 0.2 { row.length() } else { 0.0 };
-            let grain_d = if next() < 0.5 { 0.002 } else { 0.008 };
-            let theta = if next() < 0.7 {
-                next() * 5f64.to_radians()
-            } else {
-                next() * FRAC_PI_2
-            };
-            let mirrored = next() < 0.5;
-            let have = visible_offsets(&row, k, x_k, grain_d, theta, mirrored);
-            let mut want = Vec::new();
-            visible_offsets_every_shelter(
-                &row,
-                k,
-                x_k,
-                grain_d,
-                theta,
-                mirrored,
-                &mut reference,
-                &mut want,
-            );
-            let bits = |v: &[(f64, f64)]| -> Vec<(u64, u64)> {
-                v.iter().map(|(a, b)| (a.to_bits(), b.to_bits())).collect()
-            };
-            assert_eq!(
-                bits(&have),
-                bits(&want),
-                "k {k}, d {grain_d}, θ {theta}, mirrored {mirrored}: {have:?} vs {want:?}"
-            );
-            tested += 1;
-            hidden += usize::from(have.is_empty());
+        let bimodal: Vec<u8> = (0..120).map(|_| u8::from(next() < 0.3)).collect();
+        let five = [0.0005, 0.001, 0.004, 0.008, 0.016];
+        let mut mixture = Vec::new();
+        for (i, (d, f)) in five
+            .iter()
+            .zip([0.04f64, 0.06, 0.315, 0.36, 0.225])
+            .enumerate()
+        {
+            let n = (f * 0.4 / d).round() as usize;
+            mixture.extend(std::iter::repeat_n(i as u8, n));
         }
-        assert!(tested == 3000 && hidden > 100 && hidden < 2900, "{hidden}");
+        for i in (1..mixture.len()).rev() {
+            mixture.swap(i, (next() * (i + 1) as f64) as usize);
+        }
+        let rows = [
+            (
+                BedRow::from_order(&[0.002, 0.008], bimodal),
+                &[0.002, 0.008][..],
+            ),
+            (BedRow::from_order(&five, mixture), &five[..]),
+        ];
+        let mut reference = RayScratch::default();
+        let bits = |v: &[(f64, f64)]| -> Vec<(u64, u64)> {
+            v.iter().map(|(a, b)| (a.to_bits(), b.to_bits())).collect()
+        };
+        for (row, classes) in &rows {
+            let n = row.len();
+            let (mut hidden, mut single) = (0, 0);
+            for _ in 0..4000 {
+                let k = (next() * n as f64) as usize % n;
+                let x_k = row.centres()[k] + row.length() * ((next() * 7.0).floor() - 3.0);
+                let grain_d = classes[(next() * classes.len() as f64) as usize % classes.len()];
+                let pick = next();
+                let theta = if pick < 0.15 {
+                    0.0
+                } else if pick < 0.5 {
+                    10f64.powf(-17.0 + 16.0 * next())
+                } else {
+                    next() * FRAC_PI_2
+                };
+                let mirrored = next() < 0.5;
+                let have = visible_offsets(row, k, x_k, grain_d, theta, mirrored);
+                let mut want = Vec::new();
+                visible_offsets_every_shelter(
+                    row,
+                    k,
+                    x_k,
+                    grain_d,
+                    theta,
+                    mirrored,
+                    &mut reference,
+                    &mut want,
+                );
+                assert_eq!(
+                    bits(&have),
+                    bits(&want),
+                    "n_b {n}, k {k}, x_k {x_k}, d {grain_d}, θ {theta:e}, mirrored {mirrored}: \
+                     {have:?} vs {want:?}"
+                );
+                hidden += usize::from(have.is_empty());
+                single += usize::from(have.len() == 1 && have[0].0 == have[0].1);
+            }
+            assert!(
+                hidden > 100 && hidden < 3900 && single > 0,
+                "{hidden} {single}"
+            );
+        }
     }
 
-    /// The visible offsets with every shelter tested at every cut by the
-    /// full test (the entry points compared), the reference of the band
-    /// test of the far shelters.
+    /// The visible offsets with every shelter gathered and tested at every
+    /// cut by the full test (the entry points compared), the reference of
+    /// the far shadow.
     #[allow(clippy::too_many_arguments)]
     fn visible_offsets_every_shelter(
         row: &BedRow,

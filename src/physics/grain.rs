@@ -503,6 +503,9 @@ pub struct BedRow {
     largest_sphere: f64,
     /// The largest class diameter, m.
     largest_class: f64,
+    /// The row indices of each class's spheres, ascending (the ray
+    /// construction's nearest sphere of a class).
+    members: Vec<Vec<u32>>,
 }
 
 impl BedRow {
@@ -534,7 +537,12 @@ impl BedRow {
         }
         let length = total.value();
         let largest = |d: &[f64]| d.iter().fold(0.0f64, |a, &b| a.max(b));
+        let mut members = vec![Vec::new(); class_diameters.len()];
+        for (k, &i) in order.iter().enumerate() {
+            members[usize::from(i)].push(k as u32);
+        }
         BedRow {
+            members,
             order,
             centres,
             largest_sphere: largest(&diameters),
@@ -651,10 +659,39 @@ impl BedRow {
         (k, self.centres[k] + period as f64 * self.length)
     }
 
+    /// The unwrapped index of the sphere of class `class` nearest to the
+    /// unwrapped index `j` on one side: the first at or after `j`
+    /// (`forward`) or the last at or before it; `None` for a class without
+    /// a sphere in the row.
+    #[inline]
+    pub fn next_of_class(&self, class: usize, j: i64, forward: bool) -> Option<i64> {
+        let members = self.members.get(class)?;
+        let (&first, &last) = (members.first()?, members.last()?);
+        let n = self.order.len() as i64;
+        let (period, k) = (j.div_euclid(n), j.rem_euclid(n) as u32);
+        Some(if forward {
+            let at = members.partition_point(|&m| m < k);
+            match members.get(at) {
+                Some(&m) => period * n + i64::from(m),
+                None => (period + 1) * n + i64::from(first),
+            }
+        } else {
+            match members.partition_point(|&m| m <= k) {
+                0 => (period - 1) * n + i64::from(last),
+                at => period * n + i64::from(members[at - 1]),
+            }
+        })
+    }
+
+    /// The number of classes the row's labels index.
+    pub fn class_count(&self) -> usize {
+        self.members.len()
+    }
+
     /// The unwrapped index of a sphere whose centre is within one largest
     /// diameter of `x` (the start of the scans below).
     #[inline]
-    fn index_near(&self, x: f64) -> i64 {
+    pub fn index_near(&self, x: f64) -> i64 {
         let period = (x / self.length).floor();
         let xw = x - period * self.length;
         let k = self.centres.partition_point(|&c| c <= xw).saturating_sub(1);

@@ -185,6 +185,9 @@ pub struct Stepper {
     queue: BinaryHeap<Candidate>,
     cells: CellList,
     neighbours: Vec<u32>,
+    /// Each grain's start `x` and reach at the search from the step's
+    /// start (scratch of `search_events`).
+    sweep: Vec<(f64, f64)>,
     /// The step of the system being stepped (`System::dt`), s.
     dt: f64,
     /// MODEL.md §15 (`bed.exchange = "rate"`): a stop deposits the grain
@@ -200,7 +203,7 @@ pub struct Stepper {
     order: Vec<usize>,
     end_starts: Vec<u32>,
     end_fill: Vec<u32>,
-    end_items: Vec<u32>,
+    end_items: Vec<[f64; 3]>,
     /// What a graded bed's contacts counted so far (MODEL.md §18b; all
     /// zero on a uniform bed).
     pub graded: GradedCounts,
@@ -423,13 +426,6 @@ impl Stepper {
     /// end positions, or in a domain narrower than three of them by a
     /// sweep along `x`.
     fn overlapping_pairs(&mut self, sys: &System, p: &Params) -> u64 {
-        let overlap = |i: usize, j: usize| {
-            let (gi, gj) = (&sys.grains[i], &sys.grains[j]);
-            let d = contact_distance(p.class(gi.class).diameter, p.class(gj.class).diameter);
-            let dx = minimum_image(gi.kin.x - gj.kin.x, sys.length);
-            let dy = gi.kin.y - gj.kin.y;
-            u64::from(dx * dx + dy * dy < d * d)
-        };
         let n = sys.grains.len();
         let reach = p.classes.largest_diameter();
         let n_cells = (sys.length / reach).floor() as usize;
@@ -437,7 +433,8 @@ impl Stepper {
         if n_cells >= 3 {
             // the end positions binned into cells at least as wide as the
             // largest contact distance: a pair can overlap only in one
-            // cell or in two neighbouring ones, each pair counted once
+            // cell or in two neighbouring ones, each pair counted once;
+            // each cell's grains as (x, y, d) side by side
             let width = sys.length / n_cells as f64;
             let cell_of = |i: usize| ((sys.grains[i].kin.x / width) as usize).min(n_cells - 1);
             let (starts, items) = (&mut self.end_starts, &mut self.end_items);
@@ -450,28 +447,46 @@ impl Stepper {
                 starts[c + 1] += starts[c];
             }
             items.clear();
-            items.resize(starts[n_cells] as usize, 0);
+            items.resize(starts[n_cells] as usize, [0.0; 3]);
             let mut fill = std::mem::take(&mut self.end_fill);
             fill.clear();
             fill.extend_from_slice(starts);
             for i in (0..n).filter(|&i| !self.is_deposited[i]) {
                 let c = cell_of(i);
-                items[fill[c] as usize] = i as u32;
+                let g = &sys.grains[i];
+                items[fill[c] as usize] = [g.kin.x, g.kin.y, p.class(g.class).diameter];
                 fill[c] += 1;
             }
             self.end_fill = fill;
+            let length = sys.length;
+            let overlap = |a: &[f64; 3], b: &[f64; 3]| {
+                let d = contact_distance(a[2], b[2]);
+                let dx = minimum_image(a[0] - b[0], length);
+                let dy = a[1] - b[1];
+                u64::from(dx * dx + dy * dy < d * d)
+            };
             for c in 0..n_cells {
                 let here = &items[starts[c] as usize..starts[c + 1] as usize];
                 let next = (c + 1) % n_cells;
                 let ahead = &items[starts[next] as usize..starts[next + 1] as usize];
-                for (a, &i) in here.iter().enumerate() {
-                    for &j in here[a + 1..].iter().chain(ahead) {
-                        count += overlap(i as usize, j as usize);
+                for (a, gi) in here.iter().enumerate() {
+                    for gj in &here[a + 1..] {
+                        count += overlap(gi, gj);
+                    }
+                    for gj in ahead {
+                        count += overlap(gi, gj);
                     }
                 }
             }
             return count;
         }
+        let overlap = |i: usize, j: usize| {
+            let (gi, gj) = (&sys.grains[i], &sys.grains[j]);
+            let d = contact_distance(p.class(gi.class).diameter, p.class(gj.class).diameter);
+            let dx = minimum_image(gi.kin.x - gj.kin.x, sys.length);
+            let dy = gi.kin.y - gj.kin.y;
+            u64::from(dx * dx + dy * dy < d * d)
+        };
         let mut order = std::mem::take(&mut self.order);
         order.clear();
         order.extend((0..n).filter(|&i| !self.is_deposited[i]));
@@ -571,16 +586,34 @@ impl Stepper {
         }
         self.cells
             .build(p.broad_phase, &self.segments, &self.classes, p, sys.length);
+        // each grain's start and the half-width of what its segment can
+        // reach, `|Δx| + d/2`: a pair whose start gap exceeds the sum (with
+        // room for rounding) fails the cheap reject of
+        // `push_pair_candidate`, which is not called for it
+        let mut sweep = std::mem::take(&mut self.sweep);
+        sweep.clear();
+        sweep.extend(self.segments.iter().zip(&self.classes).map(|(s, &c)| {
+            let half = 0.5 * p.class(c).diameter;
+            (s.start.x, (s.end.x - s.start.x).abs() + half)
+        }));
+        let length = sys.length;
         let mut nbr = std::mem::take(&mut self.neighbours);
         for i in 0..n {
             self.cells.neighbours(i, n, &mut nbr);
+            let (xi, wi) = sweep[i];
             for &j in &nbr {
-                if j as usize > i {
-                    self.push_pair_candidate(p, sys.length, i, j as usize, 0.0);
+                let j = j as usize;
+                if j > i {
+                    let (xj, wj) = sweep[j];
+                    if minimum_image(xi - xj, length).abs() > (wi + wj) * (1.0 + 1e-9) {
+                        continue;
+                    }
+                    self.push_pair_candidate(p, length, i, j, 0.0);
                 }
             }
         }
         self.neighbours = nbr;
+        self.sweep = sweep;
     }
 
     /// 3. Resolution in time order (§4, §5, §7): the earliest valid event is

@@ -57,7 +57,9 @@
 //! the mean `N` per metre, the length is `1,000` over it (one class: to a
 //! whole number of bed spacings), and each run
 //! starts at `N = 1,000` (`sizing.n_particles`; the graded run's length is
-//! its bed row's target `L_t`). The MPT stage is 1 s, the SPT stage 1 s.
+//! its bed row's target `L_t`); the length is then refined by the secant
+//! rule on the mean `N` of untimed runs at the timed settings until that is
+//! within 0.5 % of 1,000, so that both runs hold the same `N`. The MPT stage is 1 s, the SPT stage 1 s.
 //! It prints each run's mean `N` (an untimed run at the timed settings),
 //! the least times, their ratio and the ratio per grain-step. With
 //! `BEDLOAD_BENCH_ONLY=graded BEDLOAD_BENCH_GRADED_ONE` (`graded` or
@@ -578,18 +580,42 @@ fn graded_sets(n: u32, length: f64, mpt: f64, user: &[String]) -> Vec<String> {
 }
 
 /// The length (m) at which `preset`'s exchange run holds about
-/// [`GRADED_N`] grains: its mean `N` per metre from an untimed 5-s run.
+/// [`GRADED_N`] grains: first from its mean `N` per metre in an untimed
+/// 5-s run of few grains, then by the secant rule on the mean `N` of
+/// untimed runs at the timed settings (an exchange run started at
+/// `N = 1,000` relaxes towards the bed's own `N` within its first second,
+/// so its mean is not proportional to the length), until it is within
+/// 0.5 % of the target.
 fn length_for_graded_n(preset: &str, user: &[String]) -> f64 {
     let probe = 0.5;
     let cfg = Config::build(preset, None, &graded_sets(135, probe, 5.0, user)).unwrap();
-    // the realised length of a graded run is its bed row's, near the target
-    let per_m = mean_n(&cfg) / probe;
-    let length = GRADED_N / per_m;
-    match cfg.class_count() {
-        // one class: a whole number of bed spacings
-        1 => (length / cfg.particle.diameter).round() * cfg.particle.diameter,
-        _ => length,
+    let d = cfg.particle.diameter;
+    let one_class = cfg.class_count() == 1;
+    // one class: a whole number of bed spacings (the realised length of a
+    // graded run is its bed row's, near the target)
+    let spaced = |length: f64| {
+        if one_class {
+            (length / d).round() * d
+        } else {
+            length
+        }
+    };
+    let timed_mean = |length: f64| {
+        let sets = graded_sets(GRADED_N as u32, length, 1.0, user);
+        mean_n(&Config::build(preset, None, &sets).unwrap())
+    };
+    let mut a = spaced(GRADED_N * probe / mean_n(&cfg));
+    let mut n_a = timed_mean(a);
+    let mut b = spaced(a * GRADED_N / n_a);
+    for _ in 0..6 {
+        let n_b = timed_mean(b);
+        if (n_b - GRADED_N).abs() < 0.005 * GRADED_N || n_b == n_a {
+            break;
+        }
+        let next = spaced(b + (GRADED_N - n_b) * (b - a) / (n_b - n_a));
+        (a, n_a, b) = (b, n_b, next);
     }
+    b
 }
 
 /// What graded sediment costs, paired: the bimodal exchange run against

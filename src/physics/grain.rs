@@ -506,6 +506,10 @@ pub struct BedRow {
     /// The row indices of each class's spheres, ascending (the ray
     /// construction's nearest sphere of a class).
     members: Vec<Vec<u32>>,
+    /// For each of `n_b` buckets of width `L/n_b`, the last sphere whose
+    /// centre is at or before the bucket's start (0 if none): where the
+    /// search for the sphere at an `x` starts.
+    buckets: Vec<u32>,
 }
 
 impl BedRow {
@@ -541,8 +545,16 @@ impl BedRow {
         for (k, &i) in order.iter().enumerate() {
             members[usize::from(i)].push(k as u32);
         }
+        let n_b = order.len();
+        let buckets = (0..n_b)
+            .map(|b| {
+                let start = b as f64 * (length / n_b as f64);
+                centres.partition_point(|&c| c <= start).saturating_sub(1) as u32
+            })
+            .collect();
         BedRow {
             members,
+            buckets,
             order,
             centres,
             largest_sphere: largest(&diameters),
@@ -694,8 +706,17 @@ impl BedRow {
     pub fn index_near(&self, x: f64) -> i64 {
         let period = (x / self.length).floor();
         let xw = x - period * self.length;
-        let k = self.centres.partition_point(|&c| c <= xw).saturating_sub(1);
-        period as i64 * self.order.len() as i64 + k as i64
+        // the last centre at or before `xw` (0 if none), from its bucket
+        let n = self.order.len();
+        let bucket = ((xw / (self.length / n as f64)) as usize).min(n - 1);
+        let mut k = self.buckets[bucket] as usize;
+        while k > 0 && self.centres[k] > xw {
+            k -= 1;
+        }
+        while k + 1 < n && self.centres[k + 1] <= xw {
+            k += 1;
+        }
+        period as i64 * n as i64 + k as i64
     }
 
     /// Every sphere of the unwrapped row whose centre lies in `(lo, hi)`, as
@@ -999,6 +1020,45 @@ pub(crate) mod tests {
             let x = -0.01 + 0.00057 * f64::from(i);
             close(row.envelope(x, d).height, bed.envelope(x, d), 1e-15, "y_c");
         }
+    }
+
+    #[test]
+    fn the_row_finds_the_sphere_at_any_x_and_the_nearest_of_a_class() {
+        let row = BedRow::drawn(&[0.0005, 0.002, 0.008, 0.016], &[40, 30, 12, 3], 7);
+        let (n, l) = (row.len() as i64, row.length());
+        // every bucket edge, every centre and points between, over periods
+        let mut xs: Vec<f64> = row.centres().to_vec();
+        xs.extend((0..=2000).map(|i| f64::from(i) * l / 2000.0));
+        xs.extend(row.centres().iter().map(|c| c.next_up()));
+        for x in xs.clone() {
+            for period in [-3.0, -1.0, 0.0, 1.0, 5.0] {
+                let x = x + period * l;
+                let j = row.index_near(x);
+                let p = (x / l).floor();
+                let xw = x - p * l;
+                let k = row
+                    .centres()
+                    .partition_point(|&c| c <= xw)
+                    .saturating_sub(1);
+                assert_eq!(j, p as i64 * n + k as i64, "x = {x}");
+            }
+        }
+        for j in -400..400i64 {
+            for class in 0..4 {
+                let is = |j: i64| usize::from(row.order()[j.rem_euclid(n) as usize]) == class;
+                let fwd = row.next_of_class(class, j, true).unwrap();
+                let back = row.next_of_class(class, j, false).unwrap();
+                assert!(
+                    fwd >= j && is(fwd) && (j..fwd).all(|q| !is(q)),
+                    "{j} {class}"
+                );
+                assert!(
+                    back <= j && is(back) && (back + 1..=j).all(|q| !is(q)),
+                    "{j} {class}"
+                );
+            }
+        }
+        assert_eq!(row.next_of_class(4, 0, true), None);
     }
 
     #[test]

@@ -198,12 +198,10 @@ pub struct Stepper {
     /// Each grain's class index this step (in `sys.grains` order).
     classes: Vec<u8>,
     is_deposited: Vec<bool>,
-    /// Grains in order of `x`, and the cells of the end positions
-    /// (scratch of the overlap count).
-    order: Vec<usize>,
-    end_starts: Vec<u32>,
-    end_fill: Vec<u32>,
-    end_items: Vec<[f64; 3]>,
+    /// The pairs the first search found within reach (`i < j`), and a
+    /// mark per grain (scratch of the overlap count).
+    close_pairs: Vec<(u32, u32)>,
+    seen: Vec<u32>,
     /// What a graded bed's contacts counted so far (MODEL.md §18b; all
     /// zero on a uniform bed).
     pub graded: GradedCounts,
@@ -422,64 +420,12 @@ impl Stepper {
 
     /// The pairs of grains (not deposited) closer than their contact
     /// distance at the end of the step (MODEL.md §18b: unequal grains can
-    /// meet while their velocities already separate): by cells of the
-    /// end positions, or in a domain narrower than three of them by a
-    /// sweep along `x`.
+    /// meet while their velocities already separate). A pair of grains
+    /// that had no event ends where their first segments end: it is among
+    /// the pairs the first search found within reach. A pair with a grain
+    /// whose segment changed is among that grain's cell neighbours (which
+    /// cover its motion, or every grain once it escaped the bound).
     fn overlapping_pairs(&mut self, sys: &System, p: &Params) -> u64 {
-        let n = sys.grains.len();
-        let reach = p.classes.largest_diameter();
-        let n_cells = (sys.length / reach).floor() as usize;
-        let mut count = 0;
-        if n_cells >= 3 {
-            // the end positions binned into cells at least as wide as the
-            // largest contact distance: a pair can overlap only in one
-            // cell or in two neighbouring ones, each pair counted once;
-            // each cell's grains as (x, y, d) side by side
-            let width = sys.length / n_cells as f64;
-            let cell_of = |i: usize| ((sys.grains[i].kin.x / width) as usize).min(n_cells - 1);
-            let (starts, items) = (&mut self.end_starts, &mut self.end_items);
-            starts.clear();
-            starts.resize(n_cells + 1, 0);
-            for i in (0..n).filter(|&i| !self.is_deposited[i]) {
-                starts[cell_of(i) + 1] += 1;
-            }
-            for c in 0..n_cells {
-                starts[c + 1] += starts[c];
-            }
-            items.clear();
-            items.resize(starts[n_cells] as usize, [0.0; 3]);
-            let mut fill = std::mem::take(&mut self.end_fill);
-            fill.clear();
-            fill.extend_from_slice(starts);
-            for i in (0..n).filter(|&i| !self.is_deposited[i]) {
-                let c = cell_of(i);
-                let g = &sys.grains[i];
-                items[fill[c] as usize] = [g.kin.x, g.kin.y, p.class(g.class).diameter];
-                fill[c] += 1;
-            }
-            self.end_fill = fill;
-            let length = sys.length;
-            let overlap = |a: &[f64; 3], b: &[f64; 3]| {
-                let d = contact_distance(a[2], b[2]);
-                let dx = minimum_image(a[0] - b[0], length);
-                let dy = a[1] - b[1];
-                u64::from(dx * dx + dy * dy < d * d)
-            };
-            for c in 0..n_cells {
-                let here = &items[starts[c] as usize..starts[c + 1] as usize];
-                let next = (c + 1) % n_cells;
-                let ahead = &items[starts[next] as usize..starts[next + 1] as usize];
-                for (a, gi) in here.iter().enumerate() {
-                    for gj in &here[a + 1..] {
-                        count += overlap(gi, gj);
-                    }
-                    for gj in ahead {
-                        count += overlap(gi, gj);
-                    }
-                }
-            }
-            return count;
-        }
         let overlap = |i: usize, j: usize| {
             let (gi, gj) = (&sys.grains[i], &sys.grains[j]);
             let d = contact_distance(p.class(gi.class).diameter, p.class(gj.class).diameter);
@@ -487,29 +433,34 @@ impl Stepper {
             let dy = gi.kin.y - gj.kin.y;
             u64::from(dx * dx + dy * dy < d * d)
         };
-        let mut order = std::mem::take(&mut self.order);
-        order.clear();
-        order.extend((0..n).filter(|&i| !self.is_deposited[i]));
-        order.sort_by(|&a, &b| sys.grains[a].kin.x.total_cmp(&sys.grains[b].kin.x));
-        let m = order.len();
-        for (a, &i) in order.iter().enumerate() {
-            let gi = &sys.grains[i];
-            // the following grains in x, across x = L to the first ones
-            for step in 1..m {
-                let j = order[(a + step) % m];
-                let gj = &sys.grains[j];
-                let ahead = if a + step < m {
-                    gj.kin.x - gi.kin.x
-                } else {
-                    gj.kin.x + sys.length - gi.kin.x
-                };
-                if ahead >= reach {
-                    break;
-                }
+        let n = sys.grains.len();
+        let (versions, deposited) = (&self.versions, &self.is_deposited);
+        let unchanged = |i: usize| versions[i] == 0 && !deposited[i];
+        let mut count = 0;
+        for &(i, j) in &self.close_pairs {
+            let (i, j) = (i as usize, j as usize);
+            if unchanged(i) && unchanged(j) {
                 count += overlap(i, j);
             }
         }
-        self.order = order;
+        let mut nbr = std::mem::take(&mut self.neighbours);
+        let seen = &mut self.seen;
+        seen.clear();
+        seen.resize(n, u32::MAX);
+        for c in (0..n).filter(|&c| versions[c] > 0 && !deposited[c]) {
+            self.cells.neighbours(c, n, &mut nbr);
+            for &q in &nbr {
+                let q = q as usize;
+                // each pair once: with an unchanged grain, or the other
+                // changed grain after `c`
+                if q == c || deposited[q] || (versions[q] > 0 && q < c) || seen[q] == c as u32 {
+                    continue;
+                }
+                seen[q] = c as u32;
+                count += overlap(c, q);
+            }
+        }
+        self.neighbours = nbr;
         count
     }
 
@@ -597,6 +548,7 @@ impl Stepper {
             (s.start.x, (s.end.x - s.start.x).abs() + half)
         }));
         let length = sys.length;
+        self.close_pairs.clear();
         let mut nbr = std::mem::take(&mut self.neighbours);
         for i in 0..n {
             self.cells.neighbours(i, n, &mut nbr);
@@ -608,6 +560,7 @@ impl Stepper {
                     if minimum_image(xi - xj, length).abs() > (wi + wj) * (1.0 + 1e-9) {
                         continue;
                     }
+                    self.close_pairs.push((i as u32, j as u32));
                     self.push_pair_candidate(p, length, i, j, 0.0);
                 }
             }
@@ -1345,6 +1298,62 @@ mod tests {
             assert!(close(*got, want * V0, V0), "{u:?}");
         }
         assert!(close(u.iter().sum::<f64>(), V0, V0), "momentum");
+    }
+
+    #[test]
+    fn the_overlap_count_is_every_pair_closer_than_its_contact_distance() {
+        use rand::{RngExt, SeedableRng};
+        let cfg = crate::config::Config::build("graded", None, &[]).unwrap();
+        let plan = cfg.run_plan();
+        let g = plan.sediment.as_ref().unwrap();
+        for rebound in [ReboundModel::Stochastic, ReboundModel::Geometric] {
+            let mut p = plan.params.graded(g, g.bed_row(0.3));
+            p.rebound = rebound;
+            let row = p.bed.row().unwrap().clone();
+            let length = row.length();
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+            // a crowded layer of fine and coarse grains, some overlapping
+            let grains = (0..200)
+                .map(|id| {
+                    let class = u8::from(rng.random::<f64>() < 0.3);
+                    let x = rng.random::<f64>() * length;
+                    let y = row.envelope(x, p.class(class).diameter).height
+                        + 1e-4
+                        + 0.02 * rng.random::<f64>();
+                    let (u, v) = (1.5 * rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
+                    let mut grain = grain(id, x, y, u, v);
+                    grain.class = class;
+                    grain
+                })
+                .collect();
+            let mut sys = system(length, grains);
+            let mut stepper = Stepper::new();
+            let mut log = Log::default();
+            let (mut total, mut before) = (0, 0);
+            for _ in 0..60 {
+                stepper
+                    .step(&mut sys, &p, &Still, &mut rng, &mut log)
+                    .unwrap();
+                let counted = stepper.graded.overlap_pairs - before;
+                before = stepper.graded.overlap_pairs;
+                let gs = &sys.grains;
+                let mut every = 0;
+                for i in 0..gs.len() {
+                    for j in i + 1..gs.len() {
+                        let d = contact_distance(
+                            p.class(gs[i].class).diameter,
+                            p.class(gs[j].class).diameter,
+                        );
+                        let dx = minimum_image(gs[i].kin.x - gs[j].kin.x, length);
+                        let dy = gs[i].kin.y - gs[j].kin.y;
+                        every += u64::from(dx * dx + dy * dy < d * d);
+                    }
+                }
+                assert_eq!(counted, every, "{rebound:?} step {}", sys.step);
+                total += every;
+            }
+            assert!(total > 20, "{rebound:?}: {total}");
+        }
     }
 
     #[test]

@@ -251,7 +251,9 @@ impl CellList {
         self.escaped.clear();
         self.is_escaped.clear();
         self.is_escaped.resize(n, false);
-        let d = p.classes.largest_diameter();
+        // the finest class's quarter diameter of room for a segment after
+        // an event (the largest would widen every class's reach by it)
+        let d = p.class(0).diameter;
         let max_disp = segments
             .iter()
             .map(|s| (s.end.x - s.start.x).abs())

@@ -423,13 +423,29 @@ fn visible_offsets_into(
         let t_k = -(r * r - b * b).max(0.0).sqrt();
         !near.iter().any(|s| hidden_by(b, t_k, s))
     };
-    // the offsets where visibility can change
+    visible_pieces(shelters, far_top, r, (sin, cos), cuts, out, visible);
+}
+
+/// The visible offsets of a ray construction (`out`, cleared first):
+/// `visible` tested at every offset where visibility can change (`±r`,
+/// the bed's edge `−r·sin θ_in`, `far_top`, each shelter's band edges and
+/// upper crossing with arc k's circle) and between each two, touching
+/// pieces joined and pieces of round-off width beside a real one dropped.
+fn visible_pieces(
+    shelters: &[Shelter],
+    far_top: f64,
+    r: f64,
+    (sin, cos): (f64, f64),
+    cuts: &mut Vec<f64>,
+    out: &mut Vec<(f64, f64)>,
+    visible: impl Fn(f64) -> bool,
+) {
     cuts.clear();
     cuts.extend_from_slice(&[-r, r, -r * sin]);
     if far_top.is_finite() {
         cuts.push(far_top);
     }
-    for s in shelters.iter() {
+    for s in shelters {
         let beta = s.dx * sin;
         cuts.push(beta - s.reach);
         cuts.push(beta + s.reach);
@@ -1191,48 +1207,6 @@ mod tests {
             let t_k = -(r * r - b * b).max(0.0).sqrt();
             !near.iter().any(|s| hidden_by(b, t_k, s))
         };
-        // the offsets where visibility can change
-        cuts.clear();
-        cuts.extend_from_slice(&[-r, r, -r * sin]);
-        if far_top.is_finite() {
-            cuts.push(far_top);
-        }
-        for s in shelters.iter() {
-            let beta = s.dx * sin;
-            cuts.push(beta - s.reach);
-            cuts.push(beta + s.reach);
-            // the circles' upper crossing: the entry point passes into disk m
-            if s.dx != 0.0 {
-                let xc = (r * r - s.reach * s.reach + s.dx * s.dx) / (2.0 * s.dx);
-                if xc.abs() <= r {
-                    let yc = (r * r - xc * xc).sqrt();
-                    cuts.push(xc * sin + yc * cos);
-                }
-            }
-        }
-        cuts.retain(|b| b.abs() <= r);
-        cuts.sort_by(f64::total_cmp);
-        cuts.dedup();
-        out.clear();
-        let push = |out: &mut Vec<(f64, f64)>, a: f64, b: f64| match out.last_mut() {
-            // touching pieces, or pieces apart by round-off, are one
-            Some(last) if a - last.1 <= 1e-12 * r => last.1 = last.1.max(b),
-            _ => out.push((a, b)),
-        };
-        for (i, &c) in cuts.iter().enumerate() {
-            if visible(c) {
-                push(out, c, c);
-            }
-            if let Some(&next) = cuts.get(i + 1) {
-                if visible(0.5 * (c + next)) {
-                    push(out, c, next);
-                }
-            }
-        }
-        // pieces of round-off width beside a piece of real width are no pieces
-        let width: f64 = out.iter().map(|(a, b)| b - a).sum();
-        if width > 1e-12 * r {
-            out.retain(|(a, b)| b - a > 1e-12 * r);
-        }
+        visible_pieces(shelters, far_top, r, (sin, cos), cuts, out, visible);
     }
 }

@@ -16,54 +16,14 @@ fn messages(bytes: &[u8]) -> Vec<(String, u64, Vec<u8>)> {
         .collect()
 }
 
-#[test]
-fn cells_and_all_pairs_give_the_same_event_stream() {
-    let mut cfg = short_config(5.0, 2.0, 5);
-    // 150 grains at the paper's density (7 in 47 d)
-    cfg.sizing.n_particles = Some(150);
-    cfg.sizing.length = Some(1007.0 * cfg.particle.diameter);
+/// Records `cfg` with the cell list and with all pairs and asserts the
+/// two give the same summary and messages, with over 50 collisions.
+fn assert_cells_are_all_pairs(mut cfg: bedload::config::Config) {
     cfg.log.scene = false;
     cfg.collision.broad_phase = BroadPhase::Cells;
     let (cells_summary, cells) = record_to_bytes(&cfg);
     cfg.collision.broad_phase = BroadPhase::AllPairs;
     let (all_summary, all) = record_to_bytes(&cfg);
-    let mpt = cells_summary.mpt.unwrap();
-    assert!(
-        mpt.totals.collisions > 50,
-        "a medium case with many collisions: {}",
-        mpt.totals.collisions
-    );
-    assert_eq!(cells_summary, all_summary);
-    let (a, b) = (messages(&cells), messages(&all));
-    assert_eq!(a.len(), b.len());
-    for (x, y) in a.iter().zip(&b) {
-        assert!(x == y, "first difference on {} at {} ns", x.0, x.1);
-    }
-}
-
-#[test]
-fn graded_cells_and_all_pairs_give_the_same_event_stream() {
-    // the bimodal bed at about 270 grains per metre: the cells are binned
-    // by class, each pair of classes looking as far as its own reach
-    let cfg = |mode| {
-        let mut c = bedload::config::Config::build(
-            "graded",
-            None,
-            &[
-                "spt.duration=2".to_string(),
-                "mpt.duration=1.5".to_string(),
-                "sizing.length=0.6".to_string(),
-                "sizing.n_particles=160".to_string(),
-                "seed=11".to_string(),
-            ],
-        )
-        .unwrap();
-        c.log.scene = false;
-        c.collision.broad_phase = mode;
-        c
-    };
-    let (cells_summary, cells) = record_to_bytes(&cfg(BroadPhase::Cells));
-    let (all_summary, all) = record_to_bytes(&cfg(BroadPhase::AllPairs));
     let mpt = cells_summary.mpt.unwrap();
     assert!(
         mpt.totals.collisions > 50,
@@ -76,4 +36,32 @@ fn graded_cells_and_all_pairs_give_the_same_event_stream() {
     for (x, y) in a.iter().zip(&b) {
         assert!(x == y, "first difference on {} at {} ns", x.0, x.1);
     }
+}
+
+#[test]
+fn cells_and_all_pairs_give_the_same_event_stream() {
+    let mut cfg = short_config(5.0, 2.0, 5);
+    // 150 grains at the paper's density (7 in 47 d)
+    cfg.sizing.n_particles = Some(150);
+    cfg.sizing.length = Some(1007.0 * cfg.particle.diameter);
+    assert_cells_are_all_pairs(cfg);
+}
+
+#[test]
+fn graded_cells_and_all_pairs_give_the_same_event_stream() {
+    // the bimodal bed at about 270 grains per metre: the cells are binned
+    // by class, each pair of classes looking as far as its own reach
+    let cfg = bedload::config::Config::build(
+        "graded",
+        None,
+        &[
+            "spt.duration=2".to_string(),
+            "mpt.duration=1.5".to_string(),
+            "sizing.length=0.6".to_string(),
+            "sizing.n_particles=160".to_string(),
+            "seed=11".to_string(),
+        ],
+    )
+    .unwrap();
+    assert_cells_are_all_pairs(cfg);
 }

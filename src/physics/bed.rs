@@ -667,8 +667,14 @@ pub fn graded_bed_contact_on_segment(
     }
     let (dx, dy) = (b.x - a.x, b.y - a.y);
     let mut best: Option<(f64, usize, f64)> = None;
+    // a sphere whose circle's top lies below the whole segment (by more
+    // than the rounding of its contact test) cannot be touched
+    let lowest = a.y.min(b.y);
     for (k, xk) in row.spheres_between(a.x.min(b.x) - top, a.x.max(b.x) + top) {
         let r = contact_distance(grain_d, row.sphere_diameters()[k]);
+        if lowest > r * (1.0 + 1e-9) {
+            continue;
+        }
         let hit = sphere_contact(model, a, b, dx, dy, xk, r);
         if let Some(s) = hit {
             if best.is_none_or(|(bs, _, _)| s < bs) {
@@ -1208,5 +1214,28 @@ mod tests {
             !near.iter().any(|s| hidden_by(b, t_k, s))
         };
         visible_pieces(shelters, far_top, r, (sin, cos), cuts, out, visible);
+    }
+
+    proptest::proptest! {
+        /// The graded bed contact's reject of a sphere whose contact
+        /// circle's top lies below the whole segment (by `10⁻⁹` of its
+        /// radius): the sphere's full contact test finds nothing, in both
+        /// rebound models.
+        #[test]
+        fn a_segment_above_a_circle_does_not_touch_it(
+            x in -0.01f64..0.01, dx in -0.006f64..0.006, rise in 0.0f64..0.004,
+            r in 0.001f64..0.01, g in 0.0f64..1e-8, a_lowest in proptest::bool::ANY,
+            u in -2.0f64..2.0, va in -2.0f64..2.0, vb in -2.0f64..2.0,
+        ) {
+            let low = r * (1.0 + 1e-9) * (1.0 + g) + f64::EPSILON * r;
+            let (ya, yb) = if a_lowest { (low, low + rise) } else { (low + rise, low) };
+            let a = Kinematics { x, y: ya, u, v: va };
+            let b = Kinematics { x: x + dx, y: yb, u, v: vb };
+            proptest::prop_assert!(a.y.min(b.y) > r * (1.0 + 1e-9));
+            for model in [ReboundModel::Stochastic, ReboundModel::Geometric] {
+                let hit = sphere_contact(model, &a, &b, b.x - a.x, b.y - a.y, 0.0, r);
+                proptest::prop_assert!(hit.is_none(), "{model:?}: {hit:?}");
+            }
+        }
     }
 }

@@ -173,6 +173,39 @@ impl Ord for Candidate {
     }
 }
 
+/// What a grain's straight segment can touch: its start `x` and the
+/// half-width `|Δx| + d/2` about it, and its centre's height range
+/// widened by `d/2`. Two grains whose height ranges are apart stay apart
+/// by more than their contact distance all along their segments (the
+/// vertical gap is linear in the step fraction, so it is least at an end).
+#[derive(Debug, Clone, Copy, Default)]
+struct Reach {
+    x: f64,
+    half_width: f64,
+    y_lo: f64,
+    y_hi: f64,
+}
+
+impl Reach {
+    #[inline]
+    fn of(a: Kinematics, b: Kinematics, radius: f64) -> Self {
+        Reach {
+            x: a.x,
+            half_width: (b.x - a.x).abs() + radius,
+            y_lo: a.y.min(b.y) - radius,
+            y_hi: a.y.max(b.y) + radius,
+        }
+    }
+
+    /// The height ranges overlap, with room `10⁻⁶` of their widths for
+    /// the rounding of the pair test (which then finds no contact).
+    #[inline]
+    fn heights_meet(&self, other: &Reach) -> bool {
+        let room = 1e-6 * ((self.y_hi - self.y_lo) + (other.y_hi - other.y_lo));
+        self.y_lo < other.y_hi + room && other.y_lo < self.y_hi + room
+    }
+}
+
 /// Scratch space of the step loop (reused between steps, never serialised).
 #[derive(Debug, Default)]
 pub struct Stepper {
@@ -185,9 +218,10 @@ pub struct Stepper {
     queue: BinaryHeap<Candidate>,
     cells: CellList,
     neighbours: Vec<u32>,
-    /// Each grain's start `x` and reach at the search from the step's
+    /// Each grain's start `x` and streamwise reach, and its segment's
+    /// height range widened by its radius, at the search from the step's
     /// start (scratch of `search_events`).
-    sweep: Vec<(f64, f64)>,
+    sweep: Vec<Reach>,
     /// The step of the system being stepped (`System::dt`), s.
     dt: f64,
     /// MODEL.md §15 (`bed.exchange = "rate"`): a stop deposits the grain
@@ -198,8 +232,9 @@ pub struct Stepper {
     /// Each grain's class index this step (in `sys.grains` order).
     classes: Vec<u8>,
     is_deposited: Vec<bool>,
-    /// The pairs the first search found within reach (`i < j`), and a
-    /// mark per grain (scratch of the overlap count).
+    /// The pairs the first search found within reach whose first segments
+    /// end about in contact or closer (`i < j`), and a mark per grain
+    /// (scratch of the overlap count).
     close_pairs: Vec<(u32, u32)>,
     seen: Vec<u32>,
     /// What a graded bed's contacts counted so far (MODEL.md §18b; all
@@ -424,15 +459,19 @@ impl Stepper {
     /// distance at the end of the step (MODEL.md §18b: unequal grains can
     /// meet while their velocities already separate). A pair of grains
     /// that had no event ends where their first segments end: it is among
-    /// the pairs the first search found within reach. A pair with a grain
+    /// the pairs the first search found within reach and about in contact
+    /// there. A pair with a grain
     /// whose segment changed is among that grain's cell neighbours (which
     /// cover its motion, or every grain once it escaped the bound).
     fn overlapping_pairs(&mut self, sys: &System, p: &Params) -> u64 {
         let overlap = |i: usize, j: usize| {
             let (gi, gj) = (&sys.grains[i], &sys.grains[j]);
             let d = contact_distance(p.class(gi.class).diameter, p.class(gj.class).diameter);
-            let dx = minimum_image(gi.kin.x - gj.kin.x, sys.length);
             let dy = gi.kin.y - gj.kin.y;
+            if dy * dy >= d * d {
+                return 0; // apart in height alone
+            }
+            let dx = minimum_image(gi.kin.x - gj.kin.x, sys.length);
             u64::from(dx * dx + dy * dy < d * d)
         };
         let n = sys.grains.len();
@@ -540,29 +579,40 @@ impl Stepper {
         self.cells
             .build(p.broad_phase, &self.segments, &self.classes, p, sys.length);
         // each grain's start and the half-width of what its segment can
-        // reach, `|Δx| + d/2`: a pair whose start gap exceeds the sum (with
-        // room for rounding) fails the cheap reject of
-        // `push_pair_candidate`, which is not called for it
+        // reach, `|Δx| + d/2`, and the heights it can reach, its segment's
+        // `y` range widened by `d/2`: a pair whose start gap exceeds the
+        // two half-widths, or whose height ranges are apart (with room for
+        // rounding), fails the cheap reject of `push_pair_candidate`,
+        // which is not called for it
         let mut sweep = std::mem::take(&mut self.sweep);
         sweep.clear();
-        sweep.extend(self.segments.iter().zip(&self.classes).map(|(s, &c)| {
-            let half = 0.5 * p.class(c).diameter;
-            (s.start.x, (s.end.x - s.start.x).abs() + half)
-        }));
+        sweep.extend(
+            self.segments
+                .iter()
+                .zip(&self.classes)
+                .map(|(s, &c)| Reach::of(s.start, s.end, 0.5 * p.class(c).diameter)),
+        );
         let length = sys.length;
         self.close_pairs.clear();
+        // only a graded bed counts overlaps (MODEL.md §18b)
+        let counts_overlaps = p.bed.row().is_some();
         let mut nbr = std::mem::take(&mut self.neighbours);
         for i in 0..n {
             self.cells.neighbours(i, n, &mut nbr);
-            let (xi, wi) = sweep[i];
+            let ri = sweep[i];
             for &j in &nbr {
                 let j = j as usize;
                 if j > i {
-                    let (xj, wj) = sweep[j];
-                    if minimum_image(xi - xj, length).abs() > (wi + wj) * (1.0 + 1e-9) {
+                    let rj = sweep[j];
+                    if !ri.heights_meet(&rj)
+                        || minimum_image(ri.x - rj.x, length).abs()
+                            > (ri.half_width + rj.half_width) * (1.0 + 1e-9)
+                    {
                         continue;
                     }
-                    self.close_pairs.push((i as u32, j as u32));
+                    if counts_overlaps && self.may_overlap_at_end(p, length, i, j) {
+                        self.close_pairs.push((i as u32, j as u32));
+                    }
                     self.push_pair_candidate(p, length, i, j, 0.0);
                 }
             }
@@ -707,6 +757,14 @@ impl Stepper {
         if minimum_image(ai.x - aj.x, length).abs() > reach {
             return;
         }
+        // or heights apart by more than the contact distance all along
+        let (ri, rj) = (
+            Reach::of(ai, si.end, 0.5 * p.class(self.classes[i]).diameter),
+            Reach::of(aj, sj.end, 0.5 * p.class(self.classes[j]).diameter),
+        );
+        if !ri.heights_meet(&rj) {
+            return;
+        }
         if let Some((s, kind)) = pair_contact_on_segments(&ai, &si.end, &aj, &sj.end, touch, length)
         {
             self.queue.push(Candidate {
@@ -721,6 +779,22 @@ impl Stepper {
                 version_j: self.versions[j],
             });
         }
+    }
+
+    /// Whether grains `i` and `j` may overlap where their first segments
+    /// end: closer than their contact distance, with room `10⁻⁶` of its
+    /// square for the rounding of the wrapped end positions the overlap
+    /// count compares (pairs farther apart are not counted there).
+    #[inline]
+    fn may_overlap_at_end(&self, p: &Params, length: f64, i: usize, j: usize) -> bool {
+        let (ei, ej) = (&self.segments[i].end, &self.segments[j].end);
+        let d = contact_distance(
+            p.class(self.classes[i]).diameter,
+            p.class(self.classes[j]).diameter,
+        );
+        let dx = minimum_image(ei.x - ej.x, length);
+        let dy = ei.y - ej.y;
+        dx * dx + dy * dy < d * d * (1.0 + 1e-6)
     }
 
     /// Search again the events of the grains whose segments changed at `r0`.
@@ -1502,5 +1576,43 @@ mod tests {
         let mut c = *p.class(0);
         c.lift_factor = None;
         c
+    }
+
+    proptest::proptest! {
+        /// The pair search's cheap reject in height: two segments whose
+        /// height ranges, widened by the radii, are apart (just beyond the
+        /// rounding room included) have no contact by the full pair test;
+        /// ranges that overlap (`gap < 0`) are not rejected.
+        #[test]
+        fn segments_apart_in_height_have_no_contact(
+            x in 0.0f64..0.3, gap_x in -0.012f64..0.012,
+            dxi in -0.004f64..0.004, dxj in -0.004f64..0.004,
+            yi in 0.0f64..0.02, dyi in -0.003f64..0.003, dyj in -0.003f64..0.003,
+            di in 0.001f64..0.01, dj in 0.001f64..0.01,
+            gap in proptest::prop_oneof![0.0f64..2e-5, -0.5f64..0.0],
+            above in proptest::bool::ANY,
+            ui in -2.0f64..2.0, vi in -2.0f64..2.0, uj in -2.0f64..2.0, vj in -2.0f64..2.0,
+        ) {
+            let length = 0.3;
+            let touch = contact_distance(di, dj);
+            let ai = Kinematics { x, y: yi, u: ui, v: vi };
+            let bi = Kinematics { x: x + dxi, y: yi + dyi, u: ui, v: vi };
+            let ri = Reach::of(ai, bi, 0.5 * di);
+            // j's lowest (highest) centre `touch·(1 + gap)` beyond i's range
+            let yj = if above {
+                ri.y_hi + 0.5 * dj + gap * touch - dyj.min(0.0)
+            } else {
+                ri.y_lo - 0.5 * dj - gap * touch - dyj.max(0.0)
+            };
+            let xj = wrap(x + gap_x, length);
+            let aj = Kinematics { x: xj, y: yj, u: uj, v: vj };
+            let bj = Kinematics { x: xj + dxj, y: yj + dyj, u: uj, v: vj };
+            let rj = Reach::of(aj, bj, 0.5 * dj);
+            proptest::prop_assert!(gap > 0.0 || ri.heights_meet(&rj));
+            if !ri.heights_meet(&rj) {
+                let hit = pair_contact_on_segments(&ai, &bi, &aj, &bj, touch, length);
+                proptest::prop_assert!(hit.is_none(), "{ri:?} {rj:?}: {hit:?}");
+            }
+        }
     }
 }

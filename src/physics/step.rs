@@ -173,36 +173,32 @@ impl Ord for Candidate {
     }
 }
 
-/// What a grain's straight segment can touch: its start `x` and the
-/// half-width `|Δx| + d/2` about it, and its centre's height range
-/// widened by `d/2`. Two grains whose height ranges are apart stay apart
-/// by more than their contact distance all along their segments (the
-/// vertical gap is linear in the step fraction, so it is least at an end).
+/// The heights a grain's straight segment can touch: its centre's height
+/// range widened by its radius. Two grains whose ranges are apart stay
+/// apart by more than their contact distance all along their segments
+/// (the vertical gap is linear in the step fraction, so it is least at an
+/// end).
 #[derive(Debug, Clone, Copy, Default)]
-struct Reach {
-    x: f64,
-    half_width: f64,
-    y_lo: f64,
-    y_hi: f64,
+struct Heights {
+    lo: f64,
+    hi: f64,
 }
 
-impl Reach {
+impl Heights {
     #[inline]
-    fn of(a: Kinematics, b: Kinematics, radius: f64) -> Self {
-        Reach {
-            x: a.x,
-            half_width: (b.x - a.x).abs() + radius,
-            y_lo: a.y.min(b.y) - radius,
-            y_hi: a.y.max(b.y) + radius,
+    fn of(a: &Kinematics, b: &Kinematics, radius: f64) -> Self {
+        Heights {
+            lo: a.y.min(b.y) - radius,
+            hi: a.y.max(b.y) + radius,
         }
     }
 
-    /// The height ranges overlap, with room `10⁻⁶` of their widths for
-    /// the rounding of the pair test (which then finds no contact).
+    /// The ranges overlap, with room `10⁻⁶` of their widths for the
+    /// rounding of the pair test (which then finds no contact).
     #[inline]
-    fn heights_meet(&self, other: &Reach) -> bool {
-        let room = 1e-6 * ((self.y_hi - self.y_lo) + (other.y_hi - other.y_lo));
-        self.y_lo < other.y_hi + room && other.y_lo < self.y_hi + room
+    fn meet(&self, other: &Heights) -> bool {
+        let room = 1e-6 * ((self.hi - self.lo) + (other.hi - other.lo));
+        self.lo < other.hi + room && other.lo < self.hi + room
     }
 }
 
@@ -218,10 +214,12 @@ pub struct Stepper {
     queue: BinaryHeap<Candidate>,
     cells: CellList,
     neighbours: Vec<u32>,
-    /// Each grain's start `x` and streamwise reach, and its segment's
-    /// height range widened by its radius, at the search from the step's
-    /// start (scratch of `search_events`).
-    sweep: Vec<Reach>,
+    /// Each grain's start `x` and the half-width its segment can reach,
+    /// and the heights it can touch, at the search from the step's start
+    /// (scratch of `search_events`; the heights apart, read only for the
+    /// pairs close in `x`).
+    sweep: Vec<(f64, f64)>,
+    heights: Vec<Heights>,
     /// The step of the system being stepped (`System::dt`), s.
     dt: f64,
     /// MODEL.md §15 (`bed.exchange = "rate"`): a stop deposits the grain
@@ -585,13 +583,14 @@ impl Stepper {
         // rounding), fails the cheap reject of `push_pair_candidate`,
         // which is not called for it
         let mut sweep = std::mem::take(&mut self.sweep);
+        let mut heights = std::mem::take(&mut self.heights);
         sweep.clear();
-        sweep.extend(
-            self.segments
-                .iter()
-                .zip(&self.classes)
-                .map(|(s, &c)| Reach::of(s.start, s.end, 0.5 * p.class(c).diameter)),
-        );
+        heights.clear();
+        for (s, &c) in self.segments.iter().zip(&self.classes) {
+            let half = 0.5 * p.class(c).diameter;
+            sweep.push((s.start.x, (s.end.x - s.start.x).abs() + half));
+            heights.push(Heights::of(&s.start, &s.end, half));
+        }
         let length = sys.length;
         self.close_pairs.clear();
         // only a graded bed counts overlaps (MODEL.md §18b)
@@ -599,14 +598,13 @@ impl Stepper {
         let mut nbr = std::mem::take(&mut self.neighbours);
         for i in 0..n {
             self.cells.neighbours(i, n, &mut nbr);
-            let ri = sweep[i];
+            let (xi, wi) = sweep[i];
             for &j in &nbr {
                 let j = j as usize;
                 if j > i {
-                    let rj = sweep[j];
-                    if !ri.heights_meet(&rj)
-                        || minimum_image(ri.x - rj.x, length).abs()
-                            > (ri.half_width + rj.half_width) * (1.0 + 1e-9)
+                    let (xj, wj) = sweep[j];
+                    if minimum_image(xi - xj, length).abs() > (wi + wj) * (1.0 + 1e-9)
+                        || !heights[i].meet(&heights[j])
                     {
                         continue;
                     }
@@ -619,6 +617,7 @@ impl Stepper {
         }
         self.neighbours = nbr;
         self.sweep = sweep;
+        self.heights = heights;
     }
 
     /// 3. Resolution in time order (§4, §5, §7): the earliest valid event is
@@ -758,11 +757,11 @@ impl Stepper {
             return;
         }
         // or heights apart by more than the contact distance all along
-        let (ri, rj) = (
-            Reach::of(ai, si.end, 0.5 * p.class(self.classes[i]).diameter),
-            Reach::of(aj, sj.end, 0.5 * p.class(self.classes[j]).diameter),
+        let (hi, hj) = (
+            Heights::of(&ai, &si.end, 0.5 * p.class(self.classes[i]).diameter),
+            Heights::of(&aj, &sj.end, 0.5 * p.class(self.classes[j]).diameter),
         );
-        if !ri.heights_meet(&rj) {
+        if !hi.meet(&hj) {
             return;
         }
         if let Some((s, kind)) = pair_contact_on_segments(&ai, &si.end, &aj, &sj.end, touch, length)
@@ -1597,19 +1596,19 @@ mod tests {
             let touch = contact_distance(di, dj);
             let ai = Kinematics { x, y: yi, u: ui, v: vi };
             let bi = Kinematics { x: x + dxi, y: yi + dyi, u: ui, v: vi };
-            let ri = Reach::of(ai, bi, 0.5 * di);
+            let ri = Heights::of(&ai, &bi, 0.5 * di);
             // j's lowest (highest) centre `touch·(1 + gap)` beyond i's range
             let yj = if above {
-                ri.y_hi + 0.5 * dj + gap * touch - dyj.min(0.0)
+                ri.hi + 0.5 * dj + gap * touch - dyj.min(0.0)
             } else {
-                ri.y_lo - 0.5 * dj - gap * touch - dyj.max(0.0)
+                ri.lo - 0.5 * dj - gap * touch - dyj.max(0.0)
             };
             let xj = wrap(x + gap_x, length);
             let aj = Kinematics { x: xj, y: yj, u: uj, v: vj };
             let bj = Kinematics { x: xj + dxj, y: yj + dyj, u: uj, v: vj };
-            let rj = Reach::of(aj, bj, 0.5 * dj);
-            proptest::prop_assert!(gap > 0.0 || ri.heights_meet(&rj));
-            if !ri.heights_meet(&rj) {
+            let rj = Heights::of(&aj, &bj, 0.5 * dj);
+            proptest::prop_assert!(gap > 0.0 || ri.meet(&rj));
+            if !ri.meet(&rj) {
                 let hit = pair_contact_on_segments(&ai, &bi, &aj, &bj, touch, length);
                 proptest::prop_assert!(hit.is_none(), "{ri:?} {rj:?}: {hit:?}");
             }

@@ -586,11 +586,14 @@ impl Stepper {
         let mut heights = std::mem::take(&mut self.heights);
         sweep.clear();
         heights.clear();
-        for (s, &c) in self.segments.iter().zip(&self.classes) {
-            let half = 0.5 * p.class(c).diameter;
-            sweep.push((s.start.x, (s.end.x - s.start.x).abs() + half));
-            heights.push(Heights::of(&s.start, &s.end, half));
-        }
+        let radius = |c: u8| 0.5 * p.class(c).diameter;
+        let segments = self.segments.iter().zip(&self.classes);
+        sweep.extend(
+            segments
+                .clone()
+                .map(|(s, &c)| (s.start.x, (s.end.x - s.start.x).abs() + radius(c))),
+        );
+        heights.extend(segments.map(|(s, &c)| Heights::of(&s.start, &s.end, radius(c))));
         let length = sys.length;
         self.close_pairs.clear();
         // only a graded bed counts overlaps (MODEL.md §18b)

@@ -584,16 +584,19 @@ impl Stepper {
         // which is not called for it
         let mut sweep = std::mem::take(&mut self.sweep);
         let mut heights = std::mem::take(&mut self.heights);
-        sweep.clear();
-        heights.clear();
-        let radius = |c: u8| 0.5 * p.class(c).diameter;
-        let segments = self.segments.iter().zip(&self.classes);
-        sweep.extend(
-            segments
-                .clone()
-                .map(|(s, &c)| (s.start.x, (s.end.x - s.start.x).abs() + radius(c))),
-        );
-        heights.extend(segments.map(|(s, &c)| Heights::of(&s.start, &s.end, radius(c))));
+        sweep.resize(n, (0.0, 0.0));
+        heights.resize(n, Heights::default());
+        for (((s, &c), reach), h) in self
+            .segments
+            .iter()
+            .zip(&self.classes)
+            .zip(sweep.iter_mut())
+            .zip(heights.iter_mut())
+        {
+            let half = 0.5 * p.class(c).diameter;
+            *reach = (s.start.x, (s.end.x - s.start.x).abs() + half);
+            *h = Heights::of(&s.start, &s.end, half);
+        }
         let length = sys.length;
         self.close_pairs.clear();
         // only a graded bed counts overlaps (MODEL.md §18b)

@@ -216,8 +216,8 @@ pub struct Stepper {
     neighbours: Vec<u32>,
     /// Each grain's start `x` and the half-width its segment can reach,
     /// and the heights it can touch, at the search from the step's start
-    /// (scratch of `search_events`; the heights apart, read only for the
-    /// pairs close in `x`).
+    /// (scratch of `search_events`; the heights in an array of their own,
+    /// read only for the pairs close in `x`).
     sweep: Vec<(f64, f64)>,
     heights: Vec<Heights>,
     /// The step of the system being stepped (`System::dt`), s.
@@ -458,9 +458,9 @@ impl Stepper {
     /// meet while their velocities already separate). A pair of grains
     /// that had no event ends where their first segments end: it is among
     /// the pairs the first search found within reach and about in contact
-    /// there. A pair with a grain
-    /// whose segment changed is among that grain's cell neighbours (which
-    /// cover its motion, or every grain once it escaped the bound).
+    /// there. A pair with a grain whose segment changed is among that
+    /// grain's cell neighbours (which cover its motion, or every grain once
+    /// it escaped the bound).
     fn overlapping_pairs(&mut self, sys: &System, p: &Params) -> u64 {
         let overlap = |i: usize, j: usize| {
             let (gi, gj) = (&sys.grains[i], &sys.grains[j]);
@@ -752,10 +752,11 @@ impl Stepper {
         }
         let (si, sj) = (&self.segments[i], &self.segments[j]);
         let (ai, aj) = (si.at(r0), sj.at(r0));
-        let touch = contact_distance(
+        let (di, dj) = (
             p.class(self.classes[i]).diameter,
             p.class(self.classes[j]).diameter,
         );
+        let touch = contact_distance(di, dj);
         // cheap reject: streamwise gap larger than the contact distance plus
         // both displacements
         let reach = touch + (si.end.x - ai.x).abs() + (sj.end.x - aj.x).abs();
@@ -764,8 +765,8 @@ impl Stepper {
         }
         // or heights apart by more than the contact distance all along
         let (hi, hj) = (
-            Heights::of(&ai, &si.end, 0.5 * p.class(self.classes[i]).diameter),
-            Heights::of(&aj, &sj.end, 0.5 * p.class(self.classes[j]).diameter),
+            Heights::of(&ai, &si.end, 0.5 * di),
+            Heights::of(&aj, &sj.end, 0.5 * dj),
         );
         if !hi.meet(&hj) {
             return;
